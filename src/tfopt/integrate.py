@@ -17,11 +17,11 @@ import os
 from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
-from numba import njit
 
 from tfopt.optimality import reduced_rhs, reduced_rhs_inline, terminal_hamiltonian
 from tfopt.physics.eom import ground_speed
 from tfopt.physics.fields import cost_rate, terrain, wind
+from tfopt.physics.jit import kernel
 
 STATUS_ARRIVED = 0
 STATUS_TIMEOUT = 1
@@ -41,7 +41,7 @@ SUMMARY_COLUMNS = ("status", "final_time", "miss", "h_error", "J", "H_final", "p
 BRANCHES = 3
 
 
-@njit(cache=True)
+@kernel()
 def _rk4_step(t, st, dt, V, K, eom, fld, k1, k2, k3, k4, tmp, out, dout):
     """One RK4 step from (t, st), with k1 = f(t, st) given.
 
@@ -71,7 +71,7 @@ def _rk4_step(t, st, dt, V, K, eom, fld, k1, k2, k3, k4, tmp, out, dout):
     return m
 
 
-@njit(cache=True)
+@kernel()
 def _range_rate(t, st, d, target):
     """(p - p_T) . (p' - v_T): negative while closing on the target."""
     rx = st[0] - (target[0] + target[2] * t)
@@ -79,12 +79,12 @@ def _range_rate(t, st, d, target):
     return rx * (d[0] - target[2]) + ry * (d[1] - target[3])
 
 
-@njit(cache=True)
+@kernel()
 def _inside(st, box):
     return box[0] <= st[0] <= box[1] and box[2] <= st[1] <= box[3]
 
 
-@njit(cache=True)
+@kernel()
 def _locate_minimum(t, st, h, rr, rrnew, V, K, eom, fld, target, k1, k2, k3, k4, tmp, out):
     """Closest approach inside (t, t + h]: Illinois on partial RK4 steps from (t, st).
 
@@ -113,12 +113,12 @@ def _locate_minimum(t, st, h, rr, rrnew, V, K, eom, fld, target, k1, k2, k3, k4,
     return tau
 
 
-@njit(cache=True)
+@kernel()
 def _distance(t, st, target):
     return math.hypot(st[0] - (target[0] + target[2] * t), st[1] - (target[1] + target[3] * t))
 
 
-@njit(cache=True)
+@kernel()
 def shoot(s0, t0, dt, limits, V, K, eom, fld, target, box, traj, events, branch):
     """Integrate one extremal from ``s0 = [x, y, H, psi, J]`` at ``t0``.
 
@@ -209,7 +209,7 @@ def shoot(s0, t0, dt, limits, V, K, eom, fld, target, box, traj, events, branch)
     return status, nrow, passes
 
 
-@njit(cache=True)
+@kernel()
 def arrival(tf, st, V, K, eom, fld, target):
     """Shooting residuals at arrival: ``(signed miss, H - H_required)``.
 
@@ -228,7 +228,7 @@ def arrival(tf, st, V, K, eom, fld, target):
     return miss, st[2] - h_req
 
 
-@njit(cache=True, nogil=True)
+@kernel(nogil=True)
 def _shoot_strided(first, stride, h0, psi0, branch, x0, y0, t0, dt, limits, V, K, eom, fld,
                    target, box, out):
     dummy = np.empty((1, 6))
@@ -260,7 +260,7 @@ def _shoot_strided(first, stride, h0, psi0, branch, x0, y0, t0, dt, limits, V, K
                     out[i, k, c] = np.nan
 
 
-@njit(cache=True)
+@kernel()
 def straight_path(x0, y0, t0, seg0, seg1, n, V, K, eom, fld):
     """Fly the straight segment (x0, y0) + s (seg0, seg1), s in [0, 1], at airspeed V.
 

@@ -28,13 +28,12 @@ from __future__ import annotations
 
 import math
 
-from numba import njit
-
 from tfopt.physics.eom import direction
 from tfopt.physics.fields import terrain, threat_penalty, wind
+from tfopt.physics.jit import kernel
 
 
-@njit(cache=True, inline="always")
+@kernel(inline="always")
 def _local(x, y, t, psi, V, K, eom, fld):
     """Everything the conditions need at one point, in one pass over the fields."""
     f, fx, fy, fxx, fxy, fyy = terrain(x, y, fld)
@@ -56,14 +55,14 @@ def _local(x, y, t, psi, V, K, eom, fld):
             a1p, a1q, a2p, a2q, b1p, b1q, b2p, b2q)
 
 
-@njit(cache=True, inline="always")
+@kernel(inline="always")
 def _flow_jacobian(V, a1p, a1q, a2p, a2q, fxx, fxy, fyy, ux, uy, vx, vy):
     """Partials of F = V a(f_x, f_y) + w: ``(F1_x, F2_x, F1_y, F2_y)`` by the chain rule."""
     return (V * (a1p * fxx + a1q * fxy) + ux, V * (a2p * fxx + a2q * fxy) + vx,
             V * (a1p * fxy + a1q * fyy) + uy, V * (a2p * fxy + a2q * fyy) + vy)
 
 
-@njit(cache=True)
+@kernel()
 def costates(x, y, t, H, psi, V, K, eom, fld):
     """lambda = mu n from H and psi (eqs. 20-21, 61-62). Returns ``(lambda_x, lambda_y, nF)``.
 
@@ -76,7 +75,7 @@ def costates(x, y, t, H, psi, V, K, eom, fld):
     return mu * n1, mu * n2, nF
 
 
-@njit(cache=True)
+@kernel()
 def reduced_rhs(t, st, V, K, eom, fld, out):
     """Right-hand side of the reduced-order system, state ``[x, y, H, psi, J]``.
 
@@ -85,7 +84,7 @@ def reduced_rhs(t, st, V, K, eom, fld, out):
     return reduced_rhs_inline(t, st, V, K, eom, fld, out)
 
 
-@njit(cache=True, inline="always")
+@kernel(inline="always")
 def reduced_rhs_inline(t, st, V, K, eom, fld, out):
     """:func:`reduced_rhs`, inlined into the integrator's step (one body, no call cost)."""
     x, y, H, psi = st[0], st[1], st[2], st[3]
@@ -110,7 +109,7 @@ def reduced_rhs_inline(t, st, V, K, eom, fld, out):
     return nF
 
 
-@njit(cache=True)
+@kernel()
 def terminal_hamiltonian(x, y, t, psi, vtx, vty, V, K, eom, fld):
     """The Hamiltonian the transversality condition demands at arrival (eqs. 14, 23, 63)."""
     loc = _local(x, y, t, psi, V, K, eom, fld)
@@ -119,7 +118,7 @@ def terminal_hamiltonian(x, y, t, psi, vtx, vty, V, K, eom, fld):
     return L * nvt / (nvt - nF)
 
 
-@njit(cache=True)
+@kernel()
 def optimal_heading(x, y, lx, ly, eom, fld):
     """psi minimising lambda . a(psi): a = M (cos, sin), so lambda . a = alpha cos + beta sin."""
     fx, fy = terrain(x, y, fld)[1:3]
@@ -130,7 +129,7 @@ def optimal_heading(x, y, lx, ly, eom, fld):
     return math.atan2(-beta, -alpha)
 
 
-@njit(cache=True)
+@kernel()
 def full_rhs(t, st, V, K, eom, fld, out):
     """State-costate system ``[x, y, lambda_x, lambda_y, J]`` with psi = argmin H.
 

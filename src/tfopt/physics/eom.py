@@ -23,14 +23,15 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+
+from tfopt.physics.jit import kernel
 
 EOM_TANGENT = 0
 EOM_SIMPLIFIED = 1
 EOM_CODES = {"tangent": EOM_TANGENT, "simplified": EOM_SIMPLIFIED}
 
 
-@njit(cache=True, inline="always")
+@kernel(inline="always")
 def direction(eom, c, s, p, q):
     """Direction a = M(p, q) (c, s) and its partials with respect to p = f_x and q = f_y.
 
@@ -57,7 +58,7 @@ def direction(eom, c, s, p, q):
     return a1, a2, da1_dp, da1_dq, da2_dp, da2_dq
 
 
-@njit(cache=True)
+@kernel()
 def velocity(eom, V, psi, fx, fy, u, v):
     """Ground velocity (x', y') for heading psi; the EOM's right-hand side."""
     a1, a2 = direction(eom, math.cos(psi), math.sin(psi), fx, fy)[:2]
@@ -79,7 +80,7 @@ def airspeed(eom, xdot, ydot, u, v, fx, fy):
     return np.sqrt(du * du + dv * dv + dz * dz)
 
 
-@njit(cache=True)
+@kernel()
 def ground_speed(eom, V, d0, d1, u, v, fx, fy):
     """Ground speed along the unit direction (d0, d1) at airspeed V in wind (u, v); -1 if none.
 

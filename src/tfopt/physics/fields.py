@@ -27,9 +27,10 @@ import math
 from typing import NamedTuple
 
 import numpy as np
-from numba import njit, types
+from numba import types
 from numba.extending import overload
 
+from tfopt.physics.jit import kernel
 from tfopt.physics.spline import bicubic_eval
 
 VORTEX_CORE = 1.0e-3
@@ -93,7 +94,7 @@ def _dem_part_compiled(x, y, dem):
     return lambda x, y, dem: bicubic_eval(dem[0], dem[1], dem[2], x, y)
 
 
-@njit(cache=True, inline="always")
+@kernel(inline="always")
 def terrain(x, y, fld):
     """Terrain height f and its derivatives at (x, y).
 
@@ -116,7 +117,7 @@ def terrain(x, y, fld):
     return f, fx, fy, fxx, fxy, fyy
 
 
-@njit(cache=True, inline="always")
+@kernel(inline="always")
 def threat_penalty(x, y, t, fld):
     """Threat penalty p(x, y, t) and its partials.
 
@@ -138,7 +139,7 @@ def threat_penalty(x, y, t, fld):
     return p, px, py, pt
 
 
-@njit(cache=True, inline="always")
+@kernel(inline="always")
 def wind(x, y, fld):
     """Wind (u, v) (north, east) and its gradient.
 
@@ -171,7 +172,7 @@ def wind(x, y, fld):
     return u, v, ux, uy, vx, vy
 
 
-@njit(cache=True)
+@kernel()
 def cost_rate(x, y, t, K, fld):
     """The running cost L = (1 - K) + K g(x, y, t), g = terrain + threat penalty."""
     f = terrain(x, y, fld)[0]
@@ -179,7 +180,7 @@ def cost_rate(x, y, t, K, fld):
     return 1.0 - K + K * (f + p)
 
 
-@njit(cache=True)
+@kernel()
 def heights(x, y, fld):
     """Terrain height at many points (1-D arrays ``x``, ``y``): for maps and profiles."""
     out = np.empty(x.shape[0])
@@ -188,7 +189,7 @@ def heights(x, y, fld):
     return out
 
 
-@njit(cache=True)
+@kernel()
 def penalties(x, y, t, fld):
     """Threat penalty at many points and times (1-D arrays)."""
     out = np.empty(x.shape[0])
@@ -197,7 +198,7 @@ def penalties(x, y, t, fld):
     return out
 
 
-@njit(cache=True)
+@kernel()
 def winds(x, y, fld):
     """Wind (u, v) at many points (1-D arrays); shape (n, 2)."""
     out = np.empty((x.shape[0], 2))

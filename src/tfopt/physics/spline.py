@@ -14,7 +14,8 @@ breakpoints the end polynomials extend; callers that must not extrapolate check 
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+
+from tfopt.physics.jit import kernel
 
 # samples at u = 0, 1/3, 2/3, 1 determine a cubic; this inverts the Vandermonde matrix
 _U = np.arange(4) / 3.0
@@ -37,25 +38,40 @@ def piecewise_from_spline(spline):
     return bx, by, np.ascontiguousarray(c)
 
 
-@njit(cache=True, inline="always")
+@kernel(inline="always")
 def _interval(b, x):
-    """Index i of the interval [b[i], b[i + 1]] holding x, clamped to the end intervals."""
-    lo = 0
-    hi = b.shape[0] - 1
+    """Index i of the interval [b[i], b[i + 1]] holding x, clamped to the end intervals.
+
+    A DEM's breakpoints are uniform but for the end intervals (the spline's not-a-knot
+    ends), so a guess from the mean spacing followed by a short walk finds the interval in
+    a step or two; any increasing breakpoints are handled correctly.
+    """
+    last = b.shape[0] - 2
     if x <= b[0]:
         return 0
-    if x >= b[hi]:
-        return hi - 1
-    while hi - lo > 1:
-        mid = (lo + hi) >> 1
-        if x < b[mid]:
-            hi = mid
-        else:
-            lo = mid
-    return lo
+    if x >= b[last + 1]:
+        return last
+    i = int((x - b[0]) / (b[last + 1] - b[0]) * (last + 1))
+    i = min(max(i, 0), last)
+    while x < b[i]:
+        i -= 1
+    while x > b[i + 1]:
+        i += 1
+    return i
 
 
-@njit(cache=True)
+@kernel(inline="always")
+def _cubic(c, i, j, a, v):
+    """Row a of cell (i, j) in v: ``(q, q_v, q_vv)`` of q(v) = sum_b c[i, j, a, b] v^b."""
+    c0 = c[i, j, a, 0]
+    c1 = c[i, j, a, 1]
+    c2 = c[i, j, a, 2]
+    c3 = c[i, j, a, 3]
+    return (c0 + v * (c1 + v * (c2 + v * c3)), c1 + v * (2.0 * c2 + v * 3.0 * c3),
+            2.0 * c2 + 6.0 * c3 * v)
+
+
+@kernel(inline="always")
 def bicubic_eval(bx, by, c, x, y):
     """Spline value and derivatives ``(s, s_x, s_y, s_xx, s_xy, s_yy)`` at (x, y)."""
     i = _interval(bx, x)
@@ -65,24 +81,15 @@ def bicubic_eval(bx, by, c, x, y):
     u = (x - bx[i]) / hx
     v = (y - by[j]) / hy
     # q_a(v) = sum_b c[a, b] v^b and its first two v-derivatives, for a = 0..3
-    s = su = sv = suu = suv = svv = 0.0
-    upow = 1.0
-    for a in range(4):
-        c0 = c[i, j, a, 0]
-        c1 = c[i, j, a, 1]
-        c2 = c[i, j, a, 2]
-        c3 = c[i, j, a, 3]
-        q = c0 + v * (c1 + v * (c2 + v * c3))
-        qv = c1 + v * (2.0 * c2 + v * 3.0 * c3)
-        qvv = 2.0 * c2 + 6.0 * c3 * v
-        # d/du of u^a and d2/du2
-        du = a * u ** (a - 1) if a >= 1 else 0.0
-        duu = a * (a - 1) * u ** (a - 2) if a >= 2 else 0.0
-        s += upow * q
-        sv += upow * qv
-        svv += upow * qvv
-        su += du * q
-        suv += du * qv
-        suu += duu * q
-        upow *= u
+    q0, q0v, q0vv = _cubic(c, i, j, 0, v)
+    q1, q1v, q1vv = _cubic(c, i, j, 1, v)
+    q2, q2v, q2vv = _cubic(c, i, j, 2, v)
+    q3, q3v, q3vv = _cubic(c, i, j, 3, v)
+    # then in u: p(u) = sum_a q_a u^a, p' and p''
+    s = q0 + u * (q1 + u * (q2 + u * q3))
+    su = q1 + u * (2.0 * q2 + u * 3.0 * q3)
+    suu = 2.0 * q2 + 6.0 * q3 * u
+    sv = q0v + u * (q1v + u * (q2v + u * q3v))
+    suv = q1v + u * (2.0 * q2v + u * 3.0 * q3v)
+    svv = q0vv + u * (q1vv + u * (q2vv + u * q3vv))
     return s, su / hx, sv / hy, suu / (hx * hx), suv / (hx * hy), svv / (hy * hy)

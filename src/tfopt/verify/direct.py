@@ -28,11 +28,11 @@ from contextlib import contextmanager
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
 from scipy.optimize import minimize
 
 from tfopt.physics.eom import EOM_SIMPLIFIED, direction, ground_speed
 from tfopt.physics.fields import terrain, threat_penalty, wind
+from tfopt.physics.jit import kernel
 
 DEFAULT_NODES = 60
 MAX_ITERATIONS = 1000
@@ -67,7 +67,7 @@ class DirectResult:
         return np.column_stack([self.x, self.y])
 
 
-@njit(cache=True)
+@kernel()
 def _evaluate(x, y, psi, t, V, K, eom, fld, out):
     """Dynamics, running cost and their partials at many points.
 

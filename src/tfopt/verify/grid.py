@@ -32,12 +32,12 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
 from tfopt.physics.eom import ground_speed
 from tfopt.physics.fields import cost_rate, terrain, wind
+from tfopt.physics.jit import kernel
 
 DEFAULT_CELLS = 240  # lattice cells along the longer side of the box
 DEFAULT_STENCIL_RADIUS = 4
@@ -87,7 +87,7 @@ def default_box(problem, margin: float = BOX_MARGIN):
             min(problem.y0, ty) - margin * d, max(problem.y0, ty) + margin * d)
 
 
-@njit(cache=True)
+@kernel()
 def _rate(x, y, t, d0, d1, V, K, eom, fld):
     """(1 / s, L / s) at one point of a segment with direction (d0, d1); (-1, -1) if none."""
     fx, fy = terrain(x, y, fld)[1:3]
@@ -98,7 +98,7 @@ def _rate(x, y, t, d0, d1, V, K, eom, fld):
     return 1.0 / s, cost_rate(x, y, t, K, fld) / s
 
 
-@njit(cache=True)
+@kernel()
 def segment(xa, ya, xb, yb, t, V, K, eom, fld):
     """Simpson (time, cost) of the straight segment a -> b; (-1, -1) if impassable.
 
@@ -119,7 +119,7 @@ def segment(xa, ya, xb, yb, t, V, K, eom, fld):
     return ell / 6.0 * (ta + 4.0 * tm + tb), ell / 6.0 * (ca + 4.0 * cm + cb)
 
 
-@njit(cache=True)
+@kernel()
 def _half_lattice(xmin, ymin, h, nx, ny, t, K, fld):
     """(L, f_x, f_y, u, v) at every node of the lattice of spacing h / 2.
 
@@ -143,7 +143,7 @@ def _half_lattice(xmin, ymin, h, nx, ny, t, K, fld):
     return out
 
 
-@njit(cache=True)
+@kernel()
 def _lattice_edges(h, nx, ny, offs, V, eom, tab, cols, data):
     """Costs of the edges from lattice node a = i * ny + j along each stencil offset.
 

@@ -1,0 +1,139 @@
+"""Does the default solver find the global optimum? Random scenarios against a dense reference.
+
+Run from the repository root::
+
+    python -m benchmarks.reliability                 # 40 fixed-target + 40 moving-target cases
+    python -m benchmarks.reliability --cases 20 --seed 7 --kind moving
+
+Each case is a random scenario on the paper's geometry (start (500, 1800) ft, target
+(500, 200) ft or a moving one): one to three hills, up to two threats (static for the
+fixed-target cases, moving for the others), a uniform wind or a vortex, either EOM. It is
+solved by ``tfopt.solve`` with the shipped settings and by the *reference*: the same
+shooting problem searched far more densely (:data:`REFERENCE`: 8x the headings, 3x the
+levels of H0, 5x the Newton starts, one more refinement round). A case *misses* when the
+shipped solver's J exceeds the reference's by more than 0.1 % (the issue's tolerance), or
+fails where the reference succeeds. Speed must never buy a miss: every change to the
+solver's settings is checked here before it lands.
+
+This is a sampled check, not a proof; it prints every miss with its seed so it can be
+replayed. Nothing here is a test (it takes minutes).
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import math
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+if not __package__:
+    sys.path.insert(0, str(ROOT))
+
+TOLERANCE = 1e-3
+# the reference's settings of tfopt.solvers.auto
+REFERENCE = {"HEADING_SAMPLES": 1440, "GRID_HEADINGS": 960, "GRID_HAMILTONIANS": 63,
+             "NEWTON_STARTS": 200, "SCAN_ROUNDS": 6}
+
+
+def random_case(rng: np.random.Generator, moving: bool) -> dict:
+    """A random scenario dict on the paper's geometry."""
+    hills = [{"x": float(rng.uniform(200, 800)), "y": float(rng.uniform(500, 1500)),
+              "height": float(rng.uniform(50, 400)), "width": float(rng.uniform(2e4, 2e5))}
+             for _ in range(int(rng.integers(1, 4)))]
+    threats = []
+    for _ in range(int(rng.integers(0, 3))):
+        th = {"x": float(rng.uniform(200, 800)), "y": float(rng.uniform(300, 1700)),
+              "height": float(rng.uniform(100, 600)), "width": float(rng.uniform(1e4, 6e4))}
+        if moving:
+            th.update(speed=float(rng.uniform(0, 25)), heading_deg=float(rng.uniform(0, 360)))
+        threats.append(th)
+    data = {"name": "random", "units": "ft",
+            "vehicle": {"speed": 100.0,
+                        "eom": str(rng.choice(["tangent", "simplified"]))},
+            "cost": {"K": float(rng.choice([0.003, 0.01, 0.03]))},
+            "start": {"x": 500.0, "y": 1800.0},
+            "target": {"x": 500.0, "y": 200.0},
+            "terrain": {"hills": hills}, "threats": threats}
+    if moving:
+        data["target"] = {"x": float(rng.uniform(300, 900)), "y": float(rng.uniform(100, 600)),
+                          "speed": float(rng.uniform(5, 40)),
+                          "heading_deg": float(rng.uniform(0, 360))}
+    wind = rng.integers(0, 3)
+    if wind == 1:
+        data["wind"] = {"uniform": [float(rng.uniform(-15, 15)), float(rng.uniform(-15, 15))]}
+    elif wind == 2:
+        data["wind"] = {"vortices": [{"x": float(rng.uniform(300, 700)),
+                                      "y": float(rng.uniform(600, 1400)),
+                                      "strength": float(rng.uniform(5, 25)),
+                                      "width": float(rng.uniform(1e5, 6e5)),
+                                      "direction": str(rng.choice(["clockwise",
+                                                                   "counterclockwise"]))}]}
+    return data
+
+
+@contextlib.contextmanager
+def reference_settings():
+    """tfopt.solvers.auto with the dense :data:`REFERENCE` settings, restored afterwards."""
+    from tfopt.solvers import auto
+
+    saved = {k: getattr(auto, k) for k in REFERENCE}
+    for k, v in REFERENCE.items():
+        setattr(auto, k, v)
+    try:
+        yield
+    finally:
+        for k, v in saved.items():
+            setattr(auto, k, v)
+
+
+def run(kind: str, cases: int, seed: int) -> list[dict]:
+    import tfopt
+    from tfopt.scenario import scenario_from_dict
+
+    rows = []
+    for i in range(cases):
+        case_seed = seed * 100_000 + i
+        data = random_case(np.random.default_rng(case_seed), kind == "moving")
+        sc = scenario_from_dict(data, f"random-{kind}-{case_seed}")
+        t = time.perf_counter()
+        shipped = tfopt.solve(sc)
+        elapsed = time.perf_counter() - t
+        with reference_settings():
+            ref = tfopt.solve(sc)
+        j, jr = (shipped.cost if shipped.success else math.inf,
+                 ref.cost if ref.success else math.inf)
+        rel = j / jr - 1.0 if math.isfinite(jr) else math.nan
+        miss = (math.isfinite(jr) and not math.isfinite(j)) or rel > TOLERANCE
+        rows.append({"kind": kind, "seed": case_seed, "J": j, "J_ref": jr, "rel": rel,
+                     "ms": 1e3 * elapsed, "miss": miss})
+        flag = "MISS" if miss else "ok"
+        print(f"{kind:7s} seed {case_seed:8d}: J {j:12.6f}  ref {jr:12.6f}  "
+              f"rel {rel:+.2e}  {1e3 * elapsed:7.1f} ms  {flag}", flush=True)
+    return rows
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--cases", type=int, default=40)
+    ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--kind", choices=["fixed", "moving", "both"], default="both")
+    args = ap.parse_args(argv)
+    kinds = ["fixed", "moving"] if args.kind == "both" else [args.kind]
+    rows = [r for k in kinds for r in run(k, args.cases, args.seed)]
+    for k in kinds:
+        sub = [r for r in rows if r["kind"] == k]
+        misses = [r["seed"] for r in sub if r["miss"]]
+        worst = max((r["rel"] for r in sub if math.isfinite(r["rel"])), default=math.nan)
+        print(f"{k}: {len(sub) - len(misses)}/{len(sub)} within {TOLERANCE:.0e} of the "
+              f"reference (worst {worst:+.1e}); median {np.median([r['ms'] for r in sub]):.1f} "
+              f"ms; misses: {misses or 'none'}")
+    return 1 if any(r["miss"] for r in rows) else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
