@@ -24,6 +24,7 @@ import math
 import numpy as np
 
 from tfopt.integrate import BRANCHES, STATUS_ARRIVED, STATUS_MESSAGES
+from tfopt.physics.jit import kernel
 from tfopt.problem import COARSE_STEP, Evaluation
 from tfopt.solvers import MISS_TOLERANCE, SolverOutcome, converged
 
@@ -37,6 +38,8 @@ NEWTON_STARTS = 40
 LINK_HEADINGS = 8  # roots on adjacent H0 levels this many scan steps apart may be linked
 NEWTON_ITERATIONS = 40
 ROOT_TOLERANCE = 1e-10  # on the dimensionless residual
+# roots at the scan's step are re-solved at the full step: they need be only this exact (rad)
+COARSE_XTOL = 1e-9
 
 
 def _illinois_batch(fun, a, b, fa, fb, xtol=1e-12, maxiter=60):
@@ -88,7 +91,7 @@ def _bracketed_roots(problem, h0, lo, hi, branch):
     def miss(idx, psi):
         return problem.evaluate_batch(h0[idx], psi, COARSE_STEP, branch[idx])[:, 2]
 
-    roots = _illinois_batch(miss, lo, hi, ends[0], ends[1])
+    roots = _illinois_batch(miss, lo, hi, ends[0], ends[1], xtol=COARSE_XTOL)
     good = np.isfinite(roots)
     psi = np.remainder(roots[good] + math.pi, 2 * math.pi) - math.pi
     out = problem.evaluate_batch(h0[good], psi, COARSE_STEP, branch[good])
@@ -97,41 +100,69 @@ def _bracketed_roots(problem, h0, lo, hi, branch):
             if o[0] == STATUS_ARRIVED and abs(o[2]) <= MISS_TOLERANCE * problem.distance]
 
 
-def _dips(psi, m):
-    """Intervals (index of their left end) that may hide a pair of roots of the miss.
+@kernel(inline="always")
+def _sign(v):
+    return (v > 0.0) - (v < 0.0)
 
-    A pair of nearby roots shows in the samples as a local minimum of |m| without a sign
-    change. Such a minimum is suspect if the parabola through it and its neighbours crosses
-    zero, or if it is much deeper than its neighbours; both intervals beside it are flagged.
-    So is an interval over which m changes far more than over a neighbour: a fold of the
-    extremal field, or a jump of the arrival from one pass of the target to another, which
-    can both hide roots; and an interval from an arrival to a non-arrival (a root can sit
-    right at the edge of the headings that arrive).
+
+@kernel(inline="always")
+def _nan_inf(v):
+    """NaN as +inf (a neighbouring change that is unknown does not count)."""
+    return v if math.isfinite(v) else math.inf
+
+
+@kernel()
+def _dips(psi, m):
+    """Intervals that may hide a pair of roots of the miss: a mask over the intervals
+    [psi[i], psi[i + 1]] (the last one wraps round to psi[0] + 2 pi).
+
+    ``m`` has one column per branch; an interval is flagged if any branch flags it. A pair
+    of nearby roots shows in the samples as a local minimum of |m| without a sign change.
+    Such a minimum is suspect if the parabola through it and its neighbours crosses zero, or
+    if it is much deeper than its neighbours; both intervals beside it are flagged. So is an
+    interval over which m changes far more than over a neighbour: a fold of the extremal
+    field, or a jump of the arrival from one pass of the target to another, which can both
+    hide roots; and an interval from an arrival to a non-arrival (a root can sit right at
+    the edge of the headings that arrive).
     """
-    n = psi.size
+    n = psi.shape[0]
+    flag = np.zeros(n, np.bool_)
     if n < 3:
-        return np.zeros(0, int)
-    xl = np.roll(psi, 1)
-    xl[0] -= 2 * math.pi
-    xr = np.roll(psi, -1)
-    xr[-1] += 2 * math.pi
-    ml, mr = np.roll(m, 1), np.roll(m, -1)
-    same = (np.sign(ml) == np.sign(m)) & (np.sign(mr) == np.sign(m)) & np.isfinite(ml + m + mr)
-    low = same & (np.abs(m) < np.abs(ml)) & (np.abs(m) < np.abs(mr))
-    with np.errstate(divide="ignore", invalid="ignore"):
-        # vertex value of the parabola through the three samples (divided differences)
-        d1 = (m - ml) / (psi - xl)
-        d2 = ((mr - m) / (xr - psi) - d1) / (xr - xl)
-        xv = 0.5 * (xl + psi) - d1 / (2 * d2)
-        vertex = ml + d1 * (xv - xl) + d2 * (xv - xl) * (xv - psi)
-        crosses = (d2 != 0) & (np.sign(vertex) != np.sign(m)) & (xl < xv) & (xv < xr)
-    deep = np.abs(m) < 0.25 * np.minimum(np.abs(ml), np.abs(mr))
-    i = np.flatnonzero(low & (crosses | deep))
-    d = np.abs(mr - m)  # change over the interval to the right of each sample
-    steep = (np.isfinite(d) & (d > STEEP_CHANGE)
-             & (d > JUMP_RATIO * np.fmin(np.roll(d, 1), np.roll(d, -1))))
-    edge = np.isfinite(m) != np.isfinite(mr)
-    return np.unique(np.concatenate([(i - 1) % n, i, np.flatnonzero(steep | edge)]))
+        return flag
+    for b in range(m.shape[1]):
+        for i in range(n):
+            il = (i - 1) % n
+            ir = (i + 1) % n
+            xl = psi[il] - (2 * math.pi if i == 0 else 0.0)
+            xr = psi[ir] + (2 * math.pi if i == n - 1 else 0.0)
+            ml, mi, mr, mrr = m[il, b], m[i, b], m[ir, b], m[(i + 2) % n, b]
+            if math.isfinite(mi) != math.isfinite(mr):
+                flag[i] = True  # the edge of the headings that arrive
+            # change over the interval to the right of sample i against its neighbours'
+            d = abs(mr - mi)
+            near = min(_nan_inf(abs(mi - ml)), _nan_inf(abs(mrr - mr)))
+            if math.isfinite(d) and d > STEEP_CHANGE and math.isfinite(near) \
+                    and d > JUMP_RATIO * near:
+                flag[i] = True
+            if not (math.isfinite(ml) and math.isfinite(mi) and math.isfinite(mr)):
+                continue
+            sm = _sign(mi)
+            if not (_sign(ml) == sm and _sign(mr) == sm and abs(mi) < abs(ml)
+                    and abs(mi) < abs(mr)):
+                continue
+            deep = abs(mi) < 0.25 * min(abs(ml), abs(mr))
+            # vertex value of the parabola through the three samples (divided differences)
+            d1 = (mi - ml) / (psi[i] - xl)
+            d2 = ((mr - mi) / (xr - psi[i]) - d1) / (xr - xl)
+            crosses = False
+            if d2 != 0.0:
+                xv = 0.5 * (xl + psi[i]) - d1 / (2 * d2)
+                vertex = ml + d1 * (xv - xl) + d2 * (xv - xl) * (xv - psi[i])
+                crosses = _sign(vertex) != sm and xl < xv < xr
+            if deep or crosses:
+                flag[i] = True
+                flag[il] = True
+    return flag
 
 
 def _scan(problem, hs, n):
@@ -150,7 +181,7 @@ def _scan(problem, hs, n):
     for _ in range(SCAN_ROUNDS):
         new = []
         for k, (psi, m) in enumerate(levels):
-            i = np.unique(np.concatenate([_dips(psi, m[:, b]) for b in range(m.shape[1])]))
+            i = np.flatnonzero(_dips(psi, np.ascontiguousarray(m)))
             right = np.where(i + 1 < psi.size, psi[(i + 1) % psi.size], psi[0] + 2 * math.pi)
             new += [(k, math.remainder(c, 2 * math.pi)) for c in 0.5 * (psi[i] + right)]
         if not new:
@@ -272,34 +303,61 @@ def _newton_batch(problem, starts, h_scale, step=COARSE_STEP, branch=None):
                              int(branch[i])) if alive[i] else None for i in range(n)]
 
 
-# a root re-solved at the full step may move this far (rad) from the scan's root, no further
+# a root re-solved at the full step may move this far (rad) from the scan's root, no further;
+# secant iterations are trusted this far, and only so many are taken
 POLISH_REACH = 0.01
+SECANT_REACH = 1e-3
+SECANT_STEPS = 8
 
 
 def _polish_headings(problem, evs):
     """The scan's roots ``evs`` (H = 0) re-solved at the full step, all at once.
 
-    From each root a secant step (slope from a tiny offset) gives a guess, doubled (up to
-    :data:`POLISH_REACH`) until it brackets the root, which the Illinois method then finds.
-    Returns the evaluations that meet the target; a root with no counterpart nearby is
-    dropped.
+    Secant iterations from each root (the first slope from a tiny offset) converge in a few
+    full-step evaluations. Where they do not (a step beyond :data:`SECANT_REACH`, or no
+    arrival), the first secant step is doubled (up to :data:`POLISH_REACH`) until it
+    brackets the root, which the Illinois method then finds. Returns the evaluations that
+    meet the target; a root with no counterpart nearby is dropped.
     """
     branch = np.array([ev.branch for ev in evs], np.int64)
+    tol = 1e-3 * MISS_TOLERANCE * problem.distance
+    everyone = np.arange(branch.size)
 
-    def miss(psi, idx=None):
-        b = branch if idx is None else branch[idx]
-        return problem.evaluate_batch(0.0, np.asarray(psi, float), 1, b)[:, 2]
+    def rows(psi, idx=everyone):
+        return problem.evaluate_batch(0.0, np.asarray(psi, float), 1, branch[idx])
+
+    def miss(psi, idx=everyone):
+        return rows(psi, idx)[:, 2]
 
     a = np.array([ev.psi0 for ev in evs])
     fa = miss(a)
-    done = np.abs(fa) <= 1e-3 * MISS_TOLERANCE * problem.distance  # already a root here
+    root = np.where(np.abs(fa) <= tol, a, np.nan)  # already a root here
     h = 1e-7
-    slope = (miss(a + h) - fa) / h
+    x0, f0 = a.copy(), fa.copy()
+    x1 = a + h
+    f1 = miss(x1)
+    slope = (f1 - fa) / h
+    act = np.isnan(root) & np.isfinite(fa) & np.isfinite(f1) & (f1 != fa)
+    for _ in range(SECANT_STEPS):
+        i = np.flatnonzero(act)
+        if i.size == 0:
+            break
+        x2 = x1[i] - f1[i] * (x1[i] - x0[i]) / (f1[i] - f0[i])
+        ok = np.isfinite(x2) & (np.abs(x2 - a[i]) <= SECANT_REACH)
+        act[i[~ok]] = False
+        i, x2 = i[ok], x2[ok]
+        f2 = miss(x2, i)
+        good = np.isfinite(f2) & (f2 != f1[i])
+        act[i[~good]] = False
+        x0[i], f0[i], x1[i], f1[i] = x1[i], f1[i], x2, f2
+        conv = np.isfinite(f2) & (np.abs(f2) <= tol)
+        root[i[conv]] = x2[conv]
+        act[i[conv]] = False
+    # the rest: bracket from the first secant step, doubled, then Illinois
     step = -fa / slope
-    alive = np.isfinite(step) & (step != 0.0) & ~done
+    search = np.isnan(root) & np.isfinite(step) & (step != 0.0)
     hi = np.full(a.size, np.nan)
     fb = np.full(a.size, np.nan)
-    search = alive.copy()
     for _ in range(64):
         if not search.any():
             break
@@ -311,13 +369,15 @@ def _polish_headings(problem, evs):
         step[i[~ok]] *= 2.0
         search &= np.abs(step) <= POLISH_REACH
     br = np.flatnonzero(np.isfinite(hi))
-    roots, rb = list(a[done]), list(branch[done])
     if br.size:
-        found = _illinois_batch(lambda idx, x: miss(x, br[idx]), a[br], hi[br], fa[br], fb[br])
-        roots += list(found[np.isfinite(found)])
-        rb += list(branch[br][np.isfinite(found)])
-    out = [problem.evaluate(0.0, math.remainder(r, 2 * math.pi), 1, int(b))
-           for r, b in zip(roots, rb)]
+        root[br] = _illinois_batch(lambda idx, x: miss(x, br[idx]), a[br], hi[br], fa[br],
+                                   fb[br])
+    k = np.flatnonzero(np.isfinite(root))
+    if k.size == 0:
+        return []
+    psi = np.remainder(root[k] + math.pi, 2 * math.pi) - math.pi
+    out = [Evaluation.from_summary(0.0, p, row, b)
+           for p, row, b in zip(psi, rows(psi, k), branch[k])]
     return [ev for ev in out if converged(problem, ev)]
 
 

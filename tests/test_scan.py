@@ -1,0 +1,38 @@
+"""The global scan's refinement rule (tfopt.solvers.auto._dips) on known miss functions."""
+
+import math
+
+import numpy as np
+
+from tfopt.solvers.auto import _dips
+
+
+def _flagged_span(psi, flags):
+    right = np.append(psi[1:], psi[0] + 2 * math.pi)
+    return [(psi[i], right[i]) for i in np.flatnonzero(flags)]
+
+
+def test_a_pair_of_roots_between_samples_is_flagged():
+    psi = np.linspace(-math.pi, math.pi, 64, endpoint=False)
+    roots = (0.300, 0.310)  # both inside one sampling interval: no sign change is seen
+    m = ((psi - roots[0]) * (psi - roots[1]))[:, None]
+    assert np.all(np.sign(m[:, 0]) > 0)
+    spans = _flagged_span(psi, _dips(psi, m))
+    assert any(lo <= roots[0] and roots[1] <= hi for lo, hi in spans)
+
+
+def test_smooth_miss_with_plain_sign_changes_is_not_refined():
+    psi = np.linspace(-math.pi, math.pi, 64, endpoint=False)
+    m = np.sin(psi)[:, None] * 0.01
+    assert not _dips(psi, m).any()
+
+
+def test_edge_of_arrivals_and_a_jump_are_flagged():
+    psi = np.linspace(-math.pi, math.pi, 32, endpoint=False)
+    m = np.full((32, 2), 0.01)
+    m[:, 0] = 0.01 * psi
+    m[10:14, 0] = np.nan  # these headings do not arrive
+    m[20:, 1] = 0.5  # the arrival jumps to another pass between samples 19 and 20
+    flags = _dips(psi, np.ascontiguousarray(m))
+    assert flags[9] and flags[13] and flags[19]
+    assert not flags[25]
