@@ -38,6 +38,7 @@ NEWTON_STARTS = 40
 LINK_HEADINGS = 8  # roots on adjacent H0 levels this many scan steps apart may be linked
 NEWTON_ITERATIONS = 40
 ROOT_TOLERANCE = 1e-10  # on the dimensionless residual
+COARSE_ROOT_TOLERANCE = 1e-7  # ... of roots at the scan's step, which are re-solved
 # roots at the scan's step are re-solved at the full step: they need be only this exact (rad)
 COARSE_XTOL = 1e-9
 
@@ -243,11 +244,12 @@ def hamiltonian_range(problem):
     return lo, hi
 
 
-def _newton_batch(problem, starts, h_scale, step=COARSE_STEP, branch=None):
+def _newton_batch(problem, starts, h_scale, step=COARSE_STEP, branch=None,
+                  tol=ROOT_TOLERANCE):
     """Damped Newton on the two dimensionless residuals, from many starts at once.
 
     Unknowns z = (H0 / h_scale, psi0); forward-difference Jacobians; the step is halved until
-    the residual norm decreases. Every evaluation of all active starts is one batch (so the
+    the residual norm decreases; converged when the residual norm is below ``tol``. Every evaluation of all active starts is one batch (so the
     starts share the cores). Returns an :class:`Evaluation` per start, or None where the
     iteration failed (left the domain of arrivals, singular Jacobian, no descent).
     """
@@ -264,14 +266,14 @@ def _newton_batch(problem, starts, h_scale, step=COARSE_STEP, branch=None):
     alive = np.all(np.isfinite(r), axis=1)
     done = np.zeros(n, bool)
     for _ in range(NEWTON_ITERATIONS):
-        done |= alive & (np.linalg.norm(r, axis=1) < ROOT_TOLERANCE)
+        done |= alive & (np.linalg.norm(r, axis=1) < tol)
         act = np.flatnonzero(alive & ~done)
         if act.size == 0:
             break
         za = z[act]
         dz = 1e-7 * np.maximum(1.0, np.abs(za))
-        rh = res(np.column_stack([za[:, 0] + dz[:, 0], za[:, 1]]), act)
-        rp = res(np.column_stack([za[:, 0], za[:, 1] + dz[:, 1]]), act)
+        both = res(np.concatenate([za + dz * [1, 0], za + dz * [0, 1]]), np.tile(act, 2))
+        rh, rp = both[:act.size], both[act.size:]
         j11, j21 = (rh - r[act]).T / dz[:, 0]
         j12, j22 = (rp - r[act]).T / dz[:, 1]
         det = j11 * j22 - j12 * j21
@@ -299,8 +301,15 @@ def _newton_batch(problem, starts, h_scale, step=COARSE_STEP, branch=None):
             give_up = k[~better][lam[k[~better]] < 1e-4]
             alive[act[give_up]] = False
             pending[give_up] = False
-    return [problem.evaluate(z[i, 0] * h_scale, math.remainder(z[i, 1], 2 * math.pi), step,
-                             int(branch[i])) if alive[i] else None for i in range(n)]
+    ok = np.flatnonzero(alive)
+    found = [None] * n
+    if ok.size:
+        h0 = z[ok, 0] * h_scale
+        psi0 = np.remainder(z[ok, 1] + math.pi, 2 * math.pi) - math.pi
+        summary = problem.evaluate_batch(h0, psi0, step, branch[ok])
+        for i, h, p, row in zip(ok, h0, psi0, summary):
+            found[i] = Evaluation.from_summary(h, p, row, branch[i])
+    return found
 
 
 # a root re-solved at the full step may move this far (rad) from the scan's root, no further;
@@ -436,7 +445,8 @@ def _grid_roots(problem):
     found = []
     if seeds:
         evs = _newton_batch(problem, np.array([(h0, p0) for _, h0, p0, _ in seeds]), h_scale,
-                            branch=np.array([b for *_, b in seeds], np.int64))
+                            branch=np.array([b for *_, b in seeds], np.int64),
+                            tol=COARSE_ROOT_TOLERANCE)
         found = [ev for ev in evs if ev is not None]
     info.update({"hamiltonian_levels": int(hs.size), "hamiltonian_range": [lo, hi],
                  "newton_starts": len(seeds)})
