@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import json
 import math
 import sys
 import time
@@ -91,10 +92,13 @@ def reference_settings():
             setattr(auto, k, v)
 
 
-def run(kind: str, cases: int, seed: int) -> list[dict]:
+def run(kind: str, cases: int, seed: int, cache: dict | None = None) -> list[dict]:
+    """Solve the cases; ``cache`` maps ``"kind-seed"`` to reference costs already known
+    (read and extended: the reference is the slow part)."""
     import tfopt
     from tfopt.scenario import scenario_from_dict
 
+    cache = {} if cache is None else cache
     rows = []
     for i in range(cases):
         case_seed = seed * 100_000 + i
@@ -103,10 +107,12 @@ def run(kind: str, cases: int, seed: int) -> list[dict]:
         t = time.perf_counter()
         shipped = tfopt.solve(sc)
         elapsed = time.perf_counter() - t
-        with reference_settings():
-            ref = tfopt.solve(sc)
-        j, jr = (shipped.cost if shipped.success else math.inf,
-                 ref.cost if ref.success else math.inf)
+        key = f"{kind}-{case_seed}"
+        if key not in cache:
+            with reference_settings():
+                ref = tfopt.solve(sc)
+            cache[key] = ref.cost if ref.success else math.inf
+        j, jr = shipped.cost if shipped.success else math.inf, cache[key]
         rel = j / jr - 1.0 if math.isfinite(jr) else math.nan
         miss = (math.isfinite(jr) and not math.isfinite(j)) or rel > TOLERANCE
         rows.append({"kind": kind, "seed": case_seed, "J": j, "J_ref": jr, "rel": rel,
@@ -122,9 +128,17 @@ def main(argv=None) -> int:
     ap.add_argument("--cases", type=int, default=40)
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--kind", choices=["fixed", "moving", "both"], default="both")
+    ap.add_argument("--reference-cache", type=Path, metavar="JSON",
+                    help="reuse (and extend) the reference costs kept in this file")
     args = ap.parse_args(argv)
     kinds = ["fixed", "moving"] if args.kind == "both" else [args.kind]
-    rows = [r for k in kinds for r in run(k, args.cases, args.seed)]
+    path = args.reference_cache
+    cache = json.loads(path.read_text()) if path and path.exists() else {}
+    try:
+        rows = [r for k in kinds for r in run(k, args.cases, args.seed, cache)]
+    finally:
+        if path:
+            path.write_text(json.dumps(cache, indent=1))
     for k in kinds:
         sub = [r for r in rows if r["kind"] == k]
         misses = [r["seed"] for r in sub if r["miss"]]

@@ -20,6 +20,7 @@ then re-solved at the full step, and the cheapest is the answer.
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 
@@ -37,17 +38,24 @@ GRID_HAMILTONIANS = 21
 NEWTON_STARTS = 40
 LINK_HEADINGS = 8  # roots on adjacent H0 levels this many scan steps apart may be linked
 NEWTON_ITERATIONS = 40
+MIN_DAMPING = 1.0 / 32  # the Newton step is halved at most five times
+MERGE_DISTANCE = 1e-4  # Newton iterates this close (in H0 / h_scale and psi0) are merged
 ROOT_TOLERANCE = 1e-10  # on the dimensionless residual
 COARSE_ROOT_TOLERANCE = 1e-7  # ... of roots at the scan's step, which are re-solved
 # roots at the scan's step are re-solved at the full step: they need be only this exact (rad)
 COARSE_XTOL = 1e-9
+COARSE_MISS = 1e-9  # ... or to this miss, relative to the distance
+# ... in at most this many Illinois iterations: a smooth root takes about ten, a sign change
+# across a jump of the miss (no root) as many as the cap allows
+COARSE_ITERATIONS = 20
 
 
-def _illinois_batch(fun, a, b, fa, fb, xtol=1e-12, maxiter=60):
+def _illinois_batch(fun, a, b, fa, fb, xtol=1e-12, maxiter=60, ftol=0.0):
     """Roots of many bracketed scalar functions at once, by the Illinois method.
 
-    ``fun(idx, x)`` evaluates the functions numbered ``idx`` at ``x`` (arrays). Returns the
-    roots, NaN where a function turned non-finite inside its bracket.
+    ``fun(idx, x)`` evaluates the functions numbered ``idx`` at ``x`` (arrays). An iterate
+    is a root when its bracket is narrower than ``xtol`` (relative) or ``|f| <= ftol``.
+    Returns the roots, NaN where a function turned non-finite inside its bracket.
     """
     a, b, fa, fb = (np.array(v, float) for v in (a, b, fa, fb))
     side = np.zeros(a.size)
@@ -59,7 +67,8 @@ def _illinois_batch(fun, a, b, fa, fb, xtol=1e-12, maxiter=60):
         c = (a[act] * fb[act] - b[act] * fa[act]) / (fb[act] - fa[act])
         fc = fun(act, c)
         bad = ~np.isfinite(fc)
-        fin = (fc == 0.0) | (np.abs(b[act] - a[act]) < xtol * np.maximum(1.0, np.abs(c)))
+        fin = ((np.abs(fc) <= ftol)
+               | (np.abs(b[act] - a[act]) < xtol * np.maximum(1.0, np.abs(c))))
         root[act[fin & ~bad]] = c[fin & ~bad]
         left = (fc < 0) == (fa[act] < 0)
         i = act[left & ~bad]
@@ -76,29 +85,47 @@ def _illinois_batch(fun, a, b, fa, fb, xtol=1e-12, maxiter=60):
     return root
 
 
-def _bracketed_roots(problem, h0, lo, hi, branch):
-    """Refine heading brackets [lo, hi] (at fixed H0 and pass ``branch`` each) at the scan's
-    step.
+class Brackets(NamedTuple):
+    """Heading intervals [lo, hi] over which the signed miss of pass ``branch`` changes sign
+    at level ``level`` of H0, with the misses ``mlo``, ``mhi`` at their ends."""
+
+    level: np.ndarray
+    branch: np.ndarray
+    lo: np.ndarray
+    hi: np.ndarray
+    mlo: np.ndarray
+    mhi: np.ndarray
+
+
+def _bracketed_roots(problem, hs, br):
+    """Refine the :class:`Brackets` ``br`` (at the H0 levels ``hs``) at the scan's step.
 
     Returns the evaluations at the roots that truly meet the target (a sign change across a
     jump of the miss, where a pass appears or vanishes, is not a root).
     """
-    if lo.size == 0:
+    if br.lo.size == 0:
         return []
-    ends = problem.evaluate_batch(np.concatenate([h0, h0]), np.concatenate([lo, hi]),
-                                  COARSE_STEP, np.concatenate([branch, branch]))
-    ends = ends[:, 2].reshape(2, -1)
+    h0 = hs[br.level]
+    last_psi = np.full(br.lo.size, np.nan)
+    last_rows = np.full((br.lo.size, 7), np.nan)
 
     def miss(idx, psi):
-        return problem.evaluate_batch(h0[idx], psi, COARSE_STEP, branch[idx])[:, 2]
+        rows = problem.evaluate_batch(h0[idx], psi, COARSE_STEP, br.branch[idx])
+        last_psi[idx], last_rows[idx] = psi, rows
+        return rows[:, 2]
 
-    roots = _illinois_batch(miss, lo, hi, ends[0], ends[1], xtol=COARSE_XTOL)
-    good = np.isfinite(roots)
+    roots = _illinois_batch(miss, br.lo, br.hi, br.mlo, br.mhi, xtol=COARSE_XTOL,
+                            maxiter=COARSE_ITERATIONS, ftol=COARSE_MISS * problem.distance)
+    # the root is where Illinois evaluated last, but where it stopped on its iteration cap
+    again = np.flatnonzero(np.isfinite(roots) & (roots != last_psi))
+    if again.size:
+        miss(again, roots[again])
+    good = np.flatnonzero(np.isfinite(roots))
     psi = np.remainder(roots[good] + math.pi, 2 * math.pi) - math.pi
-    out = problem.evaluate_batch(h0[good], psi, COARSE_STEP, branch[good])
-    return [Evaluation.from_summary(h, p, o, b)
-            for h, p, b, o in zip(h0[good], psi, branch[good], out)
-            if o[0] == STATUS_ARRIVED and abs(o[2]) <= MISS_TOLERANCE * problem.distance]
+    return [Evaluation.from_summary(h0[i], p, last_rows[i], br.branch[i])
+            for i, p in zip(good, psi)
+            if last_rows[i, 0] == STATUS_ARRIVED
+            and abs(last_rows[i, 2]) <= MISS_TOLERANCE * problem.distance]
 
 
 @kernel(inline="always")
@@ -171,7 +198,7 @@ def _scan(problem, hs, n):
 
     The scan starts uniform (``n`` headings) and is refined where :func:`_dips` suspects
     hidden roots, :data:`SCAN_ROUNDS` times, each time halving the suspect intervals.
-    Returns the brackets ``(level, branch, lo, hi)`` of the miss's roots and scan info.
+    Returns the :class:`Brackets` of the miss's roots and scan info.
     """
     ps = np.linspace(-math.pi, math.pi, n, endpoint=False)
     out = problem.evaluate_batch(np.repeat(hs, n), np.tile(ps, hs.size), step=COARSE_STEP)
@@ -207,20 +234,20 @@ def _scan(problem, hs, n):
                 continue
             j = np.flatnonzero(np.sign(m) != np.sign(np.roll(m, -1)))
             right = np.where(j + 1 < psi.size, psi[(j + 1) % psi.size], psi[0] + 2 * math.pi)
-            br += [(k, b, lo, hi) for lo, hi in zip(psi[j], right)]
-    if br:
-        k, b, lo, hi = (np.array(v) for v in zip(*br))
-    else:
-        k, b, lo, hi = np.zeros(0, int), np.zeros(0, int), np.zeros(0), np.zeros(0)
+            br += list(zip([k] * j.size, [b] * j.size, psi[j], right, m[j],
+                           m[(j + 1) % psi.size]))
+    k, b, lo, hi, mlo, mhi = (np.array(v) for v in zip(*br)) if br else (np.zeros(0),) * 6
     info = {"scan_points": int(sum(len(st) for st in statuses)),
             "scan_status": _status_counts(np.concatenate(statuses))}
-    return k.astype(int), b.astype(np.int64), lo, hi, info
+    brackets = Brackets(k.astype(int), b.astype(np.int64), lo, hi,
+                        mlo * problem.distance, mhi * problem.distance)
+    return brackets, info
 
 
 def _heading_roots(problem):
     """All psi0 that meet a fixed target with H = 0 (one unknown)."""
-    _, b, lo, hi, info = _scan(problem, np.zeros(1), HEADING_SAMPLES)
-    return _bracketed_roots(problem, np.zeros(lo.size), lo, hi, b), info
+    brackets, info = _scan(problem, np.zeros(1), HEADING_SAMPLES)
+    return _bracketed_roots(problem, np.zeros(1), brackets), info
 
 
 def hamiltonian_range(problem):
@@ -246,11 +273,14 @@ def hamiltonian_range(problem):
 
 def _newton_batch(problem, starts, h_scale, step=COARSE_STEP, branch=None,
                   tol=ROOT_TOLERANCE):
-    """Damped Newton on the two dimensionless residuals, from many starts at once.
+    """Damped quasi-Newton on the two dimensionless residuals, from many starts at once.
 
-    Unknowns z = (H0 / h_scale, psi0); forward-difference Jacobians; the step is halved until
-    the residual norm decreases; converged when the residual norm is below ``tol``. Every evaluation of all active starts is one batch (so the
-    starts share the cores). Returns an :class:`Evaluation` per start, or None where the
+    Unknowns z = (H0 / h_scale, psi0). The Jacobian is a forward difference at the start,
+    then kept by Broyden's update (one evaluation per iteration instead of three); the step
+    is halved until the residual norm decreases, and where no step descends the Jacobian is
+    recomputed by differences once before the start is given up. Converged when the
+    residual norm is below ``tol``. Every evaluation of all active starts is one batch (so
+    the starts share the cores). Returns an :class:`Evaluation` per start, or None where the
     iteration failed (left the domain of arrivals, singular Jacobian, no descent).
     """
     z = np.column_stack([starts[:, 0] / h_scale, starts[:, 1]]).astype(float)
@@ -262,45 +292,77 @@ def _newton_batch(problem, starts, h_scale, step=COARSE_STEP, branch=None,
         out = problem.evaluate_batch(zz[:, 0] * h_scale, zz[:, 1], step, branch[idx])
         return np.column_stack([out[:, 2] / problem.distance, out[:, 3] / problem.L0])
 
+    def differences(idx):
+        """Forward-difference Jacobians at z[idx], shape (idx.size, 2, 2)."""
+        za = z[idx]
+        dz = 1e-7 * np.maximum(1.0, np.abs(za))
+        both = res(np.concatenate([za + dz * [1, 0], za + dz * [0, 1]]), np.tile(idx, 2))
+        return np.stack([(both[:idx.size] - r[idx]) / dz[:, :1],
+                         (both[idx.size:] - r[idx]) / dz[:, 1:]], axis=2)
+
     r = res(z)
     alive = np.all(np.isfinite(r), axis=1)
     done = np.zeros(n, bool)
+    jac = np.full((n, 2, 2), np.nan)
+    fresh = np.zeros(n, bool)  # jac[i] is a difference Jacobian at z[i]
+    first = np.flatnonzero(alive)
+    if first.size:
+        jac[first], fresh[first] = differences(first), True
     for _ in range(NEWTON_ITERATIONS):
         done |= alive & (np.linalg.norm(r, axis=1) < tol)
         act = np.flatnonzero(alive & ~done)
         if act.size == 0:
             break
-        za = z[act]
-        dz = 1e-7 * np.maximum(1.0, np.abs(za))
-        both = res(np.concatenate([za + dz * [1, 0], za + dz * [0, 1]]), np.tile(act, 2))
-        rh, rp = both[:act.size], both[act.size:]
-        j11, j21 = (rh - r[act]).T / dz[:, 0]
-        j12, j22 = (rp - r[act]).T / dz[:, 1]
-        det = j11 * j22 - j12 * j21
+        # a start that has joined another (same pass, same point) is that start's root
+        live = np.flatnonzero(alive)
+        gap = np.abs(z[act, None, :] - z[None, live, :]).max(axis=2)
+        same = (gap < MERGE_DISTANCE) & (branch[act, None] == branch[None, live]) \
+            & (live[None, :] < act[:, None])
+        alive[act[same.any(axis=1)]] = False
+        act = act[~same.any(axis=1)]
+        if act.size == 0:
+            break
+        ja = jac[act]
+        det = ja[:, 0, 0] * ja[:, 1, 1] - ja[:, 0, 1] * ja[:, 1, 0]
         ok = np.isfinite(det) & (det != 0.0)
-        alive[act[~ok]] = False
-        act, za, det = act[ok], za[ok], det[ok]
-        j11, j12, j21, j22 = j11[ok], j12[ok], j21[ok], j22[ok]
+        stale = act[~ok & ~fresh[act]]
+        alive[act[~ok & fresh[act]]] = False
+        if stale.size:
+            jac[stale], fresh[stale] = differences(stale), True
+        act, ja, det = act[ok], ja[ok], det[ok]
         ra = r[act]
-        move = -np.column_stack([(j22 * ra[:, 0] - j12 * ra[:, 1]) / det,
-                                 (-j21 * ra[:, 0] + j11 * ra[:, 1]) / det])
+        move = -np.column_stack([(ja[:, 1, 1] * ra[:, 0] - ja[:, 0, 1] * ra[:, 1]) / det,
+                                 (-ja[:, 1, 0] * ra[:, 0] + ja[:, 0, 0] * ra[:, 1]) / det])
         norm = np.linalg.norm(move, axis=1)
         move *= np.minimum(1.0, 0.5 / np.maximum(norm, 1e-300))[:, None]
         lam = np.ones(act.size)
         pending = np.ones(act.size, bool)
+        failed = np.zeros(act.size, bool)
         while pending.any():
             k = np.flatnonzero(pending)
-            trial = za[k] + lam[k, None] * move[k]
+            trial = z[act[k]] + lam[k, None] * move[k]
             rt = res(trial, act[k])
             better = (np.all(np.isfinite(rt), axis=1)
                       & (np.linalg.norm(rt, axis=1) < np.linalg.norm(ra[k], axis=1)))
-            z[act[k[better]]] = trial[better]
-            r[act[k[better]]] = rt[better]
-            pending[k[better]] = False
+            kb, ib = k[better], act[k[better]]
+            # Broyden's (good) update from the accepted step
+            dz = trial[better] - z[ib]
+            dr = rt[better] - r[ib]
+            corr = dr - np.einsum("nij,nj->ni", jac[ib], dz)
+            jac[ib] += corr[:, :, None] * dz[:, None, :] / np.sum(dz * dz, axis=1)[:, None, None]
+            fresh[ib] = False
+            z[ib], r[ib] = trial[better], rt[better]
+            pending[kb] = False
             lam[k[~better]] *= 0.5
-            give_up = k[~better][lam[k[~better]] < 1e-4]
-            alive[act[give_up]] = False
+            give_up = k[~better][lam[k[~better]] < MIN_DAMPING]
+            failed[give_up] = True
             pending[give_up] = False
+        # no descent: a stale Jacobian is recomputed once, a fresh one means giving up
+        bad = act[failed]
+        alive[bad[fresh[bad]]] = False
+        stale = bad[~fresh[bad]]
+        if stale.size:
+            jac[stale], fresh[stale] = differences(stale), True
     ok = np.flatnonzero(alive)
     found = [None] * n
     if ok.size:
@@ -404,6 +466,18 @@ def hamiltonian_grid(problem, n):
     return s * np.sinh(np.linspace(math.asinh(lo / s), math.asinh(hi / s), n)), (lo, hi)
 
 
+def _level_roots(problem, hs):
+    """The roots psi0 of the miss at each level of ``hs``, with their transversality errors:
+    ``{(h0, branch): (psi0s, errors / L0)}``, and the scan's info."""
+    brackets, info = _scan(problem, hs, GRID_HEADINGS)
+    roots = _bracketed_roots(problem, hs, brackets)  # every level's roots, together
+    found = {(h, b): ([], []) for h in hs for b in range(BRANCHES)}
+    for ev in roots:
+        found[ev.h0, ev.branch][0].append(ev.psi0)
+        found[ev.h0, ev.branch][1].append(ev.h_error / problem.L0)
+    return {k: (np.array(p), np.array(e)) for k, (p, e) in found.items()}, info
+
+
 def _grid_roots(problem):
     """All (H0, psi0) roots found by following the miss = 0 curves across levels of H0.
 
@@ -412,34 +486,26 @@ def _grid_roots(problem):
     form curves psi0(H0); along each curve the transversality error changes sign where an
     extremal satisfies both conditions. Roots are linked level to level by the nearest
     heading, every sign change of the error along a link (and the roots with the smallest
-    error) starts a damped Newton iteration on both unknowns.
+    error) starts a damped Newton
+    iteration on both unknowns.
     """
     hs, (lo, hi) = hamiltonian_grid(problem, GRID_HAMILTONIANS)
     h_scale = max(abs(lo), abs(hi), 1e-12)
-    ps = np.linspace(-math.pi, math.pi, GRID_HEADINGS, endpoint=False)
-    dpsi = ps[1] - ps[0]
-    k, bk, blo, bhi, info = _scan(problem, hs, GRID_HEADINGS)
-    roots = _bracketed_roots(problem, hs[k], blo, bhi, bk)  # every level's roots, together
-    kr = np.searchsorted(hs, [ev.h0 for ev in roots])
-    pr = np.array([ev.psi0 for ev in roots])
-    er = np.array([ev.h_error / problem.L0 for ev in roots])
-    brr = np.array([ev.branch for ev in roots])
-    # the roots of each (level, branch): curves psi0(H0) are followed branch by branch
-    levels = {(i, b): (pr[(kr == i) & (brr == b)], er[(kr == i) & (brr == b)])
-              for i in range(hs.size) for b in range(BRANCHES)}
+    reach = LINK_HEADINGS * 2 * math.pi / GRID_HEADINGS
+    levels, info = _level_roots(problem, hs)
     starts = []
     for k, b in [(i, b) for i in range(hs.size - 1) for b in range(BRANCHES)]:
-        (pa, ea), (pb, eb) = levels[k, b], levels[k + 1, b]
+        (pa, ea), (pb, eb) = levels[hs[k], b], levels[hs[k + 1], b]
         for psi, err in zip(pa, ea):
             if pb.size == 0:
                 break
             gap = np.abs(np.angle(np.exp(1j * (pb - psi))))
             n = int(np.argmin(gap))
-            if gap[n] <= LINK_HEADINGS * dpsi and np.sign(err) != np.sign(eb[n]):
+            if gap[n] <= reach and np.sign(err) != np.sign(eb[n]):
                 w = err / (err - eb[n])
                 starts.append((min(abs(err), abs(eb[n])), hs[k] + w * (hs[k + 1] - hs[k]),
                                psi + w * math.remainder(pb[n] - psi, 2 * math.pi), b))
-    flat = [(abs(err), hs[k], psi, b) for (k, b), (pa, ea) in levels.items()
+    flat = [(abs(err), h, psi, b) for (h, b), (pa, ea) in levels.items()
             for psi, err in zip(pa, ea)]
     seeds = sorted(starts)[:NEWTON_STARTS] + sorted(flat)[:NEWTON_STARTS // 4]
     found = []
