@@ -264,9 +264,8 @@ def bench_case(case, n_warm, n_paper, n_peer, log):
     static = problem.hamiltonian_known
     grid_path = None
     if static:
-        t = time.perf_counter()
-        grid_path = grid_search(problem).path
-        seed_s = time.perf_counter() - t
+        seed_times, found = repeat(lambda: grid_search(problem), max(3, n_peer // 3))
+        grid_path, seed_s = found.path, float(np.median(seed_times))
 
     # CasADi + IPOPT at matched accuracy
     init = grid_path if case.casadi_init == "grid" else None
@@ -287,6 +286,13 @@ def bench_case(case, n_warm, n_paper, n_peer, log):
                     f"{cas.nodes} nodes ({'matched' if matched else 'NO match, converged'}); "
                     f"{seeded}; {cas.iterations} iter; setup {cas.setup_s:.2f} s; "
                     f"J/J_tfopt-1 by nodes {mesh}"))
+    if init is not None:
+        # what a user must run to get CasADi's answer: its seed (a global search) and it
+        rows.append(Row(case.label, "CasADi + its grid-search seed", med + 1e3 * seed_s, iqr,
+                        math.nan, cas.cost, cas.success,
+                        f"the CasADi row plus the median {1e3 * seed_s:.0f} ms of the grid "
+                        "search (240 cells) that gives it the right basin; not counted in "
+                        "J_best (same J)", in_best=False))
     if problem.fields.dem is not None and not case.replan:
         # the same with CasADi's own spline through the samples (not tfopt's terrain)
         grid = model.dem_grid(scenario).crop(*model.planning_region(scenario))
@@ -556,6 +562,17 @@ def targets(rows, scale, cli):
         out.append((">= 20x faster than CasADi at matched accuracy (warm medians)",
                     "CasADi / tfopt: " + ", ".join(f"{k} {x:.2f}x" for x, k in ratios),
                     min(ratios)[0] >= 20))
+    seeded = []
+    for c in CASES:
+        a = auto(c.label)
+        both = next((r for r in rows if r.scenario == c.label
+                     and r.method in ("CasADi + its grid-search seed",)), None)
+        if a is not None and both is not None and math.isfinite(both.warm_ms):
+            seeded.append((both.warm_ms / a.warm_ms, c.key))
+    if seeded:
+        out.append(("(for reference) CasADi with the grid-search seed it needs, against tfopt",
+                    "(CasADi + seed) / tfopt: "
+                    + ", ".join(f"{k} {x:.1f}x" for x, k in seeded), min(seeded)[0] >= 20))
     out.append(("`tfopt solve examples/hill.toml` whole process <= 2 s", f"{cli[0] / 1e3:.2f} s",
                 cli[0] <= 2000))
     rels = [(auto(c.label).rel, c.key) for c in CASES if auto(c.label) is not None]
