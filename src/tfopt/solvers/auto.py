@@ -33,6 +33,7 @@ HEADING_SAMPLES = 180
 SCAN_ROUNDS = 5  # refinements of the scans where roots may hide
 JUMP_RATIO = 2.0  # an interval whose change of the miss exceeds a neighbour's this much
 STEEP_CHANGE = 0.05  # ... and this fraction of the start-target distance is refined
+NEAR_ZERO = 0.05  # a sample beside a sign change this much nearer zero than its other side
 GRID_HEADINGS = 120
 GRID_HAMILTONIANS = 21
 NEWTON_STARTS = 40
@@ -150,8 +151,10 @@ def _dips(psi, m):
     if it is much deeper than its neighbours; both intervals beside it are flagged. So is an
     interval over which m changes far more than over a neighbour: a fold of the extremal
     field, or a jump of the arrival from one pass of the target to another, which can both
-    hide roots; and an interval from an arrival to a non-arrival (a root can sit right at
-    the edge of the headings that arrive).
+    hide roots; an interval from an arrival to a non-arrival (a root can sit right at the
+    edge of the headings that arrive); and an interval whose ends have one sign, one of
+    them far nearer zero and beside a sign change (the miss may cross zero and come back,
+    close to a fold, before the sign change that was seen).
     """
     n = psi.shape[0]
     flag = np.zeros(n, np.bool_)
@@ -175,6 +178,12 @@ def _dips(psi, m):
             if not (math.isfinite(ml) and math.isfinite(mi) and math.isfinite(mr)):
                 continue
             sm = _sign(mi)
+            # a sample next to a sign change, far closer to zero than its neighbour on the
+            # other side: the miss may dip across zero and back between the two
+            if _sign(ml) == sm and _sign(mr) != sm and abs(mi) < NEAR_ZERO * abs(ml):
+                flag[il] = True
+            if _sign(mr) == sm and _sign(ml) != sm and abs(mi) < NEAR_ZERO * abs(mr):
+                flag[i] = True
             if not (_sign(ml) == sm and _sign(mr) == sm and abs(mi) < abs(ml)
                     and abs(mi) < abs(mr)):
                 continue
