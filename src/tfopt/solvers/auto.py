@@ -39,7 +39,8 @@ GRID_HAMILTONIANS = 21
 NEWTON_STARTS = 40
 LINK_HEADINGS = 8  # roots on adjacent H0 levels this many scan steps apart may be linked
 NEWTON_ITERATIONS = 40
-MIN_DAMPING = 1.0 / 32  # the Newton step is halved at most five times
+CHEAP_DAMPING = 1.0 / 32  # the Newton step is halved at most five times in the cheap pass
+CAREFUL_DAMPING = 1e-4  # ... and down to this in the careful one
 MERGE_DISTANCE = 1e-4  # Newton iterates this close (in H0 / h_scale and psi0) are merged
 ROOT_TOLERANCE = 1e-10  # on the dimensionless residual
 COARSE_ROOT_TOLERANCE = 1e-7  # ... of roots at the scan's step, which are re-solved
@@ -282,19 +283,42 @@ def hamiltonian_range(problem):
 
 def _newton_batch(problem, starts, h_scale, step=COARSE_STEP, branch=None,
                   tol=ROOT_TOLERANCE):
-    """Damped quasi-Newton on the two dimensionless residuals, from many starts at once.
+    """Damped Newton on the two dimensionless residuals, from many starts at once.
 
-    Unknowns z = (H0 / h_scale, psi0). The Jacobian is a forward difference at the start,
-    then kept by Broyden's update (one evaluation per iteration instead of three); the step
-    is halved until the residual norm decreases, and where no step descends the Jacobian is
-    recomputed by differences once before the start is given up. Converged when the
-    residual norm is below ``tol``. Every evaluation of all active starts is one batch (so
-    the starts share the cores). Returns an :class:`Evaluation` per start, or None where the
-    iteration failed (left the domain of arrivals, singular Jacobian, no descent).
+    Unknowns z = (H0 / h_scale, psi0). A cheap pass first (:func:`_newton_pass` with
+    Broyden updates and few step halvings); the starts it gives up on (not those merged
+    into another) are run again by a careful pass (a difference Jacobian every iteration,
+    many halvings). Each alone lost the optimum of one random moving-target case where the
+    residuals change fast (roots next to a fold of the extremal field). Returns an
+    :class:`Evaluation` per start, or None where both passes failed or it was merged.
+    """
+    branch = np.zeros(len(starts), np.int64) if branch is None else np.asarray(branch, np.int64)
+    found, failed = _newton_pass(problem, starts, h_scale, step, branch, tol, True,
+                                 CHEAP_DAMPING)
+    again = np.flatnonzero(failed)
+    if again.size:
+        more, _ = _newton_pass(problem, starts[again], h_scale, step, branch[again], tol,
+                               False, CAREFUL_DAMPING)
+        for i, ev in zip(again, more):
+            found[i] = ev
+    return found
+
+
+def _newton_pass(problem, starts, h_scale, step, branch, tol, broyden, min_damping):
+    """One batched damped (quasi-)Newton iteration from every start; see
+    :func:`_newton_batch`.
+
+    Forward-difference Jacobians, kept between differences by Broyden's update when
+    ``broyden``; the step is halved (until ``min_damping``) until the residual norm
+    decreases, and where no step descends a stale Jacobian is recomputed once before the
+    start is given up; converged when the residual norm is below ``tol``. An iterate that
+    reaches another start's point (same pass of the target) is merged into it. Every
+    evaluation of all active starts is one batch (so the starts share the cores). Returns
+    ``(evaluations, failed)``: an :class:`Evaluation` per start that is still alive (None
+    where it failed or merged), and a mask of the starts that failed.
     """
     z = np.column_stack([starts[:, 0] / h_scale, starts[:, 1]]).astype(float)
     n = z.shape[0]
-    branch = np.zeros(n, np.int64) if branch is None else np.asarray(branch, np.int64)
     rows = np.arange(n)
 
     def res(zz, idx=rows):
@@ -311,12 +335,10 @@ def _newton_batch(problem, starts, h_scale, step=COARSE_STEP, branch=None,
 
     r = res(z)
     alive = np.all(np.isfinite(r), axis=1)
+    failed = ~alive
     done = np.zeros(n, bool)
     jac = np.full((n, 2, 2), np.nan)
     fresh = np.zeros(n, bool)  # jac[i] is a difference Jacobian at z[i]
-    first = np.flatnonzero(alive)
-    if first.size:
-        jac[first], fresh[first] = differences(first), True
     for _ in range(NEWTON_ITERATIONS):
         done |= alive & (np.linalg.norm(r, axis=1) < tol)
         act = np.flatnonzero(alive & ~done)
@@ -325,19 +347,21 @@ def _newton_batch(problem, starts, h_scale, step=COARSE_STEP, branch=None,
         # a start that has joined another (same pass, same point) is that start's root
         live = np.flatnonzero(alive)
         gap = np.abs(z[act, None, :] - z[None, live, :]).max(axis=2)
-        same = (gap < MERGE_DISTANCE) & (branch[act, None] == branch[None, live]) \
-            & (live[None, :] < act[:, None])
-        alive[act[same.any(axis=1)]] = False
-        act = act[~same.any(axis=1)]
-        if act.size == 0:
-            break
+        same = ((gap < MERGE_DISTANCE) & (branch[act, None] == branch[None, live])
+                & (live[None, :] < act[:, None])).any(axis=1)
+        alive[act[same]] = False
+        act = act[~same]
+        stale = act if not broyden else act[~fresh[act] & np.isnan(jac[act, 0, 0])]
+        if stale.size:
+            jac[stale], fresh[stale] = differences(stale), True
         ja = jac[act]
         det = ja[:, 0, 0] * ja[:, 1, 1] - ja[:, 0, 1] * ja[:, 1, 0]
         ok = np.isfinite(det) & (det != 0.0)
-        stale = act[~ok & ~fresh[act]]
+        retry = act[~ok & ~fresh[act]]
+        failed[act[~ok & fresh[act]]] = True
         alive[act[~ok & fresh[act]]] = False
-        if stale.size:
-            jac[stale], fresh[stale] = differences(stale), True
+        if retry.size:
+            jac[retry], fresh[retry] = differences(retry), True
         act, ja, det = act[ok], ja[ok], det[ok]
         ra = r[act]
         move = -np.column_stack([(ja[:, 1, 1] * ra[:, 0] - ja[:, 0, 1] * ra[:, 1]) / det,
@@ -346,7 +370,7 @@ def _newton_batch(problem, starts, h_scale, step=COARSE_STEP, branch=None,
         move *= np.minimum(1.0, 0.5 / np.maximum(norm, 1e-300))[:, None]
         lam = np.ones(act.size)
         pending = np.ones(act.size, bool)
-        failed = np.zeros(act.size, bool)
+        stuck = np.zeros(act.size, bool)
         while pending.any():
             k = np.flatnonzero(pending)
             trial = z[act[k]] + lam[k, None] * move[k]
@@ -354,20 +378,21 @@ def _newton_batch(problem, starts, h_scale, step=COARSE_STEP, branch=None,
             better = (np.all(np.isfinite(rt), axis=1)
                       & (np.linalg.norm(rt, axis=1) < np.linalg.norm(ra[k], axis=1)))
             kb, ib = k[better], act[k[better]]
-            # Broyden's (good) update from the accepted step
-            dz = trial[better] - z[ib]
-            dr = rt[better] - r[ib]
-            corr = dr - np.einsum("nij,nj->ni", jac[ib], dz)
-            jac[ib] += corr[:, :, None] * dz[:, None, :] / np.sum(dz * dz, axis=1)[:, None, None]
+            if broyden:  # Broyden's (good) update from the accepted step
+                dzb = trial[better] - z[ib]
+                corr = rt[better] - r[ib] - np.einsum("nij,nj->ni", jac[ib], dzb)
+                jac[ib] += (corr[:, :, None] * dzb[:, None, :]
+                            / np.sum(dzb * dzb, axis=1)[:, None, None])
             fresh[ib] = False
             z[ib], r[ib] = trial[better], rt[better]
             pending[kb] = False
             lam[k[~better]] *= 0.5
-            give_up = k[~better][lam[k[~better]] < MIN_DAMPING]
-            failed[give_up] = True
+            give_up = k[~better][lam[k[~better]] < min_damping]
+            stuck[give_up] = True
             pending[give_up] = False
         # no descent: a stale Jacobian is recomputed once, a fresh one means giving up
-        bad = act[failed]
+        bad = act[stuck]
+        failed[bad[fresh[bad]]] = True
         alive[bad[fresh[bad]]] = False
         stale = bad[~fresh[bad]]
         if stale.size:
@@ -380,7 +405,7 @@ def _newton_batch(problem, starts, h_scale, step=COARSE_STEP, branch=None,
         summary = problem.evaluate_batch(h0, psi0, step, branch[ok])
         for i, h, p, row in zip(ok, h0, psi0, summary):
             found[i] = Evaluation.from_summary(h, p, row, branch[i])
-    return found
+    return found, failed
 
 
 # a root re-solved at the full step may move this far (rad) from the scan's root, no further;
