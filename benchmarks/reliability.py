@@ -11,9 +11,12 @@ fixed-target cases, moving for the others), a uniform wind or a vortex, either E
 solved by ``tfopt.solve`` with the shipped settings and by the *reference*: the same
 shooting problem searched far more densely (:data:`REFERENCE`: 8x the headings, 3x the
 levels of H0, 5x the Newton starts, one more refinement round). A case *misses* when the
-shipped solver's J exceeds the reference's by more than 0.1 % (the issue's tolerance), or
-fails where the reference succeeds. Speed must never buy a miss: every change to the
-solver's settings is checked here before it lands.
+shipped solver's J exceeds by more than 0.1 % (the issue's tolerance) the best J known:
+the reference's, or the cost of the cheapest flyable two-leg path
+(``ShootingProblem.cost_bound``: an independent upper bound, which exposes cases where
+shooting itself fails, the reference included); or if it fails where a path is known.
+Speed must never buy a miss: every change to the solver's settings is checked here before
+it lands.
 
 This is a sampled check, not a proof; it prints every miss with its seed so it can be
 replayed. Nothing here is a test (it takes minutes).
@@ -96,6 +99,7 @@ def run(kind: str, cases: int, seed: int, cache: dict | None = None) -> list[dic
     """Solve the cases; ``cache`` maps ``"kind-seed"`` to reference costs already known
     (read and extended: the reference is the slow part)."""
     import tfopt
+    from tfopt.problem import ShootingProblem
     from tfopt.scenario import scenario_from_dict
 
     cache = {} if cache is None else cache
@@ -113,13 +117,17 @@ def run(kind: str, cases: int, seed: int, cache: dict | None = None) -> list[dic
                 ref = tfopt.solve(sc)
             cache[key] = ref.cost if ref.success else math.inf
         j, jr = shipped.cost if shipped.success else math.inf, cache[key]
-        rel = j / jr - 1.0 if math.isfinite(jr) else math.nan
-        miss = (math.isfinite(jr) and not math.isfinite(j)) or rel > TOLERANCE
-        rows.append({"kind": kind, "seed": case_seed, "J": j, "J_ref": jr, "rel": rel,
-                     "ms": 1e3 * elapsed, "miss": miss})
-        flag = "MISS" if miss else "ok"
-        print(f"{kind:7s} seed {case_seed:8d}: J {j:12.6f}  ref {jr:12.6f}  "
-              f"rel {rel:+.2e}  {1e3 * elapsed:7.1f} ms  {flag}", flush=True)
+        bound = ShootingProblem.from_scenario(sc).cost_bound
+        best = min(jr, bound)  # what is known to be flyable
+        rel = j / best - 1.0 if math.isfinite(best) else math.nan
+        miss = (math.isfinite(best) and not math.isfinite(j)) or rel > TOLERANCE
+        rows.append({"kind": kind, "seed": case_seed, "J": j, "J_ref": jr, "bound": bound,
+                     "rel": rel, "ms": 1e3 * elapsed, "miss": miss,
+                     "both": miss and bound < jr * (1 - TOLERANCE)})
+        flag = ("MISS (the reference too: a two-leg path is cheaper)" if rows[-1]["both"]
+                else "MISS" if miss else "ok")
+        print(f"{kind:7s} seed {case_seed:8d}: J {j:12.6f}  ref {jr:12.6f}  two-leg "
+              f"{bound:12.6f}  rel {rel:+.2e}  {1e3 * elapsed:7.1f} ms  {flag}", flush=True)
     return rows
 
 
@@ -143,9 +151,11 @@ def main(argv=None) -> int:
         sub = [r for r in rows if r["kind"] == k]
         misses = [r["seed"] for r in sub if r["miss"]]
         worst = max((r["rel"] for r in sub if math.isfinite(r["rel"])), default=math.nan)
-        print(f"{k}: {len(sub) - len(misses)}/{len(sub)} within {TOLERANCE:.0e} of the "
-              f"reference (worst {worst:+.1e}); median {np.median([r['ms'] for r in sub]):.1f} "
-              f"ms; misses: {misses or 'none'}")
+        both = [r["seed"] for r in sub if r["both"]]
+        print(f"{k}: {len(sub) - len(misses)}/{len(sub)} within {TOLERANCE:.0e} of the best "
+              f"known J (worst {worst:+.1e}); median {np.median([r['ms'] for r in sub]):.1f} "
+              f"ms; misses: {misses or 'none'}; of them the reference missed too (a two-leg "
+              f"path is cheaper): {both or 'none'}")
     return 1 if any(r["miss"] for r in rows) else 0
 
 

@@ -287,6 +287,61 @@ def straight_path(x0, y0, t0, seg0, seg1, n, V, K, eom, fld):
     return t, cost
 
 
+@kernel()
+def _intercept_leg(x0, y0, t0, target, box, n, V, K, eom, fld):
+    """Fly a straight ground track from (x0, y0) at t0 to where it meets the target.
+
+    The meeting time T solves T = (time of the straight leg to the target's position at
+    t0 + T), found by fixed-point iteration (a contraction while the target is slower than
+    the ground speed). Returns ``(time, cost)``, or (-1, -1) if there is no such leg
+    (no positive ground speed, no convergence, or the meeting point outside ``box``).
+    """
+    T = 0.0
+    for _ in range(60):
+        px = target[0] + target[2] * (t0 + T)
+        py = target[1] + target[3] * (t0 + T)
+        if not (box[0] <= px <= box[1] and box[2] <= py <= box[3]):
+            return -1.0, -1.0
+        if px == x0 and py == y0:
+            return T, 0.0
+        time, cost = straight_path(x0, y0, t0, px - x0, py - y0, n, V, K, eom, fld)
+        if time < 0.0:
+            return -1.0, -1.0
+        if abs(time - T) <= 1e-10 * max(1.0, time):
+            return time, cost
+        T = time
+    return -1.0, -1.0
+
+
+@kernel()
+def two_leg_bound(x0, y0, t0, waypoints, target, box, n, V, K, eom, fld):
+    """The cheapest flyable path of two straight ground legs: to a waypoint (rows [x, y] of
+    ``waypoints``, inside ``box``), then to where it meets the target.
+
+    Each leg is flown at airspeed V with the heading that holds the track in the wind (the
+    midpoint rule over ``n`` pieces, as :func:`straight_path`), so the cost is that of an
+    admissible path: an upper bound of the optimal J. Returns ``(cost, waypoint index,
+    arrival time)``, (inf, -1, nan) if no such path exists.
+    """
+    best = np.inf
+    which = -1
+    arrival = np.nan
+    for k in range(waypoints.shape[0]):
+        wx = waypoints[k, 0]
+        wy = waypoints[k, 1]
+        if wx == x0 and wy == y0:
+            continue
+        t1, c1 = straight_path(x0, y0, t0, wx - x0, wy - y0, n, V, K, eom, fld)
+        if t1 < 0.0:
+            continue
+        t2, c2 = _intercept_leg(wx, wy, t0 + t1, target, box, n, V, K, eom, fld)
+        if t2 < 0.0:
+            continue
+        if c1 + c2 < best:
+            best, which, arrival = c1 + c2, k, t0 + t1 + t2
+    return best, which, arrival
+
+
 _POOL = None
 BATCH_THREADS = min(os.cpu_count() or 1, 8)
 

@@ -20,14 +20,26 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from tfopt import model
-from tfopt.integrate import BRANCHES, STATUS_ARRIVED, shoot, shoot_batch, straight_path
+from tfopt.integrate import (
+    BRANCHES,
+    STATUS_ARRIVED,
+    shoot,
+    shoot_batch,
+    straight_path,
+    two_leg_bound,
+)
 from tfopt.physics.fields import FieldArrays, cost_rate
 
 # integration resolution: steps over the direct path, and steps per feature crossing
 STEPS_PER_PATH = 400
 STEPS_PER_FEATURE = 10
-# extremals are followed up to this multiple of the time bound J_direct / L_min
+# extremals are followed up to this multiple of the direct path's cost (and the time that
+# cost allows, J / L_min)
 TIME_MARGIN = 1.25
+# waypoints of the two-leg paths that bound the optimal cost from above: fractions of the
+# line to the intercept point along it, and of its length across it
+BOUND_ALONG = np.array([0.25, 0.5, 0.75])
+BOUND_ACROSS = np.array([-1.0, -0.75, -0.5, -0.3, -0.15, 0.0, 0.15, 0.3, 0.5, 0.75, 1.0])
 # global scans and their refinement integrate with a step COARSE_STEP times the full one;
 # every root is then re-solved at the full step. RK4's error grows as the step's fourth
 # power: ample for finding roots (not for ranking them, hence the re-solve).
@@ -83,6 +95,10 @@ class ShootingProblem:
         self.hamiltonian_known = (self.target[2] == 0.0 and self.target[3] == 0.0
                                   and not np.any(self.fields.threats[:, 4:6]))
         self.direct_time, self.direct_cost = self._direct_path()
+        # an upper bound of the optimal J: the cheapest of some flyable two-leg paths; an
+        # extremal costing more is not the optimum, whatever the scan says (the bound is not
+        # used to cut extremals short: that loses roots whose neighbours are costly)
+        self.cost_bound, self.bound_path = self._two_leg_bound()
         L_min = 1.0 - self.K + self.K * self.terrain_floor
         self.j_max = TIME_MARGIN * self.direct_cost
         self.t_max = self.t0 + self.j_max / L_min
@@ -123,6 +139,28 @@ class ShootingProblem:
         if time < 0:
             return T, TIME_MARGIN * 4.0 * T  # no admissible direct path: a loose bound
         return (T if np.any(vt) else time), cost
+
+    def _two_leg_bound(self, n=64):
+        """The cheapest path start -> waypoint -> target among waypoints spread along and
+        across the line to the (still-air) intercept point, inside the terrain's domain
+        (:func:`tfopt.integrate.two_leg_bound`): ``(cost, path)`` with the path as its three
+        corner points (an initial guess for :func:`tfopt.verify.direct_transcription`), or
+        ``(inf, None)`` if none is flyable."""
+        rel = self.target_position(self.t0) - (self.x0, self.y0)
+        seg = rel + self.target[2:] * model.intercept_time(rel, self.target[2:], self.V)
+        across = np.array([-seg[1], seg[0]])
+        u, v = np.meshgrid(BOUND_ALONG, BOUND_ACROSS)
+        pts = ((self.x0, self.y0) + u.reshape(-1, 1) * seg + v.reshape(-1, 1) * across)
+        b = self.box
+        inside = ((b[0] <= pts[:, 0]) & (pts[:, 0] <= b[1]) & (b[2] <= pts[:, 1])
+                  & (pts[:, 1] <= b[3]))
+        pts = np.ascontiguousarray(pts[inside])
+        cost, k, arrival = two_leg_bound(self.x0, self.y0, self.t0, pts, self.target, self.box,
+                                         n, self.V, self.K, self.eom, self.fields)
+        if k < 0:
+            return math.inf, None
+        return float(cost), np.array([(self.x0, self.y0), pts[k],
+                                      self.target_position(arrival)])
 
     # -- integration ----------------------------------------------------------------------
     def _args(self, step=1):

@@ -43,6 +43,7 @@ CHEAP_DAMPING = 1.0 / 32  # the Newton step is halved at most five times in the 
 CAREFUL_DAMPING = 1e-4  # ... and down to this in the careful one
 MERGE_DISTANCE = 1e-4  # Newton iterates this close (in H0 / h_scale and psi0) are merged
 ROOT_TOLERANCE = 1e-10  # on the dimensionless residual
+BOUND_SLACK = 1e-6  # the answer is flagged when it costs this much more than the two-leg bound
 COARSE_ROOT_TOLERANCE = 1e-7  # ... of roots at the scan's step, which are re-solved
 # roots at the scan's step are re-solved at the full step: they need be only this exact (rad)
 COARSE_XTOL = 1e-9
@@ -593,5 +594,13 @@ def solve_auto(problem, rng=None, options=None):
     if not full:
         return SolverOutcome(False, "the extremals found by the scan did not converge at the "
                              "full integration step", None, scan, info)
-    return SolverOutcome(True, f"cheapest of {len(full)} extremals meeting the target",
-                         full[0], full, info)
+    message = f"cheapest of {len(full)} extremals meeting the target"
+    info["two_leg_bound"] = problem.cost_bound
+    if full[0].cost > problem.cost_bound * (1.0 + BOUND_SLACK):
+        # a flyable path is cheaper: the optimum's extremal was not found (the scan missed
+        # it, or it is too sensitive to its initial conditions to be shot)
+        message += (f"; WARNING: a two-leg path costs {problem.cost_bound:.6g}, less than "
+                    "this extremal, which is therefore not the global optimum (a direct "
+                    "transcription from that path, tfopt.verify.direct_transcription(problem, "
+                    "problem.bound_path), can find a better one)")
+    return SolverOutcome(True, message, full[0], full, info)
