@@ -47,3 +47,54 @@ def test_answer_costlier_than_a_flyable_path_is_flagged():
     flagged = solve_auto(p)
     assert flagged.best.cost == pytest.approx(honest.best.cost)
     assert "WARNING" in flagged.message and "not the global optimum" in flagged.message
+
+
+# a random moving-target case (benchmarks/reliability.py, seed 300028) whose optimum waits
+# for the target to leave a threat: its extremal is too sensitive to shoot, and the scan's
+# cheapest extremal costs 62.38 while a two-leg path costs 46.13
+SENSITIVE = {
+    "units": "ft", "vehicle": {"speed": 100.0, "eom": "simplified"}, "cost": {"K": 0.03},
+    "start": {"x": 500.0, "y": 1800.0},
+    "target": {"x": 478.1687472741855, "y": 464.7258918958965, "speed": 10.270529490497543,
+               "heading_deg": 245.76851550023304},
+    "terrain": {"hills": [{"x": 680.434858226957, "y": 1337.9131659114375,
+                           "height": 216.7328250004534, "width": 175674.4194877839}]},
+    "threats": [{"x": 207.01823044407342, "y": 514.4692136961482, "height": 587.5648633916182,
+                 "width": 19556.291432621605, "speed": 14.368378608011318,
+                 "heading_deg": 290.42253513974293},
+                {"x": 469.7416528629963, "y": 491.18011157714136, "height": 419.80370158923796,
+                 "width": 19871.113083752272, "speed": 6.6537138240089,
+                 "heading_deg": 319.2447034498779}],
+    "wind": {"vortices": [{"x": 442.4005573263197, "y": 1050.963211028568,
+                           "strength": 21.057092569899424, "width": 258859.45863078604,
+                           "direction": "counterclockwise"}]},
+}
+
+
+def test_direct_fallback_beats_the_missed_extremal_and_is_honest():
+    from .test_solutions import check_honest
+
+    sc = tfopt.scenario_from_dict(SENSITIVE)
+    p = ShootingProblem.from_scenario(sc)
+    scan = solve_auto(p)
+    assert scan.best.cost > 1.2 * p.cost_bound  # the premise: shooting misses this one
+    r = tfopt.solve(sc)
+    assert r.success and "direct transcription" in r.message
+    assert r.cost < p.cost_bound
+    check_honest(r)  # flown through the EOM, meets the target, J is the path's integral
+    # an independent, finer transcription from the same start agrees with the flown path
+    from tfopt.verify import direct_transcription
+
+    fine = direct_transcription(p, p.bound_path, nodes=60)
+    assert fine.success
+    assert r.cost == pytest.approx(fine.cost, rel=1e-3)
+
+
+def test_direct_plan_cut_at_a_popup_time():
+    from tfopt.api import _fly_until
+
+    rows = np.column_stack([np.linspace(0, 10, 11), np.arange(11.0), np.zeros(11),
+                            np.zeros(11), np.linspace(3.0, 3.4, 11), np.linspace(0, 5, 11)])
+    part = _fly_until(None, None, rows, True, 4.5)
+    np.testing.assert_array_equal(part[:5], rows[:5])
+    np.testing.assert_allclose(part[-1], [4.5, 4.5, 0.0, 0.0, 3.18, 2.25])

@@ -19,7 +19,7 @@ from concurrent.futures import ThreadPoolExecutor
 import numpy as np
 
 from tfopt.optimality import reduced_rhs, reduced_rhs_inline, terminal_hamiltonian
-from tfopt.physics.eom import ground_speed
+from tfopt.physics.eom import direction, ground_speed
 from tfopt.physics.fields import cost_rate, terrain, wind
 from tfopt.physics.jit import kernel
 
@@ -340,6 +340,67 @@ def two_leg_bound(x0, y0, t0, waypoints, target, box, n, V, K, eom, fld):
         if c1 + c2 < best:
             best, which, arrival = c1 + c2, k, t0 + t1 + t2
     return best, which, arrival
+
+
+@kernel()
+def _heading_at(t, tk, psik):
+    """psi(t) linear between the samples (tk, psik), held beyond them."""
+    n = tk.shape[0]
+    if t <= tk[0]:
+        return psik[0]
+    if t >= tk[n - 1]:
+        return psik[n - 1]
+    lo, hi = 0, n - 1
+    while hi - lo > 1:
+        mid = (lo + hi) >> 1
+        if t < tk[mid]:
+            hi = mid
+        else:
+            lo = mid
+    w = (t - tk[lo]) / (tk[hi] - tk[lo])
+    return psik[lo] + w * (psik[hi] - psik[lo])
+
+
+@kernel()
+def _flight_rate(t, x, y, tk, psik, V, K, eom, fld):
+    psi = _heading_at(t, tk, psik)
+    fx, fy = terrain(x, y, fld)[1:3]
+    u, v = wind(x, y, fld)[:2]
+    a1, a2 = direction(eom, math.cos(psi), math.sin(psi), fx, fy)[:2]
+    return V * a1 + u, V * a2 + v, cost_rate(x, y, t, K, fld)
+
+
+@kernel()
+def fly_headings(tk, psik, x0, y0, tf, dt, V, K, eom, fld, out):
+    """Fly the heading schedule psi(t) (linear between the samples ``(tk, psik)``) from
+    (x0, y0) at tk[0] to tf, by RK4 with steps of at most ``dt``.
+
+    Rows ``[t, x, y, psi, J]`` are written to ``out``; returns how many. The path of a
+    direct transcription, flown through the same equations of motion as the extremals.
+    """
+    n = max(1, int(math.ceil((tf - tk[0]) / dt)))
+    n = min(n, out.shape[0] - 1)
+    h = (tf - tk[0]) / n
+    t, x, y, J = tk[0], x0, y0, 0.0
+    for i in range(n + 1):
+        out[i, 0] = t
+        out[i, 1] = x
+        out[i, 2] = y
+        out[i, 3] = _heading_at(t, tk, psik)
+        out[i, 4] = J
+        if i == n:
+            break
+        k1 = _flight_rate(t, x, y, tk, psik, V, K, eom, fld)
+        k2 = _flight_rate(t + 0.5 * h, x + 0.5 * h * k1[0], y + 0.5 * h * k1[1], tk, psik,
+                          V, K, eom, fld)
+        k3 = _flight_rate(t + 0.5 * h, x + 0.5 * h * k2[0], y + 0.5 * h * k2[1], tk, psik,
+                          V, K, eom, fld)
+        k4 = _flight_rate(t + h, x + h * k3[0], y + h * k3[1], tk, psik, V, K, eom, fld)
+        x += h / 6.0 * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0])
+        y += h / 6.0 * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1])
+        J += h / 6.0 * (k1[2] + 2.0 * k2[2] + 2.0 * k3[2] + k4[2])
+        t = tk[0] + (i + 1) * h
+    return n + 1
 
 
 _POOL = None

@@ -199,6 +199,15 @@ def penalties(x, y, t, fld):
 
 
 @kernel()
+def penalty_rates(x, y, t, fld):
+    """The threat penalty's time derivative p_t at many points and times (1-D arrays)."""
+    out = np.empty(x.shape[0])
+    for i in range(x.shape[0]):
+        out[i] = threat_penalty(x[i], y[i], t[i], fld)[3]
+    return out
+
+
+@kernel()
 def winds(x, y, fld):
     """Wind (u, v) at many points (1-D arrays); shape (n, 2)."""
     out = np.empty((x.shape[0], 2))
