@@ -98,3 +98,12 @@ def test_direct_plan_cut_at_a_popup_time():
     part = _fly_until(None, None, rows, True, 4.5)
     np.testing.assert_array_equal(part[:5], rows[:5])
     np.testing.assert_allclose(part[-1], [4.5, 4.5, 0.0, 0.0, 3.18, 2.25])
+
+
+def test_paper_method_keeps_its_own_answer():
+    # the paper's GA falls into the straight-line trap over the hill; the two-leg fallback
+    # belongs to "auto" only, so "paper" still reproduces the paper's method
+    p = ShootingProblem.from_scenario(scenario())
+    r = tfopt.solve(scenario(), method="paper", seed=0)
+    assert r.cost > p.cost_bound  # a two-leg path is cheaper ...
+    assert "direct transcription" not in r.message  # ... and still no fallback

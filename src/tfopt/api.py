@@ -35,9 +35,10 @@ def _trajectory_dict(scenario, fields, rows):
     return out
 
 
-def _plan(scenario, method, rng, t0, position):
+def _plan(scenario, method, rng, t0, position, fallback):
     """Solve one planning problem; returns the problem, the outcome, the recorded path and
-    whether that path is the direct transcription's (see :func:`_direct_plan`)."""
+    whether that path is the direct transcription's (see :func:`_direct_plan`, tried when
+    ``fallback``)."""
     problem = ShootingProblem.from_scenario(scenario, t0=t0, position=position)
     outcome = method(problem, rng=rng, options=scenario.solver)
     rows = None
@@ -49,7 +50,8 @@ def _plan(scenario, method, rng, t0, position):
             outcome.message += f"; the recorded extremal {STATUS_MESSAGES[status]}"
             rows = None
     cost = rows[-1, 5] if rows is not None else math.inf
-    if problem.bound_path is None or cost <= problem.cost_bound * (1.0 + BOUND_SLACK):
+    if (not fallback or problem.bound_path is None
+            or cost <= problem.cost_bound * (1.0 + BOUND_SLACK)):
         return problem, outcome, rows, False
     direct, d = _direct_plan(problem)
     if direct is None or direct[-1, 5] >= cost:
@@ -158,6 +160,13 @@ def solve(scenario, method: str = "auto", seed: int = 0) -> Result:
 
     Pop-up threats (``appears_at > 0``) are unknown until they appear: the vehicle flies its
     current plan and re-plans from where it is at each appearance time.
+
+    With ``"auto"``, a plan is checked against the cheapest of a set of flyable two-leg
+    paths (:attr:`ShootingProblem.cost_bound`). If that path is cheaper than every extremal
+    found (the optimum's extremal was missed, or is too sensitive to its initial conditions
+    to shoot), the plan is a direct transcription started from it, flown through the
+    equations of motion; its message says so. ``"paper"`` is the paper's method as it was,
+    without this fallback.
     """
     solver = get_method(method)
     rng = np.random.default_rng(seed)
@@ -167,7 +176,8 @@ def solve(scenario, method: str = "auto", seed: int = 0) -> Result:
     t0, position = 0.0, (scenario.start.x, scenario.start.y)
     plans, flown, infos = [], [], []
     while True:
-        problem, outcome, rows, direct = _plan(scenario, solver, rng, t0, position)
+        problem, outcome, rows, direct = _plan(scenario, solver, rng, t0, position,
+                                               fallback=method == "auto")
         evaluations += problem.evaluations
         infos.append(outcome.info)
         known = [i for i, th in enumerate(scenario.threats) if th.appears_at <= t0]
