@@ -10,7 +10,7 @@ import numpy as np
 from tfopt import model
 from tfopt.integrate import STATUS_MESSAGES, arrival, fly_headings
 from tfopt.optimality import terminal_hamiltonian
-from tfopt.physics.fields import heights, penalty_rates
+from tfopt.physics.fields import heights, penalties
 from tfopt.problem import ShootingProblem
 from tfopt.result import TRAJECTORY_KEYS, Plan, Result
 from tfopt.solvers import get_method
@@ -118,9 +118,8 @@ def _direct_plan(problem):
     tf, xf, yf, psif = out[-1, 0], out[-1, 1], out[-1, 2], out[-1, 3]
     h_end = terminal_hamiltonian(xf, yf, tf, psif, problem.target[2], problem.target[3],
                                  problem.V, problem.K, problem.eom, problem.fields)
-    gt = problem.K * penalty_rates(np.ascontiguousarray(out[:, 1]),
-                                   np.ascontiguousarray(out[:, 2]),
-                                   np.ascontiguousarray(out[:, 0]), problem.fields)
+    gt = problem.K * penalties(np.ascontiguousarray(out[:, 1]), np.ascontiguousarray(out[:, 2]),
+                               np.ascontiguousarray(out[:, 0]), problem.fields, 3)
     # H(t) = H(tf) - int_t^tf K g_t dt (trapezoid rule)
     steps = 0.5 * (gt[1:] + gt[:-1]) * np.diff(out[:, 0])
     tail = np.concatenate([np.cumsum(steps[::-1])[::-1], [0.0]])

@@ -190,20 +190,12 @@ def heights(x, y, fld):
 
 
 @kernel()
-def penalties(x, y, t, fld):
-    """Threat penalty at many points and times (1-D arrays)."""
+def penalties(x, y, t, fld, part=0):
+    """Threat penalty at many points and times (1-D arrays): with ``part`` 0 the penalty p,
+    1 and 2 its x and y partials, 3 its time derivative p_t (see :func:`threat_penalty`)."""
     out = np.empty(x.shape[0])
     for i in range(x.shape[0]):
-        out[i] = threat_penalty(x[i], y[i], t[i], fld)[0]
-    return out
-
-
-@kernel()
-def penalty_rates(x, y, t, fld):
-    """The threat penalty's time derivative p_t at many points and times (1-D arrays)."""
-    out = np.empty(x.shape[0])
-    for i in range(x.shape[0]):
-        out[i] = threat_penalty(x[i], y[i], t[i], fld)[3]
+        out[i] = threat_penalty(x[i], y[i], t[i], fld)[part]
     return out
 
 
