@@ -196,7 +196,8 @@ def solve(scenario, method: str = "auto", seed: int = 0) -> Result:
         plans.append(Plan(success=outcome.success, message=outcome.message,
                           cost=float(rows[-1, 5]), final_time=float(rows[-1, 0]),
                           miss_distance=abs(miss), initial_hamiltonian=float(rows[0, 3]),
-                          initial_heading_deg=math.degrees(rows[0, 4]), trajectory=traj,
+                          initial_heading_deg=math.degrees(math.remainder(rows[0, 4], 2 * math.pi)),
+                          trajectory=traj,
                           time_made=t0, known_threats=known))
         next_popups = [tp for tp in popups if t0 < tp < rows[-1, 0]]
         if not next_popups or not outcome.success:
