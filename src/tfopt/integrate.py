@@ -288,28 +288,44 @@ def straight_path(x0, y0, t0, seg0, seg1, n, V, K, eom, fld):
 
 
 @kernel()
+def _leg_to(x0, y0, t0, T, target, box, n, V, K, eom, fld):
+    """The straight leg from (x0, y0) at t0 to the target's position at t0 + T:
+    ``(time, cost)``, (-1, -1) if it cannot be flown or ends outside ``box``."""
+    px = target[0] + target[2] * (t0 + T)
+    py = target[1] + target[3] * (t0 + T)
+    if not (box[0] <= px <= box[1] and box[2] <= py <= box[3]):
+        return -1.0, -1.0
+    if px == x0 and py == y0:
+        return 0.0, 0.0
+    return straight_path(x0, y0, t0, px - x0, py - y0, n, V, K, eom, fld)
+
+
+@kernel()
 def _intercept_leg(x0, y0, t0, target, box, n, V, K, eom, fld):
     """Fly a straight ground track from (x0, y0) at t0 to where it meets the target.
 
-    The meeting time T solves T = (time of the straight leg to the target's position at
-    t0 + T), found by fixed-point iteration (a contraction while the target is slower than
-    the ground speed). Returns ``(time, cost)``, or (-1, -1) if there is no such leg
-    (no positive ground speed, no convergence, or the meeting point outside ``box``).
+    The meeting time T solves g(T) = (time of the straight leg to the target's position at
+    t0 + T) - T = 0, found by the secant method from T = 0 (a fixed target needs one
+    step). Returns ``(time, cost)``, or (-1, -1) if there is no such leg (no positive ground
+    speed, no convergence, or the meeting point outside ``box``).
     """
-    T = 0.0
-    for _ in range(60):
-        px = target[0] + target[2] * (t0 + T)
-        py = target[1] + target[3] * (t0 + T)
-        if not (box[0] <= px <= box[1] and box[2] <= py <= box[3]):
+    ta, _ = _leg_to(x0, y0, t0, 0.0, target, box, n, V, K, eom, fld)
+    if ta < 0.0:
+        return -1.0, -1.0
+    Ta, ga = 0.0, ta
+    Tb = ta
+    for _ in range(30):
+        tb, cb = _leg_to(x0, y0, t0, Tb, target, box, n, V, K, eom, fld)
+        if tb < 0.0:
             return -1.0, -1.0
-        if px == x0 and py == y0:
-            return T, 0.0
-        time, cost = straight_path(x0, y0, t0, px - x0, py - y0, n, V, K, eom, fld)
-        if time < 0.0:
+        gb = tb - Tb
+        if abs(gb) <= 1e-10 * max(1.0, tb):
+            return tb, cb
+        if gb == ga:
             return -1.0, -1.0
-        if abs(time - T) <= 1e-10 * max(1.0, time):
-            return time, cost
-        T = time
+        Ta, ga, Tb = Tb, gb, Tb - gb * (Tb - Ta) / (gb - ga)
+        if not Tb >= 0.0:
+            return -1.0, -1.0
     return -1.0, -1.0
 
 

@@ -140,7 +140,7 @@ class ShootingProblem:
             return T, TIME_MARGIN * 4.0 * T  # no admissible direct path: a loose bound
         return (T if np.any(vt) else time), cost
 
-    def _two_leg_bound(self, n=64):
+    def _two_leg_bound(self, n=32):
         """The cheapest path start -> waypoint -> target among waypoints spread along and
         across the line to the (still-air) intercept point, inside the terrain's domain
         (:func:`tfopt.integrate.two_leg_bound`): ``(cost, path)`` with the path as its three

@@ -43,7 +43,9 @@ CHEAP_DAMPING = 1.0 / 32  # the Newton step is halved at most five times in the 
 CAREFUL_DAMPING = 1e-4  # ... and down to this in the careful one
 MERGE_DISTANCE = 1e-4  # Newton iterates this close (in H0 / h_scale and psi0) are merged
 ROOT_TOLERANCE = 1e-10  # on the dimensionless residual
-BOUND_SLACK = 1e-6  # the answer is flagged when it costs this much more than the two-leg bound
+# the answer is flagged (and solve falls back) when a two-leg path is cheaper by more than
+# this fraction: the tolerance, well above the bound's quadrature error
+BOUND_SLACK = 1e-3
 COARSE_ROOT_TOLERANCE = 1e-7  # ... of roots at the scan's step, which are re-solved
 # roots at the scan's step are re-solved at the full step: they need be only this exact (rad)
 COARSE_XTOL = 1e-9
