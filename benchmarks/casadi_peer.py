@@ -161,12 +161,8 @@ def point_function(problem, dem_fn=None):
 
 # -- initial guess ---------------------------------------------------------------------------
 def _intercept(problem):
-    p0 = np.array([problem.x0, problem.y0])
-    rel = problem.target_position(problem.t0) - p0
-    vt = problem.target[2:]
-    a, b, c = problem.V**2 - vt @ vt, -2.0 * rel @ vt, -(rel @ rel)
-    T = (-b + math.sqrt(b * b - 4 * a * c)) / (2 * a)
-    return p0 + rel + vt * T, T
+    T, seg = problem.still_air_intercept()
+    return np.array([problem.x0, problem.y0]) + seg, T
 
 
 def initial_guess(problem, path, n_intervals):

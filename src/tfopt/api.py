@@ -8,19 +8,12 @@ import time
 import numpy as np
 
 from tfopt import model
-from tfopt.integrate import STATUS_MESSAGES, arrival, fly_headings
-from tfopt.optimality import terminal_hamiltonian
-from tfopt.physics.fields import heights, penalties
+from tfopt.integrate import STATUS_MESSAGES, arrival
+from tfopt.physics.fields import heights
 from tfopt.problem import ShootingProblem
 from tfopt.result import TRAJECTORY_KEYS, Plan, Result
 from tfopt.solvers import get_method
-from tfopt.solvers.auto import BOUND_SLACK
-
-# the fallback's direct transcription: meshes (each warm-started from the last), and the
-# largest miss of its flown path, relative to the start-target distance, counted a success
-DIRECT_NODES = (40,)
-DIRECT_MISS = 1e-3
-DIRECT_CORRECTIONS = 8  # Newton steps of the heading correction that makes it hit the target
+from tfopt.solvers.fallback import fall_back
 
 
 def _trajectory_dict(scenario, fields, rows):
@@ -37,8 +30,8 @@ def _trajectory_dict(scenario, fields, rows):
 
 def _plan(scenario, method, rng, t0, position, fallback):
     """Solve one planning problem; returns the problem, the outcome, the recorded path and
-    whether that path is the direct transcription's (see :func:`_direct_plan`, tried when
-    ``fallback``)."""
+    whether that path is a direct transcription's (:func:`tfopt.solvers.fallback.fall_back`,
+    tried when ``fallback``)."""
     problem = ShootingProblem.from_scenario(scenario, t0=t0, position=position)
     outcome = method(problem, rng=rng, options=scenario.solver)
     rows = None
@@ -49,83 +42,10 @@ def _plan(scenario, method, rng, t0, position, fallback):
             outcome.success = False
             outcome.message += f"; the recorded extremal {STATUS_MESSAGES[status]}"
             rows = None
-    cost = rows[-1, 5] if rows is not None else math.inf
-    if (not fallback or problem.bound_path is None
-            or cost <= problem.cost_bound * (1.0 + BOUND_SLACK)):
-        return problem, outcome, rows, False
-    direct, d = _direct_plan(problem)
-    if direct is None or direct[-1, 5] >= cost:
-        return problem, outcome, rows, False
-    miss = math.hypot(*(direct[-1, 1:3] - problem.target_position(direct[-1, 0])))
-    outcome.success = miss <= DIRECT_MISS * problem.distance
-    found = (f"the cheapest extremal the scan found costs {cost:.6g}" if math.isfinite(cost)
-             else "the scan found no extremal meeting the target")
-    outcome.message = (f"direct transcription ({d.t.size} knots) started from a two-leg path "
-                       f"costing {problem.cost_bound:.6g}, flown: J {direct[-1, 5]:.6g}, "
-                       f"miss {miss:.3g}; {found} (a local optimum of the direct method, "
-                       "not an extremal of the global scan)")
-    outcome.info["direct_fallback"] = {"cost": d.cost, "knots": int(d.t.size),
-                                       "max_defect": d.max_defect, "wall_time_s": d.wall_time}
-    return problem, outcome, direct, True
-
-
-def _direct_plan(problem):
-    """The fallback when a flyable two-leg path is cheaper than every extremal found (the
-    optimum's extremal was missed, or is too sensitive to its initial conditions to shoot):
-    a direct transcription started from that path, its headings flown through the equations
-    of motion. Returns ``(rows [t, x, y, H, psi, J], DirectResult)``, rows None if the
-    transcription failed. H is what the Hamiltonian would be on the path (transversality at
-    the arrival, H' = K g_t before it).
-    """
-    from tfopt.verify.direct import direct_refine  # scipy.optimize: only when needed
-
-    d = direct_refine(problem, problem.bound_path, nodes=DIRECT_NODES)[-1]
-    if not d.success or d.max_defect > 1e-6 * problem.distance:
-        return None, d
-    tk = np.concatenate([d.t, 0.5 * (d.t[:-1] + d.t[1:])])
-    psik = np.concatenate([d.psi, d.psi_mid])
-    order = np.argsort(tk)
-    tk, psik = tk[order], np.unwrap(psik[order])
-    out = np.empty((int(math.ceil(d.duration / problem.dt)) + 2, 5))
-
-    def fly(correction):
-        """The schedule plus the heading correction a + b s (s from 0 to 1), flown; the
-        miss vector at the transcription's arrival time."""
-        s = (tk - tk[0]) / (tk[-1] - tk[0])
-        n = fly_headings(tk, psik + correction[0] + correction[1] * s, problem.x0,
-                         problem.y0, d.final_time, problem.dt, problem.V, problem.K,
-                         problem.eom, problem.fields, out)
-        return n, out[n - 1, 1:3] - problem.target_position(d.final_time)
-
-    # the collocation's headings, flown, drift a little off the target: a linear heading
-    # correction (two unknowns, Newton on the two components of the miss) brings them back
-    corr = np.zeros(2)
-    n, miss = fly(corr)
-    for _ in range(DIRECT_CORRECTIONS):
-        if math.hypot(*miss) <= 1e-9 * problem.distance:
-            break
-        jac = np.empty((2, 2))
-        for k in range(2):
-            e = np.zeros(2)
-            e[k] = 1e-7
-            jac[:, k] = (fly(corr + e)[1] - miss) / 1e-7
-        try:
-            corr = corr - np.linalg.solve(jac, miss)
-        except np.linalg.LinAlgError:
-            break
-        n, miss = fly(corr)
-    out = out[:n].copy()
-    tf, xf, yf, psif = out[-1, 0], out[-1, 1], out[-1, 2], out[-1, 3]
-    h_end = terminal_hamiltonian(xf, yf, tf, psif, problem.target[2], problem.target[3],
-                                 problem.V, problem.K, problem.eom, problem.fields)
-    gt = problem.K * penalties(np.ascontiguousarray(out[:, 1]), np.ascontiguousarray(out[:, 2]),
-                               np.ascontiguousarray(out[:, 0]), problem.fields, 3)
-    # H(t) = H(tf) - int_t^tf K g_t dt (trapezoid rule)
-    steps = 0.5 * (gt[1:] + gt[:-1]) * np.diff(out[:, 0])
-    tail = np.concatenate([np.cumsum(steps[::-1])[::-1], [0.0]])
-    rows = np.column_stack([out[:, 0], out[:, 1], out[:, 2], h_end - tail, out[:, 3],
-                            out[:, 4]])
-    return rows, d
+    if fallback:
+        rows, direct = fall_back(problem, outcome, rows)
+        return problem, outcome, rows, direct
+    return problem, outcome, rows, False
 
 
 def _fly_until(problem, best, rows, direct, t_end):

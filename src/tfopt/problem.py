@@ -14,6 +14,7 @@ dimensionless by the start-target distance and by the running cost L at the star
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 
@@ -40,6 +41,10 @@ TIME_MARGIN = 1.25
 # line to the intercept point along it, and of its length across it
 BOUND_ALONG = np.array([0.25, 0.5, 0.75])
 BOUND_ACROSS = np.array([-1.0, -0.75, -0.5, -0.3, -0.15, 0.0, 0.15, 0.3, 0.5, 0.75, 1.0])
+BOUND_PIECES = 32  # midpoint-rule pieces per leg (relative error about 1e-4)
+# a plan costlier than a two-leg path by more than this fraction is not the optimum: the
+# issue's tolerance, well above the bound's quadrature error
+BOUND_SLACK = 1e-3
 # global scans and their refinement integrate with a step COARSE_STEP times the full one;
 # every root is then re-solved at the full step. RK4's error grows as the step's fourth
 # power: ample for finding roots (not for ranking them, hence the re-solve).
@@ -95,10 +100,6 @@ class ShootingProblem:
         self.hamiltonian_known = (self.target[2] == 0.0 and self.target[3] == 0.0
                                   and not np.any(self.fields.threats[:, 4:6]))
         self.direct_time, self.direct_cost = self._direct_path()
-        # an upper bound of the optimal J: the cheapest of some flyable two-leg paths; an
-        # extremal costing more is not the optimum, whatever the scan says (the bound is not
-        # used to cut extremals short: that loses roots whose neighbours are costly)
-        self.cost_bound, self.bound_path = self._two_leg_bound()
         L_min = 1.0 - self.K + self.K * self.terrain_floor
         self.j_max = TIME_MARGIN * self.direct_cost
         self.t_max = self.t0 + self.j_max / L_min
@@ -123,6 +124,13 @@ class ShootingProblem:
     def target_position(self, t):
         return self.target[:2] + self.target[2:] * t
 
+    def still_air_intercept(self):
+        """``(T, seg)``: the time to meet the target flying straight at V in still air, and
+        the segment from the start to where it is met."""
+        rel = self.target_position(self.t0) - (self.x0, self.y0)
+        T = model.intercept_time(rel, self.target[2:], self.V)
+        return T, rel + self.target[2:] * T
+
     def _direct_path(self, n=512):
         """Time and cost of flying the straight line to the intercept point.
 
@@ -130,24 +138,23 @@ class ShootingProblem:
         J / L_min bounds the optimal final time. For a moving target the intercept point is
         the one reachable in still air.
         """
-        rel = self.target_position(self.t0) - (self.x0, self.y0)
         vt = self.target[2:]
-        T = model.intercept_time(rel, vt, self.V)
-        seg = rel + vt * T
+        T, seg = self.still_air_intercept()
         time, cost = straight_path(self.x0, self.y0, self.t0, seg[0], seg[1], n, self.V,
                                    self.K, self.eom, self.fields)
         if time < 0:
             return T, TIME_MARGIN * 4.0 * T  # no admissible direct path: a loose bound
         return (T if np.any(vt) else time), cost
 
-    def _two_leg_bound(self, n=32):
+    # an upper bound of the optimal J, independent of the extremals: an extremal costing more
+    # is not the optimum, whatever the scan says (computed when first asked for; not used to
+    # cut extremals short: that loses roots whose neighbours are costly)
+    @functools.cached_property
+    def _two_leg(self):
         """The cheapest path start -> waypoint -> target among waypoints spread along and
         across the line to the (still-air) intercept point, inside the terrain's domain
-        (:func:`tfopt.integrate.two_leg_bound`): ``(cost, path)`` with the path as its three
-        corner points (an initial guess for :func:`tfopt.verify.direct_transcription`), or
-        ``(inf, None)`` if none is flyable."""
-        rel = self.target_position(self.t0) - (self.x0, self.y0)
-        seg = rel + self.target[2:] * model.intercept_time(rel, self.target[2:], self.V)
+        (:func:`tfopt.integrate.two_leg_bound`): ``(cost, path)``, or ``(inf, None)``."""
+        seg = self.still_air_intercept()[1]
         across = np.array([-seg[1], seg[0]])
         u, v = np.meshgrid(BOUND_ALONG, BOUND_ACROSS)
         pts = ((self.x0, self.y0) + u.reshape(-1, 1) * seg + v.reshape(-1, 1) * across)
@@ -156,11 +163,27 @@ class ShootingProblem:
                   & (pts[:, 1] <= b[3]))
         pts = np.ascontiguousarray(pts[inside])
         cost, k, arrival = two_leg_bound(self.x0, self.y0, self.t0, pts, self.target, self.box,
-                                         n, self.V, self.K, self.eom, self.fields)
+                                         BOUND_PIECES, self.V, self.K, self.eom, self.fields)
         if k < 0:
             return math.inf, None
         return float(cost), np.array([(self.x0, self.y0), pts[k],
                                       self.target_position(arrival)])
+
+    @functools.cached_property
+    def cost_bound(self) -> float:
+        """The cost of the cheapest flyable two-leg path (inf if none): J* <= cost_bound."""
+        return self._two_leg[0]
+
+    @functools.cached_property
+    def bound_path(self):
+        """That path's three corner points (start, waypoint, where it meets the target), an
+        initial guess for :func:`tfopt.verify.direct_transcription`; None if none."""
+        return self._two_leg[1]
+
+    def beaten_by_bound(self, cost: float) -> bool:
+        """Whether a two-leg path is cheaper than ``cost`` by more than :data:`BOUND_SLACK`
+        (so that a plan costing that much is certainly not the global optimum)."""
+        return cost > self.cost_bound * (1.0 + BOUND_SLACK)
 
     # -- integration ----------------------------------------------------------------------
     def _args(self, step=1):

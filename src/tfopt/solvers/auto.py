@@ -43,9 +43,6 @@ CHEAP_DAMPING = 1.0 / 32  # the Newton step is halved at most five times in the 
 CAREFUL_DAMPING = 1e-4  # ... and down to this in the careful one
 MERGE_DISTANCE = 1e-4  # Newton iterates this close (in H0 / h_scale and psi0) are merged
 ROOT_TOLERANCE = 1e-10  # on the dimensionless residual
-# the answer is flagged (and solve falls back) when a two-leg path is cheaper by more than
-# this fraction: the tolerance, well above the bound's quadrature error
-BOUND_SLACK = 1e-3
 COARSE_ROOT_TOLERANCE = 1e-7  # ... of roots at the scan's step, which are re-solved
 # roots at the scan's step are re-solved at the full step: they need be only this exact (rad)
 COARSE_XTOL = 1e-9
@@ -598,7 +595,7 @@ def solve_auto(problem, rng=None, options=None):
                              "full integration step", None, scan, info)
     message = f"cheapest of {len(full)} extremals meeting the target"
     info["two_leg_bound"] = problem.cost_bound
-    if full[0].cost > problem.cost_bound * (1.0 + BOUND_SLACK):
+    if problem.beaten_by_bound(full[0].cost):
         # a flyable path is cheaper: the optimum's extremal was not found (the scan missed
         # it, or it is too sensitive to its initial conditions to be shot)
         message += (f"; WARNING: a two-leg path costs {problem.cost_bound:.6g}, less than "

@@ -171,15 +171,8 @@ def _heading(problem, x, y, gx, gy):
 
 def straight_path(problem, n=33):
     """The straight line from the start to the still-air intercept point of the target."""
-    p0 = np.array([problem.x0, problem.y0])
-    rel = problem.target_position(problem.t0) - p0
-    vt = problem.target[2:]
-    a = problem.V**2 - vt @ vt
-    b = -2.0 * rel @ vt
-    c = -(rel @ rel)
-    T = (-b + math.sqrt(b * b - 4 * a * c)) / (2 * a)
     s = np.linspace(0.0, 1.0, n)[:, None]
-    return p0 + s * (rel + vt * T)
+    return np.array([problem.x0, problem.y0]) + s * problem.still_air_intercept()[1]
 
 
 def _initial_guess(problem, initial, tau, tau_mid):

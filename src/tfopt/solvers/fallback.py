@@ -1,0 +1,106 @@
+"""The fallback of method ``auto`` when shooting is beaten by a flyable two-leg path.
+
+A plan costlier than the problem's two-leg bound (:attr:`ShootingProblem.cost_bound`) is
+certainly not the optimum: the scan missed the optimum's extremal, or that extremal is too
+sensitive to its initial conditions to be shot (long paths that wait for a target to leave a
+threat). Then a direct transcription is started from the two-leg path, and its headings are
+flown through the same equations of motion as the extremals, so the plan is a real path
+with a real cost. It is a local optimum of the direct method, and the plan's message says
+so.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from tfopt.integrate import fly_headings
+from tfopt.optimality import terminal_hamiltonian
+from tfopt.physics.fields import penalties
+
+# the direct transcription's meshes (each warm-started from the last); the largest miss of
+# its flown path, relative to the start-target distance, counted a success; Newton steps of
+# the heading correction that makes the flown path meet the target
+DIRECT_NODES = (40,)
+DIRECT_MISS = 1e-3
+DIRECT_CORRECTIONS = 8
+
+
+def fall_back(problem, outcome, rows):
+    """``(rows, direct)``: the direct plan instead of the recorded extremal ``rows`` (None if
+    there is none) when the two-leg bound beats the extremal and the direct plan beats both;
+    otherwise ``rows`` unchanged. ``outcome`` (a :class:`SolverOutcome`) is updated to say
+    which."""
+    cost = rows[-1, 5] if rows is not None else math.inf
+    if problem.bound_path is None or not problem.beaten_by_bound(cost):
+        return rows, False
+    direct, d = direct_plan(problem)
+    if direct is None or direct[-1, 5] >= cost:
+        return rows, False
+    miss = math.hypot(*(direct[-1, 1:3] - problem.target_position(direct[-1, 0])))
+    outcome.success = miss <= DIRECT_MISS * problem.distance
+    found = (f"the cheapest extremal the scan found costs {cost:.6g}" if math.isfinite(cost)
+             else "the scan found no extremal meeting the target")
+    outcome.message = (f"direct transcription ({d.t.size} knots) started from a two-leg path "
+                       f"costing {problem.cost_bound:.6g}, flown: J {direct[-1, 5]:.6g}, "
+                       f"miss {miss:.3g}; {found} (a local optimum of the direct method, "
+                       "not an extremal of the global scan)")
+    outcome.info["direct_fallback"] = {"cost": d.cost, "knots": int(d.t.size),
+                                       "max_defect": d.max_defect, "wall_time_s": d.wall_time}
+    return direct, True
+
+
+def direct_plan(problem):
+    """A direct transcription started from the problem's two-leg path, flown.
+
+    Returns ``(rows [t, x, y, H, psi, J], DirectResult)``, rows None if the transcription
+    failed. The flown headings get a linear correction (Newton on the two components of the
+    miss) so that the path meets the target at the transcription's arrival time. H is what
+    the Hamiltonian would be on the path (transversality at the arrival, H' = K g_t).
+    """
+    from tfopt.verify.direct import direct_refine  # scipy.optimize: only when needed
+
+    d = direct_refine(problem, problem.bound_path, nodes=DIRECT_NODES)[-1]
+    if not d.success or d.max_defect > 1e-6 * problem.distance:
+        return None, d
+    tk = np.concatenate([d.t, 0.5 * (d.t[:-1] + d.t[1:])])
+    psik = np.concatenate([d.psi, d.psi_mid])
+    order = np.argsort(tk)
+    tk, psik = tk[order], np.unwrap(psik[order])
+    s = (tk - tk[0]) / (tk[-1] - tk[0])
+    out = np.empty((int(math.ceil(d.duration / problem.dt)) + 2, 5))
+
+    def fly(correction):
+        """The headings plus a + b s, flown: rows in ``out`` and the miss vector."""
+        n = fly_headings(tk, psik + correction[0] + correction[1] * s, problem.x0,
+                         problem.y0, d.final_time, problem.dt, problem.V, problem.K,
+                         problem.eom, problem.fields, out)
+        return n, out[n - 1, 1:3] - problem.target_position(d.final_time)
+
+    corr = np.zeros(2)
+    n, miss = fly(corr)
+    for _ in range(DIRECT_CORRECTIONS):
+        if math.hypot(*miss) <= 1e-9 * problem.distance:
+            break
+        jac = np.column_stack([(fly(corr + e)[1] - miss) / 1e-7 for e in np.eye(2) * 1e-7])
+        try:
+            corr = corr - np.linalg.solve(jac, miss)
+        except np.linalg.LinAlgError:
+            break
+        n, miss = fly(corr)
+    n, miss = fly(corr)  # the rows in ``out`` are those of the last trial: fly the answer
+    out = out[:n].copy()
+    return np.column_stack([out[:, :3], _hamiltonian_along(problem, out), out[:, 3:]]), d
+
+
+def _hamiltonian_along(problem, out):
+    """H(t) on flown rows ``[t, x, y, psi, J]``: transversality at the last row, then
+    H(t) = H(tf) - int_t^tf K g_t dt (trapezoid rule)."""
+    t, x, y = (np.ascontiguousarray(out[:, c]) for c in range(3))
+    h_end = terminal_hamiltonian(x[-1], y[-1], t[-1], out[-1, 3], problem.target[2],
+                                 problem.target[3], problem.V, problem.K, problem.eom,
+                                 problem.fields)
+    gt = problem.K * penalties(x, y, t, problem.fields, 3)
+    steps = 0.5 * (gt[1:] + gt[:-1]) * np.diff(t)
+    return h_end - np.concatenate([np.cumsum(steps[::-1])[::-1], [0.0]])
