@@ -24,7 +24,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from tfopt.integrate import BRANCHES, STATUS_ARRIVED, STATUS_MESSAGES
+from tfopt.integrate import BRANCHES, STATUS_ARRIVED, STATUS_MESSAGES, SUMMARY_COLUMNS
 from tfopt.physics.jit import kernel
 from tfopt.problem import COARSE_STEP, Evaluation
 from tfopt.solvers import MISS_TOLERANCE, SolverOutcome, converged
@@ -50,6 +50,11 @@ COARSE_MISS = 1e-9  # ... or to this miss, relative to the distance
 # ... in at most this many Illinois iterations: a smooth root takes about ten, a sign change
 # across a jump of the miss (no root) as many as the cap allows
 COARSE_ITERATIONS = 20
+
+
+def _wrap(psi):
+    """Headings (rad) wrapped into [-pi, pi)."""
+    return np.remainder(np.asarray(psi) + math.pi, 2 * math.pi) - math.pi
 
 
 def _illinois_batch(fun, a, b, fa, fb, xtol=1e-12, maxiter=60, ftol=0.0):
@@ -109,7 +114,7 @@ def _bracketed_roots(problem, hs, br):
         return []
     h0 = hs[br.level]
     last_psi = np.full(br.lo.size, np.nan)
-    last_rows = np.full((br.lo.size, 7), np.nan)
+    last_rows = np.full((br.lo.size, len(SUMMARY_COLUMNS)), np.nan)
 
     def miss(idx, psi):
         rows = problem.evaluate_batch(h0[idx], psi, COARSE_STEP, br.branch[idx])
@@ -123,7 +128,7 @@ def _bracketed_roots(problem, hs, br):
     if again.size:
         miss(again, roots[again])
     good = np.flatnonzero(np.isfinite(roots))
-    psi = np.remainder(roots[good] + math.pi, 2 * math.pi) - math.pi
+    psi = _wrap(roots[good])
     return [Evaluation.from_summary(h0[i], p, last_rows[i], br.branch[i])
             for i, p in zip(good, psi)
             if last_rows[i, 0] == STATUS_ARRIVED
@@ -221,7 +226,7 @@ def _scan(problem, hs, n):
         for k, (psi, m) in enumerate(levels):
             i = np.flatnonzero(_dips(psi, np.ascontiguousarray(m)))
             right = np.where(i + 1 < psi.size, psi[(i + 1) % psi.size], psi[0] + 2 * math.pi)
-            new += [(k, math.remainder(c, 2 * math.pi)) for c in 0.5 * (psi[i] + right)]
+            new += [(k, c) for c in _wrap(0.5 * (psi[i] + right))]
         if not new:
             break
         kk = np.array([k for k, _ in new])
@@ -351,7 +356,8 @@ def _newton_pass(problem, starts, h_scale, step, branch, tol, broyden, min_dampi
                 & (live[None, :] < act[:, None])).any(axis=1)
         alive[act[same]] = False
         act = act[~same]
-        stale = act if not broyden else act[~fresh[act] & np.isnan(jac[act, 0, 0])]
+        # Broyden keeps its Jacobian once there is one; otherwise it is new at every step
+        stale = act[np.isnan(jac[act, 0, 0])] if broyden else act[~fresh[act]]
         if stale.size:
             jac[stale], fresh[stale] = differences(stale), True
         ja = jac[act]
@@ -401,7 +407,7 @@ def _newton_pass(problem, starts, h_scale, step, branch, tol, broyden, min_dampi
     found = [None] * n
     if ok.size:
         h0 = z[ok, 0] * h_scale
-        psi0 = np.remainder(z[ok, 1] + math.pi, 2 * math.pi) - math.pi
+        psi0 = _wrap(z[ok, 1])
         summary = problem.evaluate_batch(h0, psi0, step, branch[ok])
         for i, h, p, row in zip(ok, h0, psi0, summary):
             found[i] = Evaluation.from_summary(h, p, row, branch[i])
@@ -480,7 +486,7 @@ def _polish_headings(problem, evs):
     k = np.flatnonzero(np.isfinite(root))
     if k.size == 0:
         return []
-    psi = np.remainder(root[k] + math.pi, 2 * math.pi) - math.pi
+    psi = _wrap(root[k])
     out = [Evaluation.from_summary(0.0, p, row, b)
            for p, row, b in zip(psi, rows(psi, k), branch[k])]
     return [ev for ev in out if converged(problem, ev)]
@@ -520,8 +526,7 @@ def _grid_roots(problem):
     form curves psi0(H0); along each curve the transversality error changes sign where an
     extremal satisfies both conditions. Roots are linked level to level by the nearest
     heading, every sign change of the error along a link (and the roots with the smallest
-    error) starts a damped Newton
-    iteration on both unknowns.
+    error) starts a damped Newton iteration on both unknowns.
     """
     hs, (lo, hi) = hamiltonian_grid(problem, GRID_HAMILTONIANS)
     h_scale = max(abs(lo), abs(hi), 1e-12)
