@@ -65,6 +65,29 @@ def solve_one_by_one(sweep, i):
 
 # --------------------------------------------------------------------------- sweep files
 
+def test_a_dem_path_is_relative_to_the_base_scenario(tmp_path, monkeypatch):
+    # the base names its DEM relative to itself; the sweep is loaded and solved from
+    # elsewhere, as `load_scenario` would read the base alone
+    import matplotlib
+
+    base = tmp_path / "scenarios"
+    base.mkdir()
+    sample = Path(matplotlib.get_data_path()) / "sample_data" / "jacksboro_fault_dem.npz"
+    shutil.copy(sample, base / "dem.npz")
+    text = (EXAMPLES / "jacksboro.toml").read_text()
+    (base / "jacksboro.toml").write_text(
+        text.replace('"mpl-sample:jacksboro_fault_dem.npz"', '"dem.npz"'))
+    (base / "sweep.toml").write_text('base = "jacksboro.toml"\n[axes]\n"cost.K" = [0.005]\n')
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    monkeypatch.chdir(elsewhere)
+    sweep = load_sweep(base / "sweep.toml")
+    row, _ = sw._solve_task(0, sweep.scenarios[0], str(sweep.base.parent), False)
+    assert row["success"], row["message"]
+    assert row["cost"] == pytest.approx(
+        tfopt.solve(tfopt.load_scenario(base / "jacksboro.toml")).cost, rel=1e-12)
+
+
 def test_grid_zip_and_random_make_the_documented_scenarios(tmp_path):
     grid = load_sweep(write_sweep(tmp_path, '[axes]\n"cost.K" = [0.01, 0.02]\n'
                                             '"target.speed" = [0.0, 10.0, 20.0]\n'))

@@ -37,6 +37,7 @@ import click
 import numpy as np
 
 from tfopt.io import write_text_atomic
+from tfopt.result import TRAJECTORY_KEYS, json_float
 
 M_PER_FT = 0.3048
 DEFAULT_TOLERANCE_M = 10.0
@@ -71,8 +72,7 @@ def _name(result) -> str:
 def _trajectory(result, fmt: str) -> dict[str, np.ndarray]:
     """The trajectory columns every format uses, checked: same length, >= 2 samples, finite."""
     traj = result.trajectory
-    keys = ("t", "x", "y", "z", "heading_deg", "hamiltonian", "running_cost")
-    missing = [k for k in keys if k not in traj]
+    missing = [k for k in TRAJECTORY_KEYS if k not in traj]
     if missing:
         raise ExportError(f"cannot export {fmt}: the trajectory lacks {', '.join(missing)}")
     n = len(traj["t"])
@@ -141,11 +141,6 @@ def _heights_m(result, traj, clearance) -> np.ndarray:
     return (traj["z"] + clearance) * _m_per_unit(result)
 
 
-def _float(v) -> float | None:
-    v = float(v)
-    return v if math.isfinite(v) else None
-
-
 # -- CSV ----------------------------------------------------------------------------------
 
 def to_csv(result) -> str:
@@ -196,8 +191,8 @@ def to_geojson(result, clearance=None, start_time: str = DEFAULT_START_TIME) -> 
         "properties": {
             "name": _name(result),
             "success": bool(result.success),
-            "cost": _float(result.cost),
-            "final_time": _float(result.final_time),
+            "cost": json_float(result.cost),
+            "final_time": json_float(result.final_time),
             "start_time": _iso_times(np.zeros(1), start_time)[0],
             "clearance_m": clearance * _m_per_unit(result),
             "height": "terrain height above the DEM's vertical datum plus clearance, in m "
@@ -395,13 +390,6 @@ def export(result, fmt: str, path, **options) -> str:
     return summary + ")"
 
 
-def _fail(message: str):
-    from tfopt.cli import EXIT_BAD_INPUT
-
-    click.echo(f"error: {message}", err=True)
-    raise SystemExit(EXIT_BAD_INPUT)
-
-
 @click.command("export")
 @click.argument("result_file", type=click.Path(dir_okay=False))
 @click.option("-o", "--output", required=True, type=click.Path(dir_okay=False),
@@ -431,6 +419,7 @@ def export_command(result_file, output, fmt, tolerance, clearance, frame, firmwa
     Lengths are in the scenario's units. Refused (exit status 2, nothing written) when the
     result or an option cannot give the format.
     """
+    from tfopt.cli import _fail  # exits 2: bad input
 
     if fmt is None:
         fmt = SUFFIXES.get(Path(output).suffix.lower())

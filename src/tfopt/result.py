@@ -62,11 +62,11 @@ class Result(Outcome):
         return {
             "success": self.success,
             "message": self.message,
-            "cost": _float(self.cost),
-            "final_time": _float(self.final_time),
-            "miss_distance": _float(self.miss_distance),
-            "initial": {"hamiltonian": _float(self.initial_hamiltonian),
-                        "heading_deg": _float(self.initial_heading_deg)},
+            "cost": json_float(self.cost),
+            "final_time": json_float(self.final_time),
+            "miss_distance": json_float(self.miss_distance),
+            "initial": {"hamiltonian": json_float(self.initial_hamiltonian),
+                        "heading_deg": json_float(self.initial_heading_deg)},
             "trajectory": {k: _floats(v) for k, v in self.trajectory.items()},
             "plans": [_clean(p.to_dict()) for p in self.plans],
             "solver": _clean(self.solver),
@@ -111,13 +111,16 @@ def _clean(obj):
     if isinstance(obj, list | tuple):
         return [_clean(v) for v in obj]
     if isinstance(obj, float | np.floating):
-        return _float(obj)
+        return json_float(obj)
     if isinstance(obj, np.integer):
         return int(obj)
     return obj
 
 
-def _float(v):
+def json_float(v) -> float | None:
+    """A float for JSON: None and non-finite values become None (null)."""
+    if v is None:
+        return None
     v = float(v)
     return v if math.isfinite(v) else None
 
@@ -127,7 +130,7 @@ def _nan(v):
 
 
 def _floats(a):
-    return [_float(v) for v in np.asarray(a, dtype=float)]
+    return [json_float(v) for v in np.asarray(a, dtype=float)]
 
 
 def _arrays(d):

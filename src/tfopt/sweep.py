@@ -52,7 +52,8 @@ from typing import Any, get_args, get_origin
 import click
 from pydantic import BaseModel
 
-from tfopt.io import atomic_path
+from tfopt.io import atomic_path, write_text_atomic
+from tfopt.result import json_float
 from tfopt.scenario import Scenario, ScenarioError, scenario_from_dict
 
 MODES = ("grid", "zip", "random")
@@ -90,7 +91,8 @@ class Sweep:
 
     ``points[i]`` maps each axis (key path) to its value in scenario ``i``; ``scenarios[i]``
     is that scenario as a dictionary (the base's TOML with the values set), already
-    validated. ``digest`` identifies the whole sweep (every scenario in full).
+    validated; a DEM path in it is relative to the folder of the base scenario, ``base``.
+    ``digest`` identifies the whole sweep (every scenario in full).
     """
 
     path: Path
@@ -301,14 +303,14 @@ def _axis_section(mode: str, key: str) -> str:
     return f'{"random" if mode == "random" else "axes"}."{key}"'
 
 
-def _validate(sweep_path, mode, axes, points, scenarios):
+def _validate(sweep_path, base_dir, mode, axes, points, scenarios):
     """Validate every generated scenario: ``(problems, dumps)``, the problems grouped, each
     naming its axis if it can, and each valid scenario in full (for the sweep's digest)."""
     grouped: dict[tuple[str, str], list[int]] = {}
     dumps = []
     for i, data in enumerate(scenarios):
         try:
-            sc = scenario_from_dict(data, str(sweep_path))
+            sc = scenario_from_dict(data, str(sweep_path), base_dir=base_dir)
             dumps.append(sc.model_dump(mode="json"))
             found = []
         except ScenarioError as err:
@@ -349,7 +351,7 @@ def load_sweep(path: str | Path) -> Sweep:
     base_path = path.parent / base_name
     base = _read_toml(base_path, source, "base")
     try:
-        scenario_from_dict(base, str(base_path))
+        scenario_from_dict(base, str(base_path), base_dir=base_path.parent)
     except ScenarioError as err:
         problems += [("base", f"{base_path}: {k}: {w}" if k else f"{base_path}: {w}")
                      for k, w in err.problems]
@@ -362,7 +364,7 @@ def load_sweep(path: str | Path) -> Sweep:
     if problems:
         raise SweepError(source, problems)
     scenarios = [_with_values(base, p) for p in points]
-    problems, validated = _validate(path, mode, axes, points, scenarios)
+    problems, validated = _validate(path, base_path.parent, mode, axes, points, scenarios)
     if problems:
         raise SweepError(source, problems)
     digest = hashlib.sha256(json.dumps({"axes": axes, "points": points, "scenarios": validated},
@@ -371,10 +373,6 @@ def load_sweep(path: str | Path) -> Sweep:
 
 
 # --------------------------------------------------------------------------- the table
-
-def _finite(v) -> float | None:
-    return float(v) if v is not None and math.isfinite(v) else None
-
 
 def _failure(point: dict, index: int, message: str) -> dict:
     return {"index": index, **point, "success": False, "message": message,
@@ -473,9 +471,7 @@ class _Journal:
         header = {"format": JOURNAL_FORMAT, "digest": sweep.digest, "sweep": str(sweep.path),
                   "scenarios": len(sweep)}
         # rewritten whole first, so an incomplete last line of an earlier run is dropped
-        with atomic_path(path) as tmp:
-            tmp.write_text("".join(_line(r) for r in [header, *rows.values()]),
-                           encoding="utf-8")
+        write_text_atomic(path, "".join(_line(r) for r in [header, *rows.values()]))
         self._file = open(path, "a", encoding="utf-8")
 
     def append(self, row: dict) -> None:
@@ -493,20 +489,22 @@ def _line(obj: dict) -> str:
 
 # --------------------------------------------------------------------------- running
 
-def _solve_task(index: int, data: dict, keep_json: bool) -> tuple[dict, str | None]:
-    """Run on a worker: solve scenario ``index``; its result numbers and, if asked, its JSON."""
+def _solve_task(index: int, data: dict, base_dir: str,
+                keep_json: bool) -> tuple[dict, str | None]:
+    """Run on a worker: solve scenario ``index`` (a DEM path in it relative to ``base_dir``,
+    the base scenario's folder); its result numbers and, if asked, its JSON."""
     if os.environ.get(CRASH_ENV) == str(index):  # test hook, see the module docstring
         os._exit(1)
     import tfopt
     from tfopt.integrate import set_batch_threads
 
     set_batch_threads(1)  # the sweep is parallel across scenarios, one core each
-    scenario = scenario_from_dict(data)
+    scenario = scenario_from_dict(data, base_dir=base_dir)
     result = tfopt.solve(scenario, method=scenario.solver.method, seed=scenario.solver.seed)
     row = {"success": bool(result.success), "message": result.message,
-           "cost": _finite(result.cost), "final_time": _finite(result.final_time),
-           "miss_distance": _finite(result.miss_distance),
-           "wall_time_s": _finite(result.solver["wall_time_s"])}
+           "cost": json_float(result.cost), "final_time": json_float(result.final_time),
+           "miss_distance": json_float(result.miss_distance),
+           "wall_time_s": json_float(result.solver["wall_time_s"])}
     return row, (result.to_json() + "\n" if keep_json else None)
 
 
@@ -565,7 +563,8 @@ def _compute(sweep, todo, rows, journal, client, keep, progress, checkpoint) -> 
     from distributed import as_completed
 
     run = uuid.uuid4().hex[:8]
-    futures = {client.submit(_solve_task, i, sweep.scenarios[i], keep is not None,
+    futures = {client.submit(_solve_task, i, sweep.scenarios[i], str(sweep.base.parent),
+                             keep is not None,
                              key=f"tfopt-sweep-{run}-{i:05d}", pure=False, retries=0): i
                for i in todo}
     since, last = 0, time.monotonic()
@@ -581,8 +580,7 @@ def _compute(sweep, todo, rows, journal, client, keep, progress, checkpoint) -> 
             text = None
         future.release()
         if text is not None:
-            with atomic_path(keep / f"{i:05d}.json") as tmp:
-                tmp.write_text(text, encoding="utf-8")
+            write_text_atomic(keep / f"{i:05d}.json", text)
         rows[i] = row
         journal.append(row)
         progress.update(1)
