@@ -10,15 +10,12 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
-import matplotlib
+import matplotlib.pyplot as plt
+import numpy as np
+from PIL import Image
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-from PIL import Image  # noqa: E402
-
-from tfopt.io import atomic_path  # noqa: E402
-from tfopt.plotting import _extent, _scenario, terrain_heights  # noqa: E402
+from tfopt.io import atomic_path
+from tfopt.plotting import _extent, _scenario, terrain_heights
 
 DEFAULT_FPS = 15
 DEFAULT_FRAMES = 60

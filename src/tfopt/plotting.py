@@ -8,14 +8,11 @@ from __future__ import annotations
 
 import math
 
-import matplotlib
+import matplotlib.pyplot as plt
+import numpy as np
+from matplotlib.colors import LightSource
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-from matplotlib.colors import LightSource  # noqa: E402
-
-from tfopt.io import atomic_path  # noqa: E402
+from tfopt.io import atomic_path
 
 
 def _scenario(result):
@@ -138,7 +135,7 @@ def draw_map(ax, result, n=160):
                         label="original plan" if k == 0 else None)
     if len(traj["t"]):
         sca = ax.scatter(traj["y"], traj["x"], c=traj["t"], cmap="plasma", s=4, zorder=5)
-        plt.colorbar(sca, ax=ax, label="time (s)", fraction=0.035, pad=0.02)
+        ax.figure.colorbar(sca, ax=ax, label="time (s)", fraction=0.035, pad=0.02)
     ax.set_xlim(y0, y1)
     ax.set_ylim(x0, x1)
     ax.ticklabel_format(useOffset=False, style="plain")

@@ -35,15 +35,12 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import click
-import matplotlib
+import matplotlib.pyplot as plt
+import numpy as np
+from matplotlib.colors import LightSource, ListedColormap, to_rgb
+from PIL import Image
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-from matplotlib.colors import LightSource, ListedColormap, to_rgb  # noqa: E402
-from PIL import Image  # noqa: E402
-
-from tfopt.io import atomic_path, write_text_atomic  # noqa: E402
+from tfopt.io import atomic_path, write_text_atomic
 
 EXAMPLES_DIR = Path(__file__).resolve().parents[2] / "examples"
 DPI = 100

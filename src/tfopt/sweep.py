@@ -695,9 +695,6 @@ def plot_sweep(sweep: Sweep, table, path: str | Path) -> None:
     samples. Further grid axes are held at their first value; failed scenarios are left out
     (grey cells in the heatmap).
     """
-    import matplotlib
-
-    matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     import numpy as np
 
@@ -745,7 +742,7 @@ def plot_sweep(sweep: Sweep, table, path: str | Path) -> None:
         for r, c in zip(rows, costs, strict=True):
             grid[b_values.index(_label(r[b])), a_values.index(_label(r[a]))] = c
         image = ax.imshow(np.ma.masked_invalid(grid), origin="lower", aspect="auto",
-                          cmap=matplotlib.colormaps["viridis"].with_extremes(bad="0.85"))
+                          cmap=plt.colormaps["viridis"].with_extremes(bad="0.85"))
         fig.colorbar(image, ax=ax, label="cost J")
         if grid.size <= 150:
             for (j, k), c in np.ndenumerate(grid):
