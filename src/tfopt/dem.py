@@ -137,7 +137,7 @@ def _utm_for(lon, lat):
 
 
 def _read_npz(path: Path):
-    from rasterio.transform import Affine
+    from affine import Affine  # rasterio's transform type, without importing rasterio
 
     try:
         d = np.load(path)
@@ -171,13 +171,13 @@ def _read_raster(path: Path):
 
 
 def _grid_from(z, transform, crs, units):
-    from pyproj import CRS
-
     if transform.b != 0 or transform.d != 0:
         raise DemError("rotated rasters are not supported")
     scale = 1.0
     geographic = False
     if crs is not None:
+        from pyproj import CRS
+
         crs = CRS.from_user_input(crs)
         if crs.is_geographic:
             z, transform, crs = _reproject_to_utm(z, transform, crs)
@@ -210,8 +210,8 @@ def _reproject_to_utm(z, transform, crs):
     # square cells of the source's finer ground spacing
     res_m = min(abs(transform.a) * 111_320.0 * math.cos(math.radians(lat_c)),
                 abs(transform.e) * 110_574.0)
+    from affine import Affine
     from pyproj import Transformer
-    from rasterio.transform import Affine
 
     e0, n0, e1, n1 = Transformer.from_crs(crs, utm, always_xy=True).transform_bounds(
         *bounds, densify_pts=21)
@@ -254,10 +254,11 @@ def _load(path: str, mtime: float, smoothing: float, crs: str | None, units: str
 
 def resolve_path(dem: str, base_dir: Path) -> Path:
     """A DEM path relative to the scenario file; ``mpl-sample:NAME`` is matplotlib's data."""
-    if dem.startswith("mpl-sample:"):
-        import matplotlib
+    if dem.startswith("mpl-sample:"):  # found without importing matplotlib (slow to load)
+        import importlib.util
 
-        return Path(matplotlib.get_data_path()) / "sample_data" / dem.split(":", 1)[1]
+        package = Path(importlib.util.find_spec("matplotlib").submodule_search_locations[0])
+        return package / "mpl-data" / "sample_data" / dem.split(":", 1)[1]
     p = Path(dem)
     return p if p.is_absolute() else (base_dir / p)
 
