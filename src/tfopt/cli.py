@@ -103,8 +103,10 @@ def solve(scenario, output, plot_path, method, seed, quiet):
               help="PNG to write (map and profiles).")
 @click.option("--animate", "animation", type=click.Path(dir_okay=False),
               help="GIF to write: vehicle, threats and target moving together.")
-@click.option("--frames", default=60, show_default=True, help="Animation frames.")
-@click.option("--fps", default=15, show_default=True, help="Animation frames per second.")
+@click.option("--frames", type=int, default=None,
+              help="Animation frames (default: tfopt.animation.DEFAULT_FRAMES, 60).")
+@click.option("--fps", type=float, default=None,
+              help="Animation frames per second (default: tfopt.animation.DEFAULT_FPS, 15).")
 def plot(result_file, output, animation, frames, fps):
     """Draw a result JSON to OUTPUT (PNG) and/or animate it (--animate OUT.gif)."""
     if output is None and animation is None:
@@ -116,7 +118,8 @@ def plot(result_file, output, animation, frames, fps):
         from tfopt.animation import animate
 
         try:
-            animate(result, animation, fps=fps, frames=frames)
+            given = {"fps": fps, "frames": frames}
+            animate(result, animation, **{k: v for k, v in given.items() if v is not None})
         except ValueError as err:
             _fail(f"--animate {animation}: {err}")
     if output is not None:
