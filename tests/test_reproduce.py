@@ -96,12 +96,12 @@ def test_popups_are_found_at_the_papers_times_scaled_and_cost_more(made):
 
 
 def test_closest_approach_of_a_straight_path_to_a_moving_threat():
-    class Threat:
-        x, y, velocity = 0.0, 100.0, (0.0, -10.0)
+    from tfopt.scenario import Threat
 
+    threat = Threat(x=0.0, y=100.0, height=1.0, width=1.0, speed=10.0, heading_deg=-90.0)
     t = np.linspace(0.0, 10.0, 7)  # few samples: exact between them too
     traj = {"t": t, "x": 10.0 * t - 50.0, "y": np.full_like(t, 30.0)}
-    tk, xk, yk, dist = closest_approach(traj, Threat)
+    tk, xk, yk, dist = closest_approach(traj, threat)
     # relative position (10 t - 50, 10 t - 70): nearest at t = 6, distance sqrt(200)
     assert tk == pytest.approx(6.0)
     assert (xk, yk) == pytest.approx((10.0, 30.0))

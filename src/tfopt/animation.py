@@ -73,7 +73,6 @@ def animate(result, path, fps: float = DEFAULT_FPS, frames: int = DEFAULT_FRAMES
     _background(ax, result, sc)
     trail, = ax.plot([], [], color="tab:blue", lw=2.0)
     vehicle, = ax.plot([], [], "o", color="tab:blue", mec="k", ms=8, zorder=6)
-    tvx, tvy = sc.target.velocity
     target, = ax.plot([], [], "X", color="purple", ms=10, zorder=6)
     circles = []
     for th in sc.threats:
@@ -99,11 +98,12 @@ def animate(result, path, fps: float = DEFAULT_FPS, frames: int = DEFAULT_FRAMES
         vx, vy = np.interp(tt, t, x), np.interp(tt, t, y)
         trail.set_data(np.append(y[:k], vy), np.append(x[:k], vx))
         vehicle.set_data([vy], [vx])
-        target.set_data([sc.target.y + tvy * tt], [sc.target.x + tvx * tt])
+        tx, ty = sc.target.position(tt)
+        target.set_data([ty], [tx])
         popped = []
         for j, (th, c) in enumerate(zip(sc.threats, circles)):
-            wx, wy = th.velocity
-            c.center = (th.y + wy * tt, th.x + wx * tt)
+            cx, cy = th.position(tt)
+            c.center = (cy, cx)
             c.set_visible(bool(tt >= th.appears_at))
             if th.appears_at > 0 and tt >= th.appears_at:
                 popped.append(str(j + 1))

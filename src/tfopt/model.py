@@ -73,26 +73,27 @@ def domain_box(scenario) -> np.ndarray:
     return d[1].copy() if d is not None else np.array([-np.inf, np.inf, -np.inf, np.inf])
 
 
+def _vortex_rows(scenario):
+    return [(v.x, v.y, v.strength, v.width, SENSE[v.direction]) for v in scenario.wind.vortices]
+
+
 def field_arrays(scenario, known_at: float = 0.0) -> fields.FieldArrays:
     """Fields of ``scenario`` with the threats known at time ``known_at`` (appears_at <= it)."""
     hills = [(h.x, h.y, h.height, h.width) for h in scenario.terrain.hills]
     threats = [(t.x, t.y, t.height, t.width, *t.velocity)
                for t in scenario.threats if t.appears_at <= known_at]
-    vortices = [(v.x, v.y, v.strength, v.width, SENSE[v.direction])
-                for v in scenario.wind.vortices]
     d = dem_terrain(scenario)
     return fields.make_fields(base=scenario.terrain.base, hills=hills, threats=threats,
                               wind_uniform=scenario.wind.uniform,
-                              wind_gradient=scenario.wind.gradient, vortices=vortices,
-                              dem=None if d is None else d[0])
+                              wind_gradient=scenario.wind.gradient,
+                              vortices=_vortex_rows(scenario), dem=None if d is None else d[0])
 
 
 def wind_at(scenario, x: float, y: float) -> tuple[float, float]:
     """The wind (north, east) at one point (needs no terrain)."""
-    vortices = [(v.x, v.y, v.strength, v.width, SENSE[v.direction])
-                for v in scenario.wind.vortices]
     fld = fields.make_fields(wind_uniform=scenario.wind.uniform,
-                             wind_gradient=scenario.wind.gradient, vortices=vortices)
+                             wind_gradient=scenario.wind.gradient,
+                             vortices=_vortex_rows(scenario))
     u, v = fields.wind(float(x), float(y), fld)[:2]
     return u, v
 

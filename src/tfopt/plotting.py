@@ -25,9 +25,9 @@ def _extent(result, sc, margin=0.15):
     xs = [sc.start.x, sc.target.x, *result.trajectory["x"]]
     ys = [sc.start.y, sc.target.y, *result.trajectory["y"]]
     tf = result.final_time if math.isfinite(result.final_time) else 0.0
-    tv = sc.target.velocity
-    xs.append(sc.target.x + tv[0] * tf)
-    ys.append(sc.target.y + tv[1] * tf)
+    xt, yt = sc.target.position(tf)
+    xs.append(xt)
+    ys.append(yt)
     for h in sc.terrain.hills:
         xs.append(h.x)
         ys.append(h.y)
@@ -96,34 +96,30 @@ def draw_map(ax, result, n=160):
     tf = result.final_time if math.isfinite(result.final_time) else 0.0
     traj = result.trajectory
     for i, th in enumerate(sc.threats):
-        vx, vy = th.velocity
         r = math.sqrt(th.width)
-        t_show = max(th.appears_at, 0.0)
-        cx, cy = th.x + vx * t_show, th.y + vy * t_show
+        cx, cy = th.position(max(th.appears_at, 0.0))
         style = dict(color="red", fill=False, lw=1.2, ls="--" if th.appears_at > 0 else "-")
         ax.add_patch(plt.Circle((cy, cx), r, **style))
         label = f"threat {i + 1}" + (f" (pops up t={th.appears_at:g} s)" if th.appears_at > 0
                                      else "")
         ax.annotate(label, (cy, cx), color="darkred", fontsize=7, ha="center")
         if th.speed > 0:
-            ts = np.linspace(0.0, tf, 5)
-            ax.plot(th.y + vy * ts, th.x + vx * ts, color="red", lw=1, alpha=0.8)
-            ax.plot(th.y + vy * ts[1:], th.x + vx * ts[1:], "o", color="red", ms=3)
-            for tt in ts[1:]:
-                ax.add_patch(plt.Circle((th.y + vy * tt, th.x + vx * tt), r, color="red",
-                                        fill=False, lw=0.5, alpha=0.5))
+            tx, ty = th.position(np.linspace(0.0, tf, 5))
+            ax.plot(ty, tx, color="red", lw=1, alpha=0.8)
+            ax.plot(ty[1:], tx[1:], "o", color="red", ms=3)
+            for cx, cy in zip(tx[1:], ty[1:]):
+                ax.add_patch(plt.Circle((cy, cx), r, color="red", fill=False, lw=0.5,
+                                        alpha=0.5))
         if th.appears_at > 0 and len(traj["t"]):
             k = np.searchsorted(traj["t"], th.appears_at)
             if k < len(traj["t"]):
                 ax.plot(traj["y"][k], traj["x"][k], "*", color="magenta", ms=12,
                         label=f"re-plan at t={th.appears_at:g} s")
-    tvx, tvy = sc.target.velocity
     if sc.target.speed > 0:
-        ts = np.linspace(0.0, tf, 50)
-        ax.plot(sc.target.y + tvy * ts, sc.target.x + tvx * ts, color="purple", lw=2,
-                label="target track")
-    ax.plot(sc.target.y + tvy * tf, sc.target.x + tvx * tf, "X", color="purple", ms=9,
-            label="target")
+        tx, ty = sc.target.position(np.linspace(0.0, tf, 50))
+        ax.plot(ty, tx, color="purple", lw=2, label="target track")
+    tx, ty = sc.target.position(tf)
+    ax.plot(ty, tx, "X", color="purple", ms=9, label="target")
     ax.plot(sc.start.y, sc.start.x, "o", color="white", mec="k", ms=8, label="start")
     if len(result.plans) > 1:
         for k, p in enumerate(result.plans[:-1]):

@@ -148,8 +148,8 @@ def closest_approach(traj: dict, threat) -> tuple[float, float, float, float]:
     """``(t, x, y, distance)``: where the path comes closest to the threat's moving centre at
     the same instant (exact on the piecewise-linear path between trajectory samples)."""
     t, x, y = (np.asarray(traj[k], dtype=float) for k in ("t", "x", "y"))
-    vx, vy = threat.velocity
-    rel = np.column_stack([x - threat.x - vx * t, y - threat.y - vy * t])
+    cx, cy = threat.position(t)
+    rel = np.column_stack([x - cx, y - cy])
     d = np.diff(rel, axis=0)
     dd = np.einsum("ij,ij->i", d, d)
     s = np.clip(-np.einsum("ij,ij->i", rel[:-1], d) / np.where(dd > 0, dd, 1.0), 0.0, 1.0)
@@ -261,10 +261,9 @@ def _start_marker(ax, sc, offset=(0.0, 0.0)):
 
 
 def _target_marker(ax, sc, t, offset=(0.0, 0.0), label="target"):
-    vx, vy = sc.target.velocity
-    t = t if math.isfinite(t) else 0.0
-    ax.plot(sc.target.y + vy * t - offset[1], sc.target.x + vx * t - offset[0], "X",
-            color="purple", mec="k", ms=10, ls="", zorder=8, label=label)
+    tx, ty = sc.target.position(t if math.isfinite(t) else 0.0)
+    ax.plot(ty - offset[1], tx - offset[0], "X", color="purple", mec="k", ms=10, ls="",
+            zorder=8, label=label)
 
 
 def _cost_line(result) -> str:
@@ -348,13 +347,13 @@ def fig2_terrain(path: Path, sc) -> None:
     _save(fig, path)
 
 
-def _surface(ax, Y, X, Z, cmap, zlabel):
+def _surface(ax, Y, X, Z, cmap, zlabel, units):
     ax.plot_surface(Y, X, Z, cmap=cmap, linewidth=0, antialiased=False)
     ax.set_box_aspect((2.0, 1.0, 0.7))
     ax.view_init(elev=30, azim=-60)
     ax.zaxis.set_major_locator(plt.MaxNLocator(4))
-    ax.set_xlabel("y, east (ft)", fontsize=8)
-    ax.set_ylabel("x, north (ft)", fontsize=8)
+    ax.set_xlabel(f"y, east ({units})", fontsize=8)
+    ax.set_ylabel(f"x, north ({units})", fontsize=8)
     ax.set_zlabel(zlabel, fontsize=8)
     ax.tick_params(labelsize=7)
 
@@ -367,7 +366,7 @@ def fig3_4_hill_wind(path: Path, sc) -> None:
     fig = plt.figure(figsize=(14, 8.6), layout="constrained")
     ax = fig.add_subplot(2, 2, 1, projection="3d")
     X, Y, Z = _terrain_grid(sc, HILL_BOX, 51, 101)
-    _surface(ax, Y, X, Z, TERRAIN_CMAP, f"height ({u})")
+    _surface(ax, Y, X, Z, TERRAIN_CMAP, f"height ({u})", u)
     ax.set_title(f"Fig. 3: the hill, f = A exp(-r²/b), A = {hill.height:g} {u}, "
                  f"b = {hill.width:g} {u}²", fontsize=10)
 
@@ -381,7 +380,7 @@ def fig3_4_hill_wind(path: Path, sc) -> None:
 
     ax = fig.add_subplot(2, 2, 3, projection="3d")
     X, Y, U, V = _wind_grid(sc, HILL_BOX, 51, 101)
-    _surface(ax, Y, X, np.hypot(U, V), "Blues", f"|w| ({u}/s)")
+    _surface(ax, Y, X, np.hypot(U, V), "Blues", f"|w| ({u}/s)", u)
     ax.set_title(f"Fig. 4: wind magnitude, A = {v.strength:g} {u}/s, b = {v.width:g} {u}²",
                  fontsize=10)
 
@@ -434,20 +433,19 @@ def fig_moving(path: Path, cases, results, number: int) -> None:
     ys = [*np.concatenate([r.trajectory["y"] for r in solved])]
     for th in full.threats:
         rad = math.sqrt(th.width)
-        wx, wy = th.velocity
         for t in (0.0, tf_max):
-            xs += [th.x + wx * t - rad, th.x + wx * t + rad]
-            ys += [th.y + wy * t - rad, th.y + wy * t + rad]
+            cx, cy = th.position(t)
+            xs += [cx - rad, cx + rad]
+            ys += [cy - rad, cy + rad]
     box = _box(xs, ys)
     fig, ax = plt.subplots(figsize=(12, 7.4), layout="constrained")
     cf = _hill_background(ax, full, box)
-    vx, vy = full.target.velocity
-    ax.plot(full.target.y + vy * ts, full.target.x + vx * ts, color="purple", lw=3,
-            label="target track")
+    tx, ty = full.target.position(ts)
+    ax.plot(ty, tx, color="purple", lw=3, label="target track")
     ax.plot(full.target.y, full.target.x, "s", color="purple", ms=6)
     for i, (th, color) in enumerate(zip(full.threats, THREAT_COLORS)):
-        wx, wy = th.velocity
-        ax.plot(th.y + wy * ts, th.x + wx * ts, color=color, lw=2.5,
+        tx, ty = th.position(ts)
+        ax.plot(ty, tx, color=color, lw=2.5,
                 label=f"threat {i + 1} track ({th.speed:g} {full.units}/s)")
         ax.plot(th.y, th.x, "s", color=color, ms=6)
         ax.add_patch(plt.Circle((th.y, th.x), math.sqrt(th.width), color=color, fill=False,
@@ -466,8 +464,7 @@ def fig_moving(path: Path, cases, results, number: int) -> None:
         # the first threat this path ignores: where the two come closest at the same instant
         th = full.threats[k]
         tk, xk, yk, dist = closest_approach(tr, th)
-        wx, wy = th.velocity
-        cx, cy = th.x + wx * tk, th.y + wy * tk
+        cx, cy = th.position(tk)
         ax.plot([yk, cy], [xk, cx], color=THREAT_COLORS[k], lw=0.8, ls=":")
         ax.add_patch(plt.Circle((cy, cx), math.sqrt(th.width), color=THREAT_COLORS[k],
                                 fill=False, lw=1.0, ls=":"))

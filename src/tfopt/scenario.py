@@ -66,14 +66,25 @@ class Cost(_Strict):
     K: Annotated[float, Field(ge=0.0, le=1.0, allow_inf_nan=False)]
 
 
-class Target(Point):
+class Moving(Point):
+    """A point moving at constant velocity from (x, y) at t = 0."""
+
     speed: NonNegative = 0.0
-    heading_deg: Finite = 0.0
+    heading_deg: Finite = 0.0  # from north toward east
 
     @property
     def velocity(self) -> tuple[float, float]:
         h = math.radians(self.heading_deg)
         return self.speed * math.cos(h), self.speed * math.sin(h)
+
+    def position(self, t):
+        """``(x, y)`` at time ``t`` (a number or an array)."""
+        vx, vy = self.velocity
+        return self.x + vx * t, self.y + vy * t
+
+
+class Target(Moving):
+    pass
 
 
 class Hill(Point):
@@ -90,17 +101,10 @@ class Terrain(_Strict):
     margin: Positive | None = None  # planning region beyond start and target (units)
 
 
-class Threat(Point):
+class Threat(Moving):
     height: Positive
     width: Positive
-    speed: NonNegative = 0.0
-    heading_deg: Finite = 0.0
     appears_at: NonNegative = 0.0
-
-    @property
-    def velocity(self) -> tuple[float, float]:
-        h = math.radians(self.heading_deg)
-        return self.speed * math.cos(h), self.speed * math.sin(h)
 
 
 class Vortex(Point):
