@@ -90,8 +90,8 @@ def _trajectory(result, fmt: str) -> dict[str, np.ndarray]:
     return cols
 
 
-def _lat_lon(result, fmt: str) -> tuple[np.ndarray, np.ndarray]:
-    traj = _trajectory(result, fmt)
+def _lat_lon(traj, fmt: str) -> tuple[np.ndarray, np.ndarray]:
+    """The checked trajectory's (lat, lon); ExportError if the result is not georeferenced."""
     if "lat" not in traj or "lon" not in traj:
         raise ExportError(f"cannot export {fmt}: the result is not georeferenced (its "
                           "trajectory has no lat/lon; solve a scenario on a georeferenced DEM, "
@@ -179,8 +179,8 @@ def to_geojson(result, clearance=None, start_time: str = DEFAULT_START_TIME) -> 
     default 30 m). ``properties`` hold ``times`` (s from the start), ``coordTimes`` (ISO 8601
     from ``start_time``), the terrain height, name, cost, final_time and success.
     """
-    lat, lon = _lat_lon(result, "geojson")
     traj = _trajectory(result, "geojson")
+    lat, lon = _lat_lon(traj, "geojson")
     clearance = _length(clearance, "clearance", DEFAULT_CLEARANCE_M, result, True)
     h = _heights_m(result, traj, clearance)
     feature = {
@@ -213,8 +213,8 @@ def to_kml(result, clearance=None, start_time: str = DEFAULT_START_TIME) -> str:
     One ``<when>`` (``start_time`` + t) and one ``<gx:coord>`` (lon lat alt, alt =
     terrain + ``clearance`` in metres, ``altitudeMode`` absolute) per trajectory sample.
     """
-    lat, lon = _lat_lon(result, "kml")
     traj = _trajectory(result, "kml")
+    lat, lon = _lat_lon(traj, "kml")
     clearance = _length(clearance, "clearance", DEFAULT_CLEARANCE_M, result, True)
     h = _heights_m(result, traj, clearance)
     whens = _iso_times(traj["t"], start_time)
@@ -300,8 +300,8 @@ def to_plan(result, tolerance=None, clearance=None, frame: str = "amsl",
     ``plannedHomePosition`` is the start on the ground (terrain height, m); the mission
     starts in flight there: add take-off and landing in QGroundControl.
     """
-    lat, lon = _lat_lon(result, "plan")
     traj = _trajectory(result, "plan")
+    lat, lon = _lat_lon(traj, "plan")
     tolerance = _length(tolerance, "tolerance", DEFAULT_TOLERANCE_M, result, False)
     clearance = _length(clearance, "clearance", DEFAULT_CLEARANCE_M, result, True)
     if frame not in MAV_FRAME:

@@ -283,15 +283,25 @@ def scenario_from_dict(data: dict, source: str = "<scenario>", base_dir=None) ->
     return sc
 
 
+def read_toml(path: Path, source: str | None = None, key: str = "",
+              error: type[ScenarioError] = ScenarioError) -> dict:
+    """A TOML file as a dictionary; raises ``error`` (naming ``source``, default the file,
+    and ``key``) when it is missing, unreadable or not TOML."""
+    path = Path(path)
+    source = str(path) if source is None else source
+    other = str(path) != source  # then the message names the file read
+    try:
+        return tomllib.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        what = f"file not found: {path}" if other else "file not found"
+    except (OSError, UnicodeDecodeError) as err:
+        what = f"cannot read {path}: {err}" if other else f"cannot read: {err}"
+    except tomllib.TOMLDecodeError as err:
+        what = f"{path} is not valid TOML: {err}" if other else f"not valid TOML: {err}"
+    raise error(source, [(key, what)])
+
+
 def load_scenario(path: str | Path) -> Scenario:
     """Read and validate a TOML scenario file; raises :class:`ScenarioError` on bad input."""
     path = Path(path)
-    try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise ScenarioError(str(path), [("", "file not found")]) from None
-    except (OSError, UnicodeDecodeError) as err:
-        raise ScenarioError(str(path), [("", f"cannot read: {err}")]) from None
-    except tomllib.TOMLDecodeError as err:
-        raise ScenarioError(str(path), [("", f"not valid TOML: {err}")]) from None
-    return scenario_from_dict(data, str(path), base_dir=path.parent)
+    return scenario_from_dict(read_toml(path), str(path), base_dir=path.parent)

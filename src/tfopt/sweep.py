@@ -42,7 +42,6 @@ import math
 import os
 import sys
 import time
-import tomllib
 import uuid
 from concurrent.futures import CancelledError
 from dataclasses import dataclass
@@ -54,7 +53,7 @@ from pydantic import BaseModel
 
 from tfopt.io import atomic_path, write_text_atomic
 from tfopt.result import json_float
-from tfopt.scenario import Scenario, ScenarioError, scenario_from_dict
+from tfopt.scenario import Scenario, ScenarioError, read_toml, scenario_from_dict
 
 MODES = ("grid", "zip", "random")
 DISTRIBUTIONS = ("uniform", "choice")
@@ -108,17 +107,6 @@ class Sweep:
 
 
 # --------------------------------------------------------------------------- sweep files
-
-def _read_toml(path: Path, source: str, key: str = "") -> dict:
-    try:
-        return tomllib.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise SweepError(source, [(key, f"file not found: {path}")]) from None
-    except (OSError, UnicodeDecodeError) as err:
-        raise SweepError(source, [(key, f"cannot read {path}: {err}")]) from None
-    except tomllib.TOMLDecodeError as err:
-        raise SweepError(source, [(key, f"{path} is not valid TOML: {err}")]) from None
-
 
 def _key_parts(key: str) -> tuple[str | int, ...]:
     return tuple(int(p) if p.isdigit() else p for p in key.split("."))
@@ -341,7 +329,7 @@ def load_sweep(path: str | Path) -> Sweep:
     """Read and validate a sweep file and every scenario it makes; raises :class:`SweepError`."""
     path = Path(path)
     source = str(path)
-    definition = _read_toml(path, source)
+    definition = read_toml(path, source, error=SweepError)
     problems = [(k, "unknown key (check its spelling)") for k in definition
                 if k not in SWEEP_KEYS]
     base_name = definition.get("base")
@@ -349,7 +337,7 @@ def load_sweep(path: str | Path) -> Sweep:
         problems.append(("base", "missing: the scenario file to sweep, relative to this one"))
         raise SweepError(source, problems)
     base_path = path.parent / base_name
-    base = _read_toml(base_path, source, "base")
+    base = read_toml(base_path, source, "base", error=SweepError)
     try:
         scenario_from_dict(base, str(base_path), base_dir=base_path.parent)
     except ScenarioError as err:
