@@ -15,7 +15,7 @@ import numpy as np
 from PIL import Image
 
 from tfopt.io import atomic_path
-from tfopt.plotting import _extent, _scenario, terrain_heights
+from tfopt.plotting import _extent, _scenario, map_axes, result_title, terrain_heights
 
 DEFAULT_FPS = 15
 DEFAULT_FRAMES = 60
@@ -32,14 +32,8 @@ def _background(ax, result, sc, n=90):
     traj = result.trajectory
     ax.plot(traj["y"], traj["x"], color="tab:blue", lw=0.8, alpha=0.35)
     ax.plot(sc.start.y, sc.start.x, "o", color="white", mec="k", ms=7)
-    ax.set_xlim(y0, y1)
-    ax.set_ylim(x0, x1)
-    ax.set_aspect("equal")
-    ax.set_xlabel(f"y, east ({sc.units})")
-    ax.set_ylabel(f"x, north ({sc.units})")
-    title = sc.name or "tfopt"
-    ax.set_title(f"{title}: J = {result.cost:.4g}, tf = {result.final_time:.4g} s"
-                 + ("" if result.success else " (FAILED)"), fontsize=9)
+    map_axes(ax, sc.units, (x0, x1, y0, y1), labelsize=10)
+    ax.set_title(result_title(result, sc), fontsize=9)
 
 
 def animate(result, path, fps: float = DEFAULT_FPS, frames: int = DEFAULT_FRAMES,

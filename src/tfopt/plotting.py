@@ -132,17 +132,28 @@ def draw_map(ax, result, n=160):
     if len(traj["t"]):
         sca = ax.scatter(traj["y"], traj["x"], c=traj["t"], cmap="plasma", s=4, zorder=5)
         ax.figure.colorbar(sca, ax=ax, label="time (s)", fraction=0.035, pad=0.02)
-    ax.set_xlim(y0, y1)
-    ax.set_ylim(x0, x1)
+    map_axes(ax, sc.units, (x0, x1, y0, y1))
     ax.ticklabel_format(useOffset=False, style="plain")
-    ax.tick_params(labelsize=7)
-    ax.set_aspect("equal")
-    ax.set_xlabel(f"y, east ({sc.units})")
-    ax.set_ylabel(f"x, north ({sc.units})")
     ax.legend(loc="best", fontsize=7)
-    title = sc.name or "tfopt"
-    ax.set_title(f"{title}: J = {result.cost:.4g}, tf = {result.final_time:.4g} s"
-                 + ("" if result.success else " (FAILED)"), fontsize=9)
+    ax.set_title(result_title(result, sc), fontsize=9)
+
+
+def map_axes(ax, units, box, offset=(0.0, 0.0), labelsize=7):
+    """A map view of ``box = (xmin, xmax, ymin, ymax)``: east (y) to the right, north (x)
+    up, equal scales, coordinates shifted by ``offset`` (x, y)."""
+    x0, x1, y0, y1 = box
+    ax.set_xlim(y0 - offset[1], y1 - offset[1])
+    ax.set_ylim(x0 - offset[0], x1 - offset[0])
+    ax.set_aspect("equal")
+    ax.set_xlabel(f"y, east ({units})")
+    ax.set_ylabel(f"x, north ({units})")
+    ax.tick_params(labelsize=labelsize)
+
+
+def result_title(result, sc) -> str:
+    """``NAME: J = ..., tf = ... s`` (FAILED appended when it did not succeed)."""
+    return (f"{sc.name or 'tfopt'}: J = {result.cost:.4g}, tf = {result.final_time:.4g} s"
+            + ("" if result.success else " (FAILED)"))
 
 
 def draw_profile(ax, result):

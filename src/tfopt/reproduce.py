@@ -41,6 +41,7 @@ from matplotlib.colors import LightSource, ListedColormap, to_rgb
 from PIL import Image
 
 from tfopt.io import atomic_path, write_text_atomic
+from tfopt.plotting import map_axes
 
 EXAMPLES_DIR = Path(__file__).resolve().parents[2] / "examples"
 DPI = 100
@@ -223,17 +224,6 @@ def _box(xs, ys, base=HILL_BOX, pad_fraction=0.03):
     return x0, x1, y0, y1
 
 
-def _map_axes(ax, units, box, offset=(0.0, 0.0)):
-    """Map view as in :mod:`tfopt.plotting`: east (y) to the right, north (x) up."""
-    x0, x1, y0, y1 = box
-    ax.set_xlim(y0 - offset[1], y1 - offset[1])
-    ax.set_ylim(x0 - offset[0], x1 - offset[0])
-    ax.set_aspect("equal")
-    ax.set_xlabel(f"y, east ({units})")
-    ax.set_ylabel(f"x, north ({units})")
-    ax.tick_params(labelsize=8)
-
-
 def _hill_background(ax, sc, box, cmap="Greys", alpha=0.45):
     """Filled contours of the hill terrain over ``box``; the contour set (for a colorbar)."""
     x0, x1, y0, y1 = box
@@ -241,7 +231,7 @@ def _hill_background(ax, sc, box, cmap="Greys", alpha=0.45):
     levels = plt.MaxNLocator(8).tick_values(0.0, max(float(Z.max()), 1.0))
     cf = ax.contourf(Y, X, Z, levels=levels, cmap=cmap, alpha=alpha)
     ax.contour(Y, X, Z, levels=levels[1:], colors="0.4", linewidths=0.5)
-    _map_axes(ax, sc.units, box)
+    map_axes(ax, sc.units, box, labelsize=8)
     return cf
 
 
@@ -338,7 +328,7 @@ def fig2_terrain(path: Path, sc) -> None:
                                ec="k", lw=1.4, ls="--", label="planning region"))
     _start_marker(ax, sc, offset)
     _target_marker(ax, sc, 0.0, offset)
-    _map_axes(ax, sc.units, (north[0], north[-1], east[0], east[-1]), offset)
+    map_axes(ax, sc.units, (north[0], north[-1], east[0], east[-1]), offset, labelsize=8)
     ax.set_title(f"The whole DEM, hillshaded; {_origin_note(grid, offset)}", fontsize=9)
     ax.legend(loc="upper left", fontsize=8, framealpha=0.9)
     _colorbar(fig, sm, ax, f"height ({sc.units})")
@@ -389,7 +379,7 @@ def fig3_4_hill_wind(path: Path, sc) -> None:
     levels = np.linspace(0.0, v.strength, 11)
     cw = ax.contourf(Y, X, np.hypot(U, V), levels=levels, cmap="Blues")
     _quiver(ax, sc, HILL_BOX, color="k")
-    _map_axes(ax, u, HILL_BOX)
+    map_axes(ax, u, HILL_BOX, labelsize=8)
     ax.set_title(f"Fig. 4: overhead, |w| and its direction ({v.direction})", fontsize=10)
     _colorbar(fig, cw, ax, f"|w| ({u}/s)")
     _save(fig, path)
@@ -535,7 +525,7 @@ def fig8_popup(path: Path, cases, results) -> None:
     ax.plot([], [], "*", color="red", mec="k", ms=12, ls="", label="threat discovered")
     _start_marker(ax, sc, offset)
     _target_marker(ax, sc, 0.0, offset)
-    _map_axes(ax, sc.units, box, offset)
+    map_axes(ax, sc.units, box, offset, labelsize=8)
     _colorbar(fig, sm, ax, f"height ({sc.units})")
     fig.legend(*ax.get_legend_handles_labels(), loc="outside lower center", ncols=2,
                fontsize=8)
