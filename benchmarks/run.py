@@ -291,8 +291,8 @@ def bench_case(case, n_warm, n_paper, n_peer, log):
         rows.append(Row(case.label, "CasADi + its grid-search seed", med + 1e3 * seed_s, iqr,
                         math.nan, cas.cost, cas.success,
                         f"the CasADi row plus the median {1e3 * seed_s:.0f} ms of the grid "
-                        "search (240 cells) that gives it the right basin; not counted in "
-                        "J_best (same J)", in_best=False))
+                        "search (240 cells) that gives it the right basin (IQR: the CasADi "
+                        "row's alone); not counted in J_best (same J)", in_best=False))
     if problem.fields.dem is not None and not case.replan:
         # the same with CasADi's own spline through the samples (not tfopt's terrain)
         grid = model.dem_grid(scenario).crop(*model.planning_region(scenario))
