@@ -7,9 +7,10 @@ Exit status: 0 success, 1 no converged solution (the result is still written), 2
 from __future__ import annotations
 
 import sys
-from pathlib import Path
 
 import click
+
+from tfopt.io import missing_directory
 
 EXIT_OK, EXIT_NOT_CONVERGED, EXIT_BAD_INPUT = 0, 1, 2
 
@@ -32,10 +33,7 @@ def read_result(path: str):
 
 
 def _check_output(path: str | None, option: str):
-    if path is None:
-        return
-    parent = Path(path).resolve().parent
-    if not parent.is_dir():
+    if path is not None and (parent := missing_directory(path)) is not None:
         _fail(f"{option} {path}: directory {parent} does not exist")
 
 

@@ -36,7 +36,7 @@ from xml.sax.saxutils import escape
 import click
 import numpy as np
 
-from tfopt.io import write_text_atomic
+from tfopt.io import missing_directory, write_text_atomic
 from tfopt.result import TRAJECTORY_KEYS, json_float
 
 M_PER_FT = 0.3048
@@ -379,8 +379,7 @@ def export(result, fmt: str, path, **options) -> str:
     if extra:
         raise ExportError(f"{fmt} takes no option {', '.join(extra)} (its options: "
                           f"{', '.join(takes) or 'none'})")
-    parent = Path(path).resolve().parent
-    if not parent.is_dir():
+    if (parent := missing_directory(path)) is not None:
         raise ExportError(f"{path}: directory {parent} does not exist")
     text = FORMATS[fmt](result, **options)
     write_text_atomic(path, text)

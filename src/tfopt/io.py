@@ -30,3 +30,9 @@ def atomic_path(path: str | Path):
 def write_text_atomic(path: str | Path, text: str) -> None:
     with atomic_path(path) as tmp:
         tmp.write_text(text, encoding="utf-8")
+
+
+def missing_directory(path: str | Path) -> Path | None:
+    """The directory ``path`` would be written into, if it does not exist (else None)."""
+    parent = Path(path).resolve().parent
+    return None if parent.is_dir() else parent

@@ -51,7 +51,7 @@ from typing import Any, get_args, get_origin
 import click
 from pydantic import BaseModel
 
-from tfopt.io import atomic_path, write_text_atomic
+from tfopt.io import atomic_path, missing_directory, write_text_atomic
 from tfopt.result import json_float
 from tfopt.scenario import Scenario, ScenarioError, read_toml, scenario_from_dict
 
@@ -624,9 +624,8 @@ def run_sweep(path: str | Path, output: str | Path, workers: int | None = None,
     output = Path(output)
     keep = Path(keep_trajectories) if keep_trajectories is not None else None
     for option, target in (("output", output), ("keep_trajectories", keep), ("plot", plot)):
-        if target is not None and not Path(target).resolve().parent.is_dir():
-            raise SweepError(str(target), [("", f"{option}: directory "
-                                                f"{Path(target).resolve().parent} does not exist")])
+        if target is not None and (parent := missing_directory(target)) is not None:
+            raise SweepError(str(target), [("", f"{option}: directory {parent} does not exist")])
     rows = _previous_rows(sweep, output, csv)
     todo = [i for i in range(len(sweep)) if i not in rows]
     if todo:
