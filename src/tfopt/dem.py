@@ -224,16 +224,20 @@ def _reproject_to_utm(z, transform, crs):
     return out, dst_transform, utm
 
 
+def read_source(path: Path):
+    """The file's own samples (NaN for nodata), affine transform and CRS (None without one),
+    before any reprojection, smoothing or unit conversion."""
+    suffix = path.suffix.lower()
+    if suffix == ".npz":
+        return _read_npz(path)
+    if suffix in RASTER_SUFFIXES:
+        return _read_raster(path)
+    raise DemError(f"unsupported DEM format {suffix!r}; use .tif, .asc, .hgt or .npz")
+
+
 @functools.lru_cache(maxsize=8)
 def _load(path: str, mtime: float, smoothing: float, crs: str | None, units: str) -> DemGrid:
-    p = Path(path)
-    suffix = p.suffix.lower()
-    if suffix == ".npz":
-        z, transform, file_crs = _read_npz(p)
-    elif suffix in RASTER_SUFFIXES:
-        z, transform, file_crs = _read_raster(p)
-    else:
-        raise DemError(f"unsupported DEM format {suffix!r}; use .tif, .asc, .hgt or .npz")
+    z, transform, file_crs = read_source(Path(path))
     grid = _grid_from(z, transform, crs if crs is not None else file_crs, units)
     if smoothing > 0:
         from scipy.ndimage import gaussian_filter

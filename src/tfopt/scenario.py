@@ -9,6 +9,7 @@ east; lengths in ``units``; speeds in units/s; time in s.
 from __future__ import annotations
 
 import math
+import re
 import tomllib
 from pathlib import Path
 from typing import Annotated, Literal
@@ -57,9 +58,46 @@ class Point(_Strict):
         return self
 
 
+Angle = Annotated[float, Field(gt=0.0, lt=90.0, allow_inf_nan=False)]
+
+
 class Vehicle(_Strict):
+    """Airspeed, equations of motion and the optional flight limits (lengths in ``units``).
+
+    ``clearance``: the height above the ground to fly at; ``min_clearance``: never less,
+    above the raw DEM cells; ``max_climb_deg`` / ``max_dive_deg``: flight-path angle limits;
+    ``load_factor``: ``[n_min, n_max]``; ``max_bank_deg``: the bank limit. Without them the
+    plan is the paper's (a ground track) and exports use their defaults.
+    """
+
     speed: Positive
     eom: Literal["tangent", "simplified"] = "tangent"
+    clearance: NonNegative | None = None
+    min_clearance: NonNegative | None = None
+    max_climb_deg: Angle | None = None
+    max_dive_deg: Angle | None = None
+    load_factor: tuple[Finite, Finite] | None = None
+    max_bank_deg: Angle | None = None
+
+    @model_validator(mode="after")
+    def _limits(self):
+        problems = []
+        if self.load_factor is not None and not self.load_factor[0] < 1.0 < self.load_factor[1]:
+            problems.append(f"load_factor: [{self.load_factor[0]:g}, "
+                            f"{self.load_factor[1]:g}] needs n_min < 1 < n_max")
+        if (self.min_clearance is not None and self.clearance is not None
+                and self.min_clearance > self.clearance):
+            problems.append(f"min_clearance: {self.min_clearance:g} exceeds the "
+                            f"clearance {self.clearance:g}")
+        if problems:
+            raise ValueError("; ".join(problems))
+        return self
+
+    @property
+    def vertical_limits_given(self) -> bool:
+        return any(v is not None for v in (self.clearance, self.min_clearance,
+                                           self.max_climb_deg, self.max_dive_deg,
+                                           self.load_factor))
 
 
 class Cost(_Strict):
@@ -172,13 +210,14 @@ def _format_errors(err: ValidationError) -> list[tuple[str, str]]:
     for e in err.errors():
         loc = ".".join(str(p) for p in e["loc"])
         if e["type"] == "value_error" and loc:
-            # a point's own check: "x: ..." names its key within the point
+            # a table's own check: "x: ..." names its key within the table
             what = str(e.get("ctx", {}).get("error", e["msg"]))
-            key, sep, rest = what.partition(": ")
-            if sep and key in ("x", "y", "x, y"):
-                out.append((f"{loc}.{key}", rest))
-            else:
-                out.append((loc, what))
+            for part in what.split("; "):
+                key, sep, rest = part.partition(": ")
+                if sep and re.fullmatch(r"[a-z_]+(, [a-z_]+)*", key):
+                    out.append((f"{loc}.{key}", rest))
+                else:
+                    out.append((loc, part))
             continue
         msg = e["msg"]
         if e["type"] == "extra_forbidden":

@@ -1,0 +1,1 @@
+"""Flyability: the vertical profile, the attitude a track needs, and flying plans."""
