@@ -8,6 +8,7 @@ import pytest
 from click.testing import CliRunner
 from PIL import Image
 
+from tfopt.cli.reproduce import reproduce_command
 from tfopt.reproduce import (
     FIGURES,
     PAPER_POPUP_TIMES_S,
@@ -15,7 +16,6 @@ from tfopt.reproduce import (
     closest_approach,
     popup_times,
     reproduce,
-    reproduce_command,
 )
 
 # 9 fixed cases (Fig. 5: 2, Figs. 6-7: 3 each, Fig. 8: the original) and 3 pop-up re-plans

@@ -20,7 +20,8 @@ from click.testing import CliRunner
 
 import tfopt
 from tfopt import sweep as sw
-from tfopt.sweep import load_sweep, run_sweep, sweep_command
+from tfopt.cli.sweep import sweep_command
+from tfopt.sweep import load_sweep, run_sweep
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 RESULT_NUMBERS = ("cost", "final_time", "miss_distance")
@@ -282,7 +283,7 @@ def test_interrupt_then_resume_skips_finished_rows(cluster, tmp_path):
     out = tmp_path / "out.parquet"
     journal = sw.journal_path(out)
     env = {k: v for k, v in os.environ.items() if k != sw.CRASH_ENV}
-    cmd = [sys.executable, "-c", "from tfopt.sweep import sweep_command; sweep_command()",
+    cmd = [sys.executable, "-c", "from tfopt.cli.sweep import sweep_command; sweep_command()",
            str(path), "-o", str(out), "--workers", "2"]
     # its own session, so SIGINT to the group is Ctrl-C in a terminal: workers get it too
     proc = subprocess.Popen(cmd, cwd=tmp_path, env=env, start_new_session=True,

@@ -8,9 +8,9 @@ The public surface::
 """
 
 from tfopt.api import solve
+from tfopt.methods import METHOD_NAMES
 from tfopt.result import Plan, Result
 from tfopt.scenario import Scenario, ScenarioError, load_scenario, scenario_from_dict
-from tfopt.solvers import METHOD_NAMES
 
 __all__ = ["solve", "load_scenario", "scenario_from_dict", "Scenario", "ScenarioError",
            "Result", "Plan", "METHOD_NAMES"]

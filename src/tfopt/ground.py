@@ -229,12 +229,16 @@ def _spread(counts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 def _frame_to_index(grid, transform, source_crs):
     """The map from tfopt's frame to fractional (row, col) of the raw grid's cell centres."""
-    inverse = ~transform
+    inv = ~transform
+
+    def apply(e, n):  # the inverse affine map, written out (affine's * on arrays is deprecated)
+        return inv.a * e + inv.b * n + inv.c, inv.d * e + inv.e * n + inv.f
+
     if source_crs is None or not source_crs.is_geographic:
         scale = grid.scale
 
         def to_index(x, y):
-            col, row = inverse * (np.asarray(y) / scale, np.asarray(x) / scale)
+            col, row = apply(np.asarray(y) / scale, np.asarray(x) / scale)
             return np.asarray(row) - 0.5, np.asarray(col) - 0.5
 
         return to_index
@@ -245,7 +249,7 @@ def _frame_to_index(grid, transform, source_crs):
 
     def to_index(x, y):
         lon, lat = to_lonlat.transform(np.asarray(y) / grid.scale, np.asarray(x) / grid.scale)
-        col, row = inverse * (np.asarray(lon), np.asarray(lat))
+        col, row = apply(np.asarray(lon), np.asarray(lat))
         return np.asarray(row) - 0.5, np.asarray(col) - 0.5
 
     return to_index

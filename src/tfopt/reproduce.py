@@ -34,14 +34,13 @@ import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
-import click
 import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.colors import LightSource, ListedColormap, to_rgb
 from PIL import Image
 
 from tfopt.io import atomic_path, write_text_atomic
-from tfopt.plotting import map_axes
+from tfopt.outputs.plotting import map_axes
 
 EXAMPLES_DIR = Path(__file__).resolve().parents[2] / "examples"
 DPI = 100
@@ -199,7 +198,7 @@ def _grid(box, n_x, n_y):
 
 
 def _terrain_grid(sc, box, n_x, n_y):
-    from tfopt.plotting import terrain_heights
+    from tfopt.outputs.plotting import terrain_heights
 
     X, Y = _grid(box, n_x, n_y)
     Z = terrain_heights(sc, X, Y)
@@ -207,7 +206,7 @@ def _terrain_grid(sc, box, n_x, n_y):
 
 
 def _wind_grid(sc, box, n_x, n_y):
-    from tfopt.plotting import wind_field
+    from tfopt.outputs.plotting import wind_field
 
     X, Y = _grid(box, n_x, n_y)
     return (X, Y, *wind_field(sc, X, Y))
@@ -578,7 +577,7 @@ def reproduce(outdir, quiet: bool = False, methods=("auto", "paper")) -> list[di
     from tqdm import tqdm
 
     import tfopt
-    from tfopt.solvers import METHOD_NAMES
+    from tfopt.methods import METHOD_NAMES
 
     methods = tuple(methods)
     unknown = [m for m in methods if m not in METHOD_NAMES]
@@ -629,21 +628,3 @@ def reproduce(outdir, quiet: bool = False, methods=("auto", "paper")) -> list[di
             bar.update()
         _write_tables(rows, outdir)
     return rows
-
-
-@click.command("reproduce")
-@click.argument("outdir", type=click.Path(file_okay=False))
-@click.option("--method", "methods", multiple=True, type=click.Choice(["auto", "paper"]),
-              help="Solver method (repeatable; default: auto and paper). The figures show "
-                   "the first.")
-@click.option("-q", "--quiet", is_flag=True, help="No progress bar or summary.")
-def reproduce_command(outdir, methods, quiet):
-    """Regenerate the paper's figures (Figs. 2-8) and a table of costs and times in OUTDIR."""
-    rows = reproduce(outdir, quiet=quiet, methods=methods or ("auto", "paper"))
-    failed = [r for r in rows if not r["success"]]
-    if not quiet:
-        click.echo(f"wrote {len(FIGURES)} figures and {', '.join(TABLES)} to {outdir} "
-                   f"({len(rows)} solves)")
-    for r in failed:
-        click.echo(f"FAILED: {r['figure']} {r['case']} [{r['method']}]: {r['message']}",
-                   err=True)

@@ -92,8 +92,8 @@ class Result(Outcome):
                    scenario=d["scenario"])
 
     def plot(self, path=None, **kwargs):
-        """Draw the result (see :func:`tfopt.plotting.plot_result`)."""
-        from tfopt.plotting import plot_result
+        """Draw the result (see :func:`tfopt.outputs.plotting.plot_result`)."""
+        from tfopt.outputs.plotting import plot_result
 
         return plot_result(self, path, **kwargs)
 

@@ -30,6 +30,7 @@ import numpy as np
 
 from tfopt.flight.kinematics import gravity
 
+ROUND_OFF = 1e-9  # relative margin above the floor
 MAX_STATIONS = 200_000  # beyond this the station spacing grows (memory of the LP)
 
 
@@ -88,6 +89,7 @@ class Profile:
     flight_path_deg: np.ndarray
     load_factor: np.ndarray
     active: dict
+    where: tuple  # (sample, next sample, fraction) of each station: see interpolate()
 
     @property
     def agl(self) -> np.ndarray:
@@ -139,7 +141,7 @@ def vertical_profile(ground, t, x, y, speed: float, limits: Limits,
     length = float(np.hypot(np.diff(x), np.diff(y)).sum())
     if math.isfinite(spacing) and length / spacing > MAX_STATIONS:
         spacing = length / MAX_STATIONS
-    ts, xs, ys, index, _ = stations(t, x, y, spacing)
+    ts, xs, ys, index, where = stations(t, x, y, spacing)
     z = ground.height(xs, ys)
     if len(xs) > 1:
         legs = ground.along(xs[:-1], ys[:-1], xs[1:], ys[1:])
@@ -147,7 +149,8 @@ def vertical_profile(ground, t, x, y, speed: float, limits: Limits,
         top = np.maximum(np.append(top_leg, -np.inf), np.insert(top_leg, 0, -np.inf))
     else:
         legs, top = None, z.copy()
-    floor = top + limits.min_clearance
+    # a margin of round-off, so that the check of the legs (same bounds) cannot fail by 1 ulp
+    floor = top + limits.min_clearance + ROUND_OFF * (1.0 + np.abs(top))
     if limits.coupled and len(xs) > 2:
         h = _solve_lp(ts, xs, ys, z, floor, speed, limits, ground.units)
     else:
@@ -166,7 +169,7 @@ def vertical_profile(ground, t, x, y, speed: float, limits: Limits,
         and bool(np.nanmax(n) >= limits.load_factor[1] - 1e-3
                  or np.nanmin(n) <= limits.load_factor[0] + 1e-3),
     }
-    return Profile(ts, xs, ys, h, z, index, bound, gamma, n, active)
+    return Profile(ts, xs, ys, h, z, index, bound, gamma, n, active, where)
 
 
 def _solve_lp(t, x, y, z, floor, speed, limits: Limits, units) -> np.ndarray:

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+from tfopt.methods import METHOD_NAMES
 from tfopt.problem import Evaluation
 
 # an extremal meets the target when its miss is below this fraction of the start-target
@@ -30,19 +31,17 @@ def converged(problem, ev: Evaluation, miss_tol=MISS_TOLERANCE, h_tol=HAMILTONIA
             and abs(ev.h_error) <= h_tol * problem.L0)
 
 
-def _methods():
+def methods() -> dict:
+    """``{name: method}``: the table of methods, in the order of
+    :data:`tfopt.methods.METHOD_NAMES` (imported on first use: the solvers compile)."""
     from tfopt.solvers.auto import solve_auto
     from tfopt.solvers.paper import solve_paper
 
     return {"auto": solve_auto, "paper": solve_paper}
 
 
-METHOD_NAMES = ("auto", "paper")
-
-
 def get_method(name: str):
     """The method called ``name``; unknown names are refused with the valid ones."""
-    methods = _methods()
-    if name not in methods:
-        raise ValueError(f"unknown method {name!r}; choose one of: {', '.join(methods)}")
-    return methods[name]
+    if name not in METHOD_NAMES:
+        raise ValueError(f"unknown method {name!r}; choose one of: {', '.join(METHOD_NAMES)}")
+    return methods()[name]

@@ -1,6 +1,6 @@
 """An animated GIF of a result: the vehicle, the threats and the target moving together.
 
-Map view as in :mod:`tfopt.plotting` (east to the right, north up) over a light terrain
+Map view as in :mod:`tfopt.outputs.plotting` (east to the right, north up) over a light terrain
 background. Threats are circles of radius sqrt(width) (where the penalty has fallen to 1/e of
 its peak) about their moving centres; a pop-up threat is drawn from its appearance time on.
 """
@@ -15,7 +15,7 @@ import numpy as np
 from PIL import Image
 
 from tfopt.io import atomic_path
-from tfopt.plotting import _extent, _scenario, map_axes, result_title, terrain_heights
+from tfopt.outputs.plotting import _extent, _scenario, map_axes, result_title, terrain_heights
 
 DEFAULT_FPS = 15
 DEFAULT_FRAMES = 60

@@ -1,0 +1,37 @@
+"""``tfopt plot RESULT.json -o FIG.png [--animate OUT.gif]``."""
+
+from __future__ import annotations
+
+import click
+
+from tfopt.cli.common import check_output, fail, read_result
+
+
+@click.command("plot")
+@click.argument("result_file", type=click.Path(dir_okay=False))
+@click.option("-o", "--output", type=click.Path(dir_okay=False),
+              help="PNG to write (map and profiles).")
+@click.option("--animate", "animation", type=click.Path(dir_okay=False),
+              help="GIF to write: vehicle, threats and target moving together.")
+@click.option("--frames", type=int, default=None,
+              help="Animation frames (default: tfopt.outputs.animation.DEFAULT_FRAMES, 60).")
+@click.option("--fps", type=float, default=None,
+              help="Animation frames per second (default: tfopt.outputs.animation.DEFAULT_FPS, "
+                   "15).")
+def plot_command(result_file, output, animation, frames, fps):
+    """Draw a result JSON to OUTPUT (PNG) and/or animate it (--animate OUT.gif)."""
+    if output is None and animation is None:
+        fail("give -o FIG.png, --animate OUT.gif, or both")
+    result = read_result(result_file)
+    check_output(output, "-o")
+    check_output(animation, "--animate")
+    if animation is not None:
+        from tfopt.outputs.animation import animate
+
+        try:
+            given = {"fps": fps, "frames": frames}
+            animate(result, animation, **{k: v for k, v in given.items() if v is not None})
+        except ValueError as err:
+            fail(f"--animate {animation}: {err}")
+    if output is not None:
+        result.plot(output)

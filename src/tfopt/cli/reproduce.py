@@ -1,0 +1,30 @@
+"""``tfopt reproduce OUTDIR``: the paper's figures and a table of costs and times."""
+
+from __future__ import annotations
+
+import sys
+
+import click
+
+from tfopt.cli.common import EXIT_NOT_CONVERGED, EXIT_OK
+from tfopt.methods import METHOD_NAMES
+from tfopt.reproduce import FIGURES, TABLES, reproduce
+
+
+@click.command("reproduce")
+@click.argument("outdir", type=click.Path(file_okay=False))
+@click.option("--method", "methods", multiple=True, type=click.Choice(METHOD_NAMES),
+              help="Solver method (repeatable; default: auto and paper). The figures show "
+                   "the first.")
+@click.option("-q", "--quiet", is_flag=True, help="No progress bar or summary.")
+def reproduce_command(outdir, methods, quiet):
+    """Regenerate the paper's figures (Figs. 2-8) and a table of costs and times in OUTDIR."""
+    rows = reproduce(outdir, quiet=quiet, methods=methods or METHOD_NAMES)
+    failed = [r for r in rows if not r["success"]]
+    if not quiet:
+        click.echo(f"wrote {len(FIGURES)} figures and {', '.join(TABLES)} to {outdir} "
+                   f"({len(rows)} solves)")
+    for r in failed:
+        click.echo(f"FAILED: {r['figure']} {r['case']} [{r['method']}]: {r['message']}",
+                   err=True)
+    sys.exit(EXIT_NOT_CONVERGED if failed else EXIT_OK)

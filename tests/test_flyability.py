@@ -1,0 +1,102 @@
+"""Mission files over real terrain keep their clearance above the raw DEM on every leg.
+
+The check here is independent of :mod:`tfopt.ground`: the Jacksboro sample DEM read straight
+from matplotlib's ``.npz`` (row 0 north, cell centres half a cell in from ``xmin``/``ymin``,
+as its ``ymin > ymax`` says), interpolated bilinearly in longitude and latitude by scipy, and
+each leg sampled densely in longitude and latitude with its altitude linear along it.
+"""
+
+import json
+
+import numpy as np
+import pytest
+from scipy.interpolate import RegularGridInterpolator
+
+import tfopt
+from tfopt import dem
+from tfopt.outputs.export import export, mission
+from tfopt.outputs.waypoints import douglas_peucker_3d
+
+from .helpers import EXAMPLES
+
+MIN_CLEARANCE_M = 15.0  # the export's default: half the default 30 m clearance
+POINTS_PER_LEG = 4000  # about 1 m apart on a 4 km leg, over 75 x 93 m cells
+ROUND_OFF_M = 1e-6
+
+
+@pytest.fixture(scope="module")
+def jacksboro(tmp_path_factory):
+    result = tfopt.solve(tfopt.load_scenario(EXAMPLES / "jacksboro.toml"))
+    assert result.success
+    return result
+
+
+@pytest.fixture(scope="module")
+def raw_dem():
+    """Bilinear height (m) at (lat, lon) from the raw sample cells (scipy, not tfopt)."""
+    d = np.load(dem.resolve_path("mpl-sample:jacksboro_fault_dem.npz", EXAMPLES))
+    z = np.asarray(d["elevation"], float)
+    rows, cols = z.shape
+    lon = float(d["xmin"]) + (np.arange(cols) + 0.5) * float(d["dx"])
+    lat = float(d["ymin"]) - (np.arange(rows) + 0.5) * float(d["dy"])  # row 0 north
+    f = RegularGridInterpolator((lat[::-1], lon), z[::-1], method="linear")
+    return lambda la, lo: f(np.column_stack([la, lo]))
+
+
+def leg_clearances(raw, lat, lon, alt):
+    """Per leg: min over dense points of (altitude linear along the leg - raw ground)."""
+    out = []
+    u = np.linspace(0.0, 1.0, POINTS_PER_LEG)
+    for k in range(len(lat) - 1):
+        la = lat[k] + u * (lat[k + 1] - lat[k])
+        lo = lon[k] + u * (lon[k + 1] - lon[k])
+        out.append(float(np.min(alt[k] + u * (alt[k + 1] - alt[k]) - raw(la, lo))))
+    return np.array(out)
+
+
+@pytest.mark.parametrize("tolerance_m", [10.0, 1.0, 100.0])
+def test_every_plan_leg_keeps_the_minimum_clearance_over_the_raw_dem(
+        tmp_path, jacksboro, raw_dem, tolerance_m):
+    out = tmp_path / "j.plan"
+    export(jacksboro, "plan", out, tolerance=tolerance_m)
+    items = json.loads(out.read_text())["mission"]["items"]
+    lat, lon, alt = (np.array([it["params"][k] for it in items]) for k in (4, 5, 6))
+    low = leg_clearances(raw_dem, lat, lon, alt)
+    assert low.min() >= MIN_CLEARANCE_M - ROUND_OFF_M, low.min()
+    assert len(items) >= 3
+
+
+def test_the_check_would_catch_the_old_two_dimensional_waypoints(jacksboro, raw_dem):
+    """Waypoints chosen on the horizontal path only, each at 30 m above the terrain under it
+    (what tfopt wrote before), dip below the raw DEM between waypoints: the independent check
+    above can fail."""
+    tr = jacksboro.trajectory
+    idx = douglas_peucker_3d(tr["x"], tr["y"], tr["z"], 10.0, np.inf)
+    alt = tr["z"][idx] + 30.0
+    low = leg_clearances(raw_dem, tr["lat"][idx], tr["lon"][idx], alt)
+    assert low.min() < 0.0  # below the ground
+
+
+def test_geojson_and_kml_stations_keep_the_clearance(tmp_path, jacksboro, raw_dem):
+    export(jacksboro, "geojson", tmp_path / "j.geojson", clearance=60.0, min_clearance=40.0)
+    c = np.array(json.loads((tmp_path / "j.geojson").read_text())["geometry"]["coordinates"])
+    low = leg_clearances(raw_dem, c[:, 1], c[:, 0], c[:, 2])
+    assert low.min() >= 40.0 - ROUND_OFF_M
+    # close to the set clearance where the ground allows: median AGL at the stations
+    agl = c[:, 2] - raw_dem(c[:, 1], c[:, 0])
+    assert np.median(agl) == pytest.approx(60.0, abs=1.0)
+
+
+def test_stations_are_at_most_half_a_raw_cell_apart(jacksboro):
+    path = mission(jacksboro, "csv")
+    gap = np.hypot(np.diff(path.columns["x"]), np.diff(path.columns["y"]))
+    assert gap.max() <= path.ground_model.dem.cell / 2 + 1e-9
+    assert path.ground_model.dem.z.shape == (344, 403)  # the file's own cells
+
+
+def test_min_clearance_above_the_clearance_is_refused(tmp_path, jacksboro):
+    from tfopt.outputs.export import ExportError
+
+    with pytest.raises(ExportError, match="min_clearance 50: exceeds the clearance 30"):
+        export(jacksboro, "plan", tmp_path / "x.plan", clearance=30.0, min_clearance=50.0)
+    assert list(tmp_path.iterdir()) == []

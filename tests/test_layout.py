@@ -1,0 +1,75 @@
+"""The import contract: dependencies run one way (command line -> library -> core).
+
+Read from the source with ``ast`` (every import statement, also those inside functions):
+only ``tfopt.cli`` imports click, nothing outside it imports ``tfopt.cli``, the physics
+kernels import nothing else from tfopt, and the outputs and the flight layer do not reach
+into the solvers.
+"""
+
+import ast
+from pathlib import Path
+
+import pytest
+
+SRC = Path(__file__).resolve().parents[1] / "src" / "tfopt"
+
+
+def imports(path: Path) -> set[str]:
+    """Every module ``path`` imports (absolute names; relative imports resolved)."""
+    tree = ast.parse(path.read_text(encoding="utf-8"))
+    package = ".".join(("tfopt", *path.relative_to(SRC).with_suffix("").parts[:-1]))
+    out = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            out.update(a.name for a in node.names)
+        elif isinstance(node, ast.ImportFrom):
+            base = node.module or ""
+            if node.level:
+                parts = package.split(".")[: len(package.split(".")) - node.level + 1]
+                base = ".".join([*parts, base] if base else parts)
+            out.add(base)
+            out.update(f"{base}.{a.name}" for a in node.names)
+    return out
+
+
+MODULES = {".".join(("tfopt", *p.relative_to(SRC).with_suffix("").parts)): p
+           for p in SRC.rglob("*.py")}
+
+
+def uses(names: set[str], prefix: str) -> bool:
+    return any(n == prefix or n.startswith(prefix + ".") for n in names)
+
+
+def test_the_scan_sees_the_package():
+    assert "tfopt.cli.main" in MODULES and "tfopt.physics.fields" in MODULES
+    assert uses(imports(MODULES["tfopt.cli.common"]), "click")  # the scan can find one
+
+
+@pytest.mark.parametrize("name", sorted(MODULES))
+def test_only_the_command_line_uses_click_and_nothing_uses_the_command_line(name):
+    if name.startswith("tfopt.cli"):
+        return
+    found = imports(MODULES[name])
+    assert not uses(found, "click"), f"{name} imports click"
+    assert not uses(found, "tfopt.cli"), f"{name} imports the command line"
+
+
+@pytest.mark.parametrize("name", sorted(n for n in MODULES if n.startswith("tfopt.physics")))
+def test_the_physics_imports_nothing_else_from_tfopt(name):
+    found = {n for n in imports(MODULES[name]) if n.startswith("tfopt")}
+    assert all(n.startswith("tfopt.physics") for n in found), found
+
+
+@pytest.mark.parametrize("name", sorted(n for n in MODULES
+                                        if n.startswith(("tfopt.outputs", "tfopt.flight",
+                                                         "tfopt.ground"))))
+def test_outputs_and_flight_do_not_reach_into_the_solvers(name):
+    found = imports(MODULES[name])
+    assert not uses(found, "tfopt.solvers") and not uses(found, "tfopt.api"), name
+
+
+def test_the_method_names_match_the_methods_table():
+    from tfopt.methods import METHOD_NAMES
+    from tfopt.solvers import methods
+
+    assert tuple(methods()) == METHOD_NAMES
