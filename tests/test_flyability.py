@@ -100,3 +100,34 @@ def test_min_clearance_above_the_clearance_is_refused(tmp_path, jacksboro):
     with pytest.raises(ExportError, match="min_clearance 50: exceeds the clearance 30"):
         export(jacksboro, "plan", tmp_path / "x.plan", clearance=30.0, min_clearance=50.0)
     assert list(tmp_path.iterdir()) == []
+
+
+def test_a_solve_with_vertical_limits_carries_the_profile(tmp_path, jacksboro, raw_dem):
+    data = jacksboro.scenario | {"vehicle": {**jacksboro.scenario["vehicle"], "clearance": 60.0,
+                                             "min_clearance": 30.0, "max_climb_deg": 15.0,
+                                             "max_dive_deg": 15.0, "load_factor": [0.0, 2.0]}}
+    r = tfopt.solve(tfopt.scenario_from_dict(data))
+    tr = r.trajectory
+    assert {"altitude", "agl", "flight_path_deg", "load_factor", "bank_deg"} <= set(tr)
+    np.testing.assert_allclose(tr["agl"], tr["altitude"] - raw_dem(tr["lat"], tr["lon"]),
+                               atol=1e-6)  # agl over the raw cells, not the smoothed surface
+    assert tr["agl"].min() >= 30.0 - ROUND_OFF_M
+    assert np.abs(tr["flight_path_deg"]).max() <= 15.0 + 1e-6
+    f = r.flight
+    assert f["active"]["max_climb_deg"] and f["min_clearance_checked"] >= 30.0 - ROUND_OFF_M
+    assert f["max_bank_deg"] == pytest.approx(np.abs(tr["bank_deg"]).max())
+    # the bank of a coordinated turn: tan(phi) = V psi_dot / g, psi_dot from the headings
+    psi = np.unwrap(np.radians(tr["heading_deg"]))
+    k = len(psi) // 2
+    rate = (psi[k + 1] - psi[k - 1]) / (tr["t"][k + 1] - tr["t"][k - 1])
+    assert np.tan(np.radians(tr["bank_deg"][k])) == pytest.approx(60.0 * rate / 9.80665,
+                                                                 rel=1e-3, abs=1e-6)
+    r.to_json(tmp_path / "r.json")
+    back = tfopt.Result.from_json(tmp_path / "r.json")
+    assert back.flight["active"] == f["active"]
+
+
+def test_without_limits_the_result_is_as_before(jacksboro):
+    assert "altitude" not in jacksboro.trajectory and "bank_deg" in jacksboro.trajectory
+    assert set(jacksboro.flight) == {"max_bank_deg"}
+

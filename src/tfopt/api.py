@@ -8,6 +8,7 @@ import time
 import numpy as np
 
 from tfopt import model
+from tfopt.flight.summary import flyability
 from tfopt.integrate import STATUS_MESSAGES, arrival
 from tfopt.physics.fields import heights
 from tfopt.problem import ShootingProblem
@@ -155,8 +156,11 @@ def solve(scenario, method: str = "auto", seed: int = 0) -> Result:
     all_rows = np.vstack(pieces)
     traj = _trajectory_dict(scenario, problem.fields, all_rows[:, :6])  # the terrain is fixed
     traj["plan"] = all_rows[:, 6]
+    columns, flight = flyability(scenario, traj)
+    traj.update(columns)
     return Result(success=success, message=message, cost=float(all_rows[-1, 5]),
                   final_time=float(all_rows[-1, 0]), miss_distance=plans[-1].miss_distance,
                   initial_hamiltonian=plans[0].initial_hamiltonian,
                   initial_heading_deg=plans[0].initial_heading_deg, trajectory=traj,
-                  plans=plans, solver=solver_info, scenario=scenario.model_dump(mode="json"))
+                  plans=plans, solver=solver_info, scenario=scenario.model_dump(mode="json"),
+                  flight=flight)

@@ -57,6 +57,7 @@ class Result(Outcome):
     plans: list[Plan]
     solver: dict
     scenario: dict = field(repr=False)
+    flight: dict = field(default_factory=dict)  # what the track asks: tfopt.flight.summary
 
     def to_dict(self) -> dict:
         return {
@@ -71,6 +72,7 @@ class Result(Outcome):
             "plans": [_clean(p.to_dict()) for p in self.plans],
             "solver": _clean(self.solver),
             "scenario": self.scenario,
+            "flight": _clean(self.flight),
         }
 
     def to_json(self, path: str | Path | None = None) -> str:
@@ -89,7 +91,7 @@ class Result(Outcome):
                    initial_hamiltonian=_nan(d["initial"]["hamiltonian"]),
                    initial_heading_deg=_nan(d["initial"]["heading_deg"]),
                    trajectory=_arrays(d["trajectory"]), plans=plans, solver=d["solver"],
-                   scenario=d["scenario"])
+                   scenario=d["scenario"], flight=d.get("flight", {}))
 
     def plot(self, path=None, **kwargs):
         """Draw the result (see :func:`tfopt.outputs.plotting.plot_result`)."""

@@ -1,0 +1,60 @@
+"""What a flown track asks of the aircraft: the columns and summary a result carries.
+
+With vertical limits in the scenario (``[vehicle]`` clearance, min_clearance, climb, dive,
+load factor) the trajectory gains ``altitude`` (above the DEM's datum), ``agl`` (above the raw
+ground), ``flight_path_deg`` and ``load_factor``; always ``bank_deg``, the bank of a
+coordinated turn flying the track (from the air-relative heading rate, so the wind is in it).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from tfopt.flight import kinematics
+from tfopt.flight.profile import Limits, vertical_profile
+
+DEFAULT_CLEARANCE_M = 30.0
+DEFAULT_MIN_CLEARANCE_FRACTION = 0.5
+
+
+def limits_of(vehicle, units: str) -> Limits:
+    """The scenario vehicle's vertical limits, with the defaults of :mod:`tfopt.outputs.export`
+    (30 m, half of the clearance) for what it leaves out."""
+    m = 0.3048 if units == "ft" else 1.0
+    clearance = vehicle.clearance if vehicle.clearance is not None else DEFAULT_CLEARANCE_M / m
+    min_clearance = (vehicle.min_clearance if vehicle.min_clearance is not None
+                     else DEFAULT_MIN_CLEARANCE_FRACTION * clearance)
+    return Limits(clearance, min(min_clearance, clearance), vehicle.max_climb_deg,
+                  vehicle.max_dive_deg, vehicle.load_factor)
+
+
+def flyability(scenario, traj: dict) -> tuple[dict, dict]:
+    """``(columns, summary)`` for a flown trajectory (result arrays ``t, x, y,
+    heading_deg[, plan]``) of ``scenario``."""
+    v = scenario.vehicle
+    rate = kinematics.heading_rate(traj["t"], traj["heading_deg"], traj.get("plan"))
+    bank = kinematics.bank_deg(v.speed, rate, scenario.units)
+    columns = {"bank_deg": bank}
+    summary = {"max_bank_deg": float(np.abs(bank).max()) if len(bank) else 0.0}
+    if v.max_bank_deg is not None:
+        summary["bank_limit_exceeded"] = bool(summary["max_bank_deg"] > v.max_bank_deg)
+    if not v.vertical_limits_given:
+        return columns, summary
+    from tfopt.ground import raw_ground
+
+    lim = limits_of(v, scenario.units)
+    profile = vertical_profile(raw_ground(scenario), traj["t"], traj["x"], traj["y"], v.speed,
+                               lim)
+    k = profile.index
+    columns.update(altitude=profile.altitude[k], agl=profile.agl[k],
+                   flight_path_deg=profile.flight_path_deg[k],
+                   load_factor=kinematics.total_load_factor(profile.load_factor[k], v.speed,
+                                                            rate, scenario.units))
+    summary.update(clearance=lim.clearance, min_clearance=lim.min_clearance,
+                   min_clearance_checked=profile.min_clearance_bound,
+                   max_climb_deg=float(profile.flight_path_deg.max()),
+                   max_dive_deg=float(-profile.flight_path_deg.min()),
+                   load_factor_range=[float(columns["load_factor"].min()),
+                                      float(columns["load_factor"].max())],
+                   active={**profile.active})
+    return columns, summary
