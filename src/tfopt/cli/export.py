@@ -6,7 +6,7 @@ from pathlib import Path
 
 import click
 
-from tfopt.cli.common import fail, read_result
+from tfopt.cli.common import Command, check_output, fail, read_result, writing
 from tfopt.outputs.export import (
     DEFAULT_START_TIME,
     FORMAT_NAMES,
@@ -18,7 +18,8 @@ from tfopt.outputs.export import (
 )
 
 
-@click.command("export")
+@click.command("export", cls=Command,
+               short_help="Mission and GIS files, every leg checked against the raw DEM.")
 @click.argument("result_file", type=click.Path(dir_okay=False))
 @click.option("-o", "--output", required=True, type=click.Path(dir_okay=False),
               help="File to write.")
@@ -62,8 +63,7 @@ def export_command(result_file, output, fmt, tolerance, vertical_tolerance, clea
                  f"of: {', '.join(FORMAT_NAMES)}")
     if fmt not in FORMATS:
         fail(f"--format {fmt!r}: unknown; choose one of: {', '.join(FORMAT_NAMES)}")
-    if Path(output).resolve() == Path(result_file).resolve():
-        fail(f"-o {output}: is the result file being read; choose another name")
+    check_output(output, "-o", [result_file])
     result = read_result(result_file)
     given = {"tolerance": tolerance, "vertical_tolerance": vertical_tolerance,
              "clearance": clearance, "min_clearance": min_clearance, "frame": frame,
@@ -74,7 +74,8 @@ def export_command(result_file, output, fmt, tolerance, vertical_tolerance, clea
         flags = ", ".join("--" + k.replace("_", "-") for k in extra)
         fail(f"{flags}: not used by --format {fmt}")
     try:
-        summary = export(result, fmt, output, **options)
+        with writing(output, "-o"):
+            summary = export(result, fmt, output, **options)
     except ExportError as err:
         fail(f"{result_file}: {err}")
     if not result.success:

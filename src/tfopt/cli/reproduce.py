@@ -3,15 +3,17 @@
 from __future__ import annotations
 
 import sys
+from pathlib import Path
 
 import click
 
-from tfopt.cli.common import EXIT_NOT_CONVERGED, EXIT_OK
+from tfopt.cli.common import EXIT_NOT_CONVERGED, EXIT_OK, Command, fail, writing
 from tfopt.methods import METHOD_NAMES
 from tfopt.reproduce import FIGURES, TABLES, reproduce
 
 
-@click.command("reproduce")
+@click.command("reproduce", cls=Command,
+               short_help="Regenerate the paper's figures 2-8 and a table of costs and times.")
 @click.argument("outdir", type=click.Path(file_okay=False))
 @click.option("--method", "methods", multiple=True, type=click.Choice(METHOD_NAMES),
               help="Solver method (repeatable; default: auto and paper). The figures show "
@@ -19,7 +21,13 @@ from tfopt.reproduce import FIGURES, TABLES, reproduce
 @click.option("-q", "--quiet", is_flag=True, help="No progress bar or summary.")
 def reproduce_command(outdir, methods, quiet):
     """Regenerate the paper's figures (Figs. 2-8) and a table of costs and times in OUTDIR."""
-    rows = reproduce(outdir, quiet=quiet, methods=methods or METHOD_NAMES)
+    out = Path(outdir)
+    if out.exists() and not out.is_dir():
+        fail(f"OUTDIR {outdir}: is a file, not a directory")
+    if not out.resolve().parent.is_dir():
+        fail(f"OUTDIR {outdir}: directory {out.resolve().parent} does not exist")
+    with writing(outdir, "OUTDIR"):
+        rows = reproduce(outdir, quiet=quiet, methods=methods or METHOD_NAMES)
     failed = [r for r in rows if not r["success"]]
     if not quiet:
         click.echo(f"wrote {len(FIGURES)} figures and {', '.join(TABLES)} to {outdir} "

@@ -6,10 +6,18 @@ import sys
 
 import click
 
-from tfopt.cli.common import EXIT_NOT_CONVERGED, EXIT_OK, check_output, fail
+from tfopt.cli.common import (
+    EXIT_NOT_CONVERGED,
+    EXIT_OK,
+    Command,
+    check_output,
+    fail,
+    writing,
+)
 
 
-@click.command("solve")
+@click.command("solve", cls=Command,
+               short_help="Solve a scenario (TOML) and write the result JSON.")
 @click.argument("scenario", type=click.Path(dir_okay=False))
 @click.option("-o", "--output", required=True, type=click.Path(dir_okay=False),
               help="Result JSON to write.")
@@ -30,12 +38,15 @@ def solve_command(scenario, output, plot_path, method, seed, quiet):
     method = method or sc.solver.method
     if method not in METHOD_NAMES:
         fail(f"--method {method!r}: unknown; choose one of: {', '.join(METHOD_NAMES)}")
-    check_output(output, "-o")
-    check_output(plot_path, "--plot")
+    inputs = [scenario, sc.terrain.dem]
+    check_output(output, "-o", inputs)
+    check_output(plot_path, "--plot", [*inputs, output])
     result = tfopt.solve(sc, method=method, seed=sc.solver.seed if seed is None else seed)
-    result.to_json(output)
+    with writing(output, "-o"):
+        result.to_json(output)
     if plot_path:
-        result.plot(plot_path)
+        with writing(plot_path, "--plot", f" (the result was written to {output})"):
+            result.plot(plot_path)
     if not quiet or not result.success:
         click.echo(str(result), err=not result.success)
     sys.exit(EXIT_OK if result.success else EXIT_NOT_CONVERGED)

@@ -6,12 +6,21 @@ import sys
 
 import click
 
-from tfopt.cli.common import EXIT_INTERRUPTED, EXIT_NOT_CONVERGED, EXIT_OK, fail
+from tfopt.cli.common import (
+    EXIT_INTERRUPTED,
+    EXIT_NOT_CONVERGED,
+    EXIT_OK,
+    Command,
+    check_output,
+    fail,
+    writing,
+)
 from tfopt.scenario import ScenarioError
 from tfopt.sweep import SweepInterrupted, run_sweep
 
 
-@click.command("sweep")
+@click.command("sweep", cls=Command,
+               short_help="Run a trade study of scenarios on dask; one row each.")
 @click.argument("sweep_file", type=click.Path(dir_okay=False))
 @click.option("-o", "--output", required=True, type=click.Path(dir_okay=False),
               help="Table to write (Parquet; CSV with --csv). Rerun to resume.")
@@ -34,10 +43,13 @@ def sweep_command(sweep_file, output, workers, scheduler, as_csv, keep_trajector
     """
     if workers is not None and scheduler is not None:
         fail("--workers and --scheduler: give one, not both")
+    check_output(output, "-o", [sweep_file])
+    check_output(plot_path, "--plot", [sweep_file, output])
     try:
-        table = run_sweep(sweep_file, output, workers=workers, scheduler=scheduler,
-                          csv=as_csv, keep_trajectories=keep_trajectories, quiet=quiet,
-                          plot=plot_path)
+        with writing(output, "-o"):
+            table = run_sweep(sweep_file, output, workers=workers, scheduler=scheduler,
+                              csv=as_csv, keep_trajectories=keep_trajectories,
+                              quiet=quiet, plot=plot_path)
     except ScenarioError as err:
         fail(str(err))
     except SweepInterrupted as stop:

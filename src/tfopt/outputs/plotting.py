@@ -157,17 +157,34 @@ def result_title(result, sc) -> str:
 
 
 def draw_profile(ax, result):
-    """Terrain height under the path and the threat penalty along it, against time."""
+    """Heights along the path against time: the planner's (smoothed) terrain, and with a
+    vertical profile the raw ground, the band between ``min_clearance`` and ``clearance``
+    above it, and the profile flown; the threat penalty on its own axis."""
     sc = _scenario(result)
     traj = result.trajectory
     t = traj["t"]
     if not len(t):
         return
+    u = sc.units
+    ax.plot(t, traj["z"], color="saddlebrown", lw=1, label=f"terrain, as planned ({u})")
+    if "altitude" in traj and "agl" in traj:
+        ground = traj["altitude"] - traj["agl"]
+        f = result.flight
+        ax.plot(t, ground, color="k", lw=0.8, label="raw DEM ground")
+        if "clearance" in f and "min_clearance" in f:
+            ax.fill_between(t, ground + f["min_clearance"], ground + f["clearance"],
+                            color="tab:green", alpha=0.25, lw=0,
+                            label=f"clearance band {f['min_clearance']:g}-{f['clearance']:g}")
+        ax.plot(t, traj["altitude"], color="tab:blue", lw=1.5, label="profile flown")
+    ax.set_ylabel(f"height ({u})")
     p = threat_exposure(sc, traj["x"], traj["y"], t)
-    ax.plot(t, traj["z"], color="saddlebrown", label=f"terrain under path ({sc.units})")
-    ax.plot(t, p, color="red", label="threat penalty")
+    if np.any(p > 0):
+        twin = ax.twinx()
+        twin.plot(t, p, color="red", lw=1, label="threat penalty")
+        twin.set_ylabel("threat penalty", color="red")
+        twin.tick_params(axis="y", colors="red", labelsize=7)
     ax.set_xlabel("time (s)")
-    ax.legend(fontsize=7)
+    ax.legend(fontsize=7, loc="upper left")
     ax.grid(alpha=0.3)
 
 
