@@ -5,6 +5,7 @@ import math
 import numpy as np
 import pytest
 import rasterio
+from pyproj import CRS
 from rasterio.transform import Affine
 
 import tfopt
@@ -80,7 +81,7 @@ def test_srtm_tile_and_geotiff_agree(tmp_path):
     np.testing.assert_array_equal(a.north, b.north)
     np.testing.assert_array_equal(np.isnan(a.z), np.isnan(b.z))
     np.testing.assert_allclose(a.z, b.z, equal_nan=True)
-    assert a.geographic_source and "UTM" in a.crs.upper() or "zone 16" in a.crs.lower()
+    assert a.reprojected and "UTM zone 16" in CRS.from_wkt(a.crs).name
 
 
 def test_geographic_dem_is_utm_and_latlon_round_trips():

@@ -36,9 +36,10 @@ def intercept_time(rel, vt, V) -> float:
     return float((-b + math.sqrt(b * b - 4.0 * a * c)) / (2.0 * a))
 
 
-def planning_region(scenario) -> tuple[float, float, float, float]:
+def requested_region(scenario) -> tuple[float, float, float, float]:
     """``(xmin, xmax, ymin, ymax)``: start and target (also where a moving target is met in
-    still air) grown by the terrain margin (default half their distance)."""
+    still air) grown by the terrain margin (default half their distance, with a DEM at least
+    ``MIN_MARGIN_CELLS`` cells)."""
     s, tg = scenario.start, scenario.target
     vt = np.array(tg.velocity)
     rel = np.array([tg.x - s.x, tg.y - s.y])
@@ -56,6 +57,17 @@ def planning_region(scenario) -> tuple[float, float, float, float]:
     return min(xs) - margin, max(xs) + margin, min(ys) - margin, max(ys) + margin
 
 
+def planning_region(scenario) -> tuple[float, float, float, float]:
+    """``(xmin, xmax, ymin, ymax)`` where paths are planned: the :func:`requested_region`;
+    over a DEM the part of it that :func:`tfopt.dem.planning_cells` keeps (clipped to the
+    data around start, target and the line between them)."""
+    d = dem_terrain(scenario)
+    if d is None:
+        return requested_region(scenario)
+    x0, x1, y0, y1 = (float(v) for v in d[1])
+    return x0, x1, y0, y1
+
+
 def dem_terrain(scenario):
     """``(spline arrays, domain box, height floor)`` of the DEM over the planning region
     (cached: the DEM and its spline are made once per file, options and region)."""
@@ -64,7 +76,9 @@ def dem_terrain(scenario):
         return None
     from tfopt import dem
 
-    return dem.planning_spline(grid, *planning_region(scenario))
+    s, tg = scenario.start, scenario.target
+    route = (("start", s.x, s.y), ("target", tg.x, tg.y))
+    return dem.planning_spline(grid, *requested_region(scenario), route=route)
 
 
 def domain_box(scenario) -> np.ndarray:

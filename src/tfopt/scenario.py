@@ -13,13 +13,23 @@ import tomllib
 from pathlib import Path
 from typing import Annotated, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    ValidationError,
+    field_validator,
+    model_validator,
+)
 
 from tfopt.solvers import METHOD_NAMES
 
-Finite = Annotated[float, Field(allow_inf_nan=False)]
-Positive = Annotated[float, Field(gt=0.0, allow_inf_nan=False)]
-NonNegative = Annotated[float, Field(ge=0.0, allow_inf_nan=False)]
+# strict: a number must be written as one (K = "0.005" is refused); ints are taken as floats
+Finite = Annotated[float, Field(allow_inf_nan=False, strict=True)]
+Positive = Annotated[float, Field(gt=0.0, allow_inf_nan=False, strict=True)]
+NonNegative = Annotated[float, Field(ge=0.0, allow_inf_nan=False, strict=True)]
+Latitude = Annotated[float, Field(ge=-90.0, le=90.0, allow_inf_nan=False, strict=True)]
+Longitude = Annotated[float, Field(ge=-180.0, le=180.0, allow_inf_nan=False, strict=True)]
 
 
 class ScenarioError(ValueError):
@@ -42,8 +52,8 @@ class Point(_Strict):
 
     x: Finite | None = None
     y: Finite | None = None
-    lat: Annotated[float, Field(ge=-90.0, le=90.0, allow_inf_nan=False)] | None = None
-    lon: Annotated[float, Field(ge=-180.0, le=180.0, allow_inf_nan=False)] | None = None
+    lat: Latitude | None = None
+    lon: Longitude | None = None
 
     @model_validator(mode="after")
     def _one_position(self):
@@ -63,7 +73,7 @@ class Vehicle(_Strict):
 
 
 class Cost(_Strict):
-    K: Annotated[float, Field(ge=0.0, le=1.0, allow_inf_nan=False)]
+    K: Annotated[float, Field(ge=0.0, le=1.0, allow_inf_nan=False, strict=True)]
 
 
 class Moving(Point):
@@ -97,8 +107,17 @@ class Terrain(_Strict):
     hills: list[Hill] = []
     dem: str | None = None  # path relative to the scenario file, or "mpl-sample:NAME"
     smoothing: NonNegative = 0.0  # Gaussian filter sigma, in cells
-    crs: str | None = None  # the DEM's CRS when the file has none (e.g. "EPSG:4326")
+    # the DEM's CRS for a file without one (e.g. "EPSG:4326"); a file's own CRS always wins
+    crs: str | None = None
     margin: Positive | None = None  # planning region beyond start and target (units)
+
+    @field_validator("dem", "crs")
+    @classmethod
+    def _not_blank(cls, v: str | None, info) -> str | None:
+        if v is not None and not v.strip():
+            what = "the DEM file's path" if info.field_name == "dem" else "a CRS, e.g. EPSG:4326"
+            raise ValueError(f"is empty: give {what} or leave the key out")
+        return v
 
 
 class Threat(Moving):
@@ -124,7 +143,7 @@ class Solver(_Strict):
     """Optional solver settings; the defaults suit the paper's cases."""
 
     method: Literal[METHOD_NAMES] = "auto"
-    seed: int = 0
+    seed: Annotated[int, Field(strict=True)] = 0
     # paper's GA + conjugate-gradient: weights of C = c1 dist + c2 J + c3 err (eq. 74),
     # dist and err normalised by the start-target distance and by L at the start
     c1: NonNegative = 1.0
@@ -214,6 +233,14 @@ def _points(data: dict):
                     yield ".".join(path) + f".{i}", p
 
 
+def _dem_problem(terrain: Terrain, err) -> tuple[str, str]:
+    """A :class:`tfopt.dem.DemError` as ``(key, problem)``: the file named first, unless the
+    declared CRS is at fault."""
+    if err.key == "terrain.crs":
+        return err.key, str(err)
+    return err.key, f"{terrain.dem}: {err}"
+
+
 def _georeference(sc: Scenario, data: dict, base_dir: Path, source: str) -> dict:
     """Load the DEM, resolve its path and every lat/lon position; the updated raw dict."""
     from tfopt import dem
@@ -224,7 +251,7 @@ def _georeference(sc: Scenario, data: dict, base_dir: Path, source: str) -> dict
     try:
         grid = dem.load(path, t.smoothing, t.crs, sc.units)
     except dem.DemError as err:
-        raise ScenarioError(source, [("terrain.dem", f"{t.dem}: {err}")]) from None
+        raise ScenarioError(source, [_dem_problem(t, err)]) from None
     data["terrain"]["dem"] = str(path.resolve())
     problems = []
     for key, p in _points(data):
@@ -277,9 +304,9 @@ def scenario_from_dict(data: dict, source: str = "<scenario>", base_dir=None) ->
     from tfopt import dem, model
 
     try:
-        model.dem_terrain(sc)  # the planning region: no nodata, enough cells (cached)
+        model.dem_terrain(sc)  # the planning region: data around the route, enough cells
     except dem.DemError as err:
-        raise ScenarioError(source, [("terrain.dem", f"{sc.terrain.dem}: {err}")]) from None
+        raise ScenarioError(source, [_dem_problem(sc.terrain, err)]) from None
     return sc
 
 
