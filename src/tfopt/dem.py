@@ -170,12 +170,18 @@ class DemGrid:
         hemisphere. PROJ's ``meridian_convergence`` of ``Proj.get_factors`` at the points'
         latitude and longitude on the CRS's own datum.
         """
-        from pyproj import Proj, Transformer
-
-        to_geodetic = Transformer.from_crs(self._crs, self._crs.geodetic_crs, always_xy=True)
+        to_geodetic, proj = self._factors
         lon, lat = to_geodetic.transform(np.asarray(y, float) / self.scale,
                                          np.asarray(x, float) / self.scale)
-        return np.asarray(Proj(self._crs).get_factors(lon, lat).meridian_convergence)
+        return np.asarray(proj.get_factors(lon, lat).meridian_convergence)
+
+    @functools.cached_property
+    def _factors(self):
+        """(frame to the CRS's own latitude and longitude, the projection) for PROJ's factors."""
+        from pyproj import Proj, Transformer
+
+        return (Transformer.from_crs(self._crs, self._crs.geodetic_crs, always_xy=True),
+                Proj(self._crs))
 
     def cells(self, i0: int, i1: int, j0: int, j1: int) -> DemGrid:
         """Rows ``i0:i1`` and columns ``j0:j1`` of the grid."""
@@ -320,8 +326,10 @@ def _read_raster(path: Path) -> _Raster:
 def _gdal_problem(path: Path, err: Exception) -> str:
     """GDAL's reasons (rasterio chains them) for not reading ``path``, as one message."""
     reasons: list[str] = []
+    seen: set[int] = set()
     e: BaseException | None = err
-    while e is not None:
+    while e is not None and id(e) not in seen:
+        seen.add(id(e))
         text = str(e).strip()
         if text and "see previous exception" not in text.lower() and not any(
                 text in r for r in reasons):
@@ -501,6 +509,8 @@ def _reproject_to_utm(z, transform, crs):
     DEM's centre; ``outside`` marks cells beyond the source's extent."""
     from affine import Affine
     from pyproj import Transformer
+    from rasterio._err import CPLE_BaseError
+    from rasterio.errors import RasterioError
     from rasterio.warp import Resampling, reproject
 
     rows, cols = z.shape
@@ -530,10 +540,13 @@ def _reproject_to_utm(z, transform, crs):
                        f"{cols} x {rows}; check its CRS and geotransform")
     dst = Affine(res, 0.0, e0, 0.0, -res, n1)
     out, footprint = np.full((h, w), np.nan), np.full((h, w), np.nan)
-    for src, dest in ((z, out), (np.ones_like(z), footprint)):
-        reproject(src, dest, src_transform=transform, src_crs=crs, dst_transform=dst,
-                  dst_crs=utm, resampling=Resampling.cubic, src_nodata=np.nan,
-                  dst_nodata=np.nan)
+    try:
+        for src, dest in ((z, out), (np.ones_like(z), footprint)):
+            reproject(src, dest, src_transform=transform, src_crs=crs, dst_transform=dst,
+                      dst_crs=utm, resampling=Resampling.cubic, src_nodata=np.nan,
+                      dst_nodata=np.nan)
+    except (RasterioError, CPLE_BaseError) as err:
+        raise DemError(f"GDAL cannot reproject the DEM to {utm.name}: {err}") from None
     return out, dst, utm, np.isnan(footprint)
 
 
