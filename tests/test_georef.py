@@ -518,7 +518,7 @@ def test_a_gap_off_the_route_only_clips_the_region(tmp_path):
 
 SUFFIXES = [".tif", ".asc", ".hgt", ".npz", ".vrt", ".png"]
 CRSS = [None, "EPSG:4326", "EPSG:32616", "EPSG:3857", "EPSG:2274", "EPSG:32616+6360",
-        "EPSG:4979", "EPSG:4978", "EPSG:5070"]
+        "EPSG:32616+5715", "EPSG:4979", "EPSG:4978", "EPSG:5070"]
 # the valid choice repeated so that most examples are read, not refused
 DECLARED = [None] * 6 + ["EPSG:4326", "EPSG:32616", "EPSG:99999", "no such crs"]
 
@@ -549,7 +549,7 @@ def test_random_bytes_give_a_grid_or_a_dem_error(suffix, name, data, declared, u
 LONLAT = ((-179.0, 170.0), (-80.0, 80.0))
 UTM16 = ((3e5, 7e5), (1e6, 8e6))
 CRS_ORIGINS = {None: ((-1e6, 1e6), (-1e6, 1e6)), "EPSG:4326": LONLAT, "EPSG:4979": LONLAT,
-               "EPSG:32616": UTM16, "EPSG:32616+6360": UTM16,
+               "EPSG:32616": UTM16, "EPSG:32616+6360": UTM16, "EPSG:32616+5715": UTM16,
                "EPSG:3857": ((-2e7, 2e7), (-1.5e7, 1.5e7)),
                "EPSG:2274": ((1.5e6, 2.5e6), (2e5, 8e5)),
                "EPSG:5070": ((-2e6, 2e6), (3e5, 3e6)), "EPSG:4978": ((-7e6, 7e6), (-7e6, 7e6))}

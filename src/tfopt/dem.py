@@ -420,13 +420,17 @@ def _height_unit(crs, raster: _Raster, units: str) -> tuple[float, str, str | No
     datum = None
     vertical = _vertical(crs)
     if vertical is not None:
-        axis = next(a for a in vertical.axis_info if a.direction == "up")
+        axis = next((a for a in vertical.axis_info if a.direction == "up"), None)
+        if axis is None:
+            raise DemError(f"the file's vertical CRS {vertical.name!r} measures depths, not "
+                           "heights (its axis points down)")
         sources.append((axis.unit_conversion_factor,
                         f"{axis.unit_name} (the vertical CRS {vertical.name!r})"))
         if vertical.is_vertical:
             datum = vertical.datum.name if vertical.datum is not None else vertical.name
         else:
-            datum = f"ellipsoidal height ({vertical.ellipsoid.name})"
+            ellipsoid = vertical.ellipsoid.name if vertical.ellipsoid is not None else "?"
+            datum = f"ellipsoidal height ({ellipsoid})"
     if raster.band_unit.strip():
         m = BAND_UNITS_M.get(raster.band_unit.strip().lower())
         if m is None:
