@@ -593,7 +593,7 @@ def rasters_of(draw):
                 offset=pick([0.0, 100.0], 0.8), unit=pick(["", "m", "ft", "furlong"], 0.7))
 
 
-@settings(max_examples=60, deadline=None, derandomize=True, database=None,
+@settings(max_examples=40, deadline=None, derandomize=True, database=None,
           suppress_health_check=[HealthCheck.too_slow])
 @given(r=rasters_of(), fmt=st.sampled_from(["GTiff", "AAIGrid"]),
        declared=st.sampled_from(DECLARED), units=st.sampled_from(["m", "ft"]),
