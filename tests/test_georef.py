@@ -384,7 +384,7 @@ FLAT = {"units": "m", "vehicle": {"speed": 50}, "cost": {"K": 0},
 ])
 def test_scenario_numbers_are_strict(change, key):
     tfopt.scenario_from_dict(FLAT)  # ints are numbers
-    with pytest.raises(tfopt.ScenarioError, match=rf"{key}: "):
+    with pytest.raises(tfopt.ScenarioError, match=rf"{key}: expected a (whole )?number, not"):
         tfopt.scenario_from_dict({**FLAT, **change})
 
 

@@ -204,6 +204,10 @@ def _format_errors(err: ValidationError) -> list[tuple[str, str]]:
             msg = "unknown key (check its spelling)"
         elif e["type"] == "missing":
             msg = "missing required key"
+        elif e["type"] in ("float_type", "int_type"):  # the strict numbers
+            what = "a whole number" if e["type"] == "int_type" else "a number"
+            hint = " (write numbers without quotes)" if isinstance(e["input"], str) else ""
+            msg = f"expected {what}, not {e['input']!r}{hint}"
         elif e["type"] == "value_error":
             # our cross-field checks: each names its own key
             for part in str(e.get("ctx", {}).get("error", msg)).split("; "):
