@@ -234,7 +234,7 @@ def _frame_to_index(grid, transform, source_crs):
     def apply(e, n):  # the inverse affine map, written out (affine's * on arrays is deprecated)
         return inv.a * e + inv.b * n + inv.c, inv.d * e + inv.e * n + inv.f
 
-    if source_crs is None or not source_crs.is_geographic:
+    if grid.reprojected is None:  # the frame is the file's own grid, scaled to our units
         scale = grid.scale
 
         def to_index(x, y):
@@ -245,32 +245,26 @@ def _frame_to_index(grid, transform, source_crs):
 
     from pyproj import CRS, Transformer
 
-    to_lonlat = Transformer.from_crs(CRS.from_wkt(grid.crs), source_crs, always_xy=True)
+    to_source = Transformer.from_crs(CRS.from_wkt(grid.crs), source_crs, always_xy=True)
 
     def to_index(x, y):
-        lon, lat = to_lonlat.transform(np.asarray(y) / grid.scale, np.asarray(x) / grid.scale)
-        col, row = apply(np.asarray(lon), np.asarray(lat))
+        e, n = to_source.transform(np.asarray(y) / grid.scale, np.asarray(x) / grid.scale)
+        col, row = apply(np.asarray(e), np.asarray(n))
         return np.asarray(row) - 0.5, np.asarray(col) - 0.5
 
     return to_index
 
 
 @functools.lru_cache(maxsize=8)
-def _raw_dem(path: str, mtime: float, crs: str | None, units: str) -> RawDem:
-    from pyproj import CRS
-
+def _raw_dem(path: str, stamp: tuple, crs: str | None, units: str) -> RawDem:
     from tfopt import dem
 
     grid = dem.load(path, 0.0, crs, units)
-    z, transform, file_crs = dem.read_source(Path(path))
-    source_crs = CRS.from_user_input(crs if crs is not None else file_crs) if (
-        crs is not None or file_crs is not None) else None
-    if source_crs is not None and source_crs.is_geographic:
-        z = z * (dem.FT_PER_M if units == "ft" else 1.0)  # heights in metres, as dem.py
-    to_index = _frame_to_index(grid, transform, source_crs)
-    # the raw cell's ground size: from the grid tfopt made (same spacing as the source's finer
-    # side when reprojected, the source's own otherwise)
-    return RawDem(np.ascontiguousarray(z, dtype=float), to_index, grid.cell)
+    z, transform, source_crs = dem.read_source(Path(path), crs, units)
+    # the raw cell's ground size: tfopt's grid has the source's finer spacing when it
+    # reprojects, the source's own otherwise
+    return RawDem(np.ascontiguousarray(z, dtype=float),
+                  _frame_to_index(grid, transform, source_crs), grid.cell)
 
 
 def raw_ground(scenario) -> RawGround:
@@ -284,5 +278,6 @@ def raw_ground(scenario) -> RawGround:
     dem_part = None
     if t.dem is not None:
         p = Path(t.dem).resolve()
-        dem_part = _raw_dem(str(p), p.stat().st_mtime, t.crs, scenario.units)
+        st = p.stat()
+        dem_part = _raw_dem(str(p), (st.st_mtime_ns, st.st_size), t.crs, scenario.units)
     return RawGround(float(t.base), hills.reshape(-1, 4), dem_part, scenario.units)
