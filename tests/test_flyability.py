@@ -131,3 +131,21 @@ def test_without_limits_the_result_is_as_before(jacksboro):
     assert "altitude" not in jacksboro.trajectory and "bank_deg" in jacksboro.trajectory
     assert set(jacksboro.flight) == {"max_bank_deg"}
 
+
+
+def test_true_headings_match_the_geodesic_course(jacksboro):
+    """heading_true_deg - heading_deg is the meridian convergence: the angle from grid north
+    to true north, which is also the geodesic azimuth (pyproj.Geod) between neighbouring
+    samples minus their course in the frame; about 1.6 deg here."""
+    from pyproj import Geod
+
+    tr = jacksboro.trajectory
+    az, _, _ = Geod(ellps="WGS84").inv(tr["lon"][:-1], tr["lat"][:-1], tr["lon"][1:],
+                                       tr["lat"][1:])
+    course = np.degrees(np.arctan2(np.diff(tr["y"]), np.diff(tr["x"])))
+    moved = np.hypot(np.diff(tr["x"]), np.diff(tr["y"])) > 1.0
+    geodesic = np.mod(az - course + 180.0, 360.0) - 180.0
+    convergence = np.mod(tr["heading_true_deg"] - tr["heading_deg"] + 180.0, 360.0) - 180.0
+    mid = 0.5 * (convergence[:-1] + convergence[1:])
+    assert np.abs(geodesic[moved] - mid[moved]).max() < 1e-3
+    assert 1.0 < convergence.mean() < 2.5  # east of the zone's central meridian: positive

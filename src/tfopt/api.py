@@ -26,6 +26,9 @@ def _trajectory_dict(scenario, fields, rows):
     grid = model.dem_grid(scenario)
     if grid is not None and grid.georeferenced:
         out["lat"], out["lon"] = grid.latlon(rows[:, 1], rows[:, 2])
+        # heading_deg is from the frame's (grid) north; this one from true north
+        true = out["heading_deg"] + grid.convergence_deg(rows[:, 1], rows[:, 2])
+        out["heading_true_deg"] = np.mod(true + 180.0, 360.0) - 180.0
     return out
 
 

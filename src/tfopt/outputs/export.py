@@ -226,15 +226,15 @@ def mission(result, fmt: str, clearance=None, min_clearance=None) -> Mission:
     index, where = profile.index, profile.where
     columns = {}
     for key, col in traj.items():
-        if key == "heading_deg":
+        if key in ("heading_deg", "heading_true_deg"):
             col = np.degrees(np.unwrap(np.radians(col)))
         columns[key] = interpolate(col, where)
         if key == "plan":  # a station between two samples belongs to the earlier one
             columns[key] = col[where[0]]
     columns["t"], columns["x"], columns["y"] = profile.t, profile.x, profile.y
-    if "heading_deg" in columns:
-        columns["heading_deg"] = np.degrees(np.remainder(np.radians(columns["heading_deg"])
-                                                         + np.pi, 2 * np.pi) - np.pi)
+    for key in ("heading_deg", "heading_true_deg"):
+        if key in columns:
+            columns[key] = np.mod(columns[key] + 180.0, 360.0) - 180.0
     sample = np.full(len(profile.t), -1)
     sample[index] = np.arange(len(index))  # a repeated sample keeps its last index
     return Mission(columns, sample, profile.altitude, profile.ground, clearance,
@@ -253,7 +253,9 @@ def to_csv(result, clearance=None, min_clearance=None) -> str:
     """One row per station; column names carry their units.
 
     ``t_s, x_U, y_U, [lat_deg, lon_deg,] altitude_U, ground_U, agl_U, terrain_height_U,
-    heading_deg, hamiltonian, running_cost[, plan], sample`` with U the scenario's units:
+    heading_deg, [heading_true_deg,] hamiltonian, running_cost[, plan], sample`` with U the
+    scenario's units (``heading_deg`` from the frame's grid north, ``heading_true_deg`` from
+    true north where georeferenced):
     ``altitude`` the profile, ``ground`` the raw ground, ``terrain_height`` the planner's
     (smoothed) terrain, ``running_cost`` J accumulated from the start, ``plan`` the in-flight
     plan, ``sample`` the trajectory sample the row is (empty between samples).
@@ -266,7 +268,10 @@ def to_csv(result, clearance=None, min_clearance=None) -> str:
         cols += [("lat_deg", c["lat"]), ("lon_deg", c["lon"])]
     cols += [(f"altitude_{u}", path.altitude), (f"ground_{u}", path.ground),
              (f"agl_{u}", path.agl), (f"terrain_height_{u}", c["z"]),
-             ("heading_deg", c["heading_deg"]), ("hamiltonian", c["hamiltonian"]),
+             ("heading_deg", c["heading_deg"]),
+             *([("heading_true_deg", c["heading_true_deg"])] if "heading_true_deg" in c
+               else []),
+             ("hamiltonian", c["hamiltonian"]),
              ("running_cost", c["running_cost"])]
     ints = {"sample"}
     if "plan" in c:
