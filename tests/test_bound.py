@@ -72,7 +72,7 @@ SENSITIVE = {
 
 
 def test_direct_fallback_beats_the_missed_extremal_and_is_honest():
-    from .test_solutions import check_honest
+    from .helpers import check_honest
 
     sc = tfopt.scenario_from_dict(SENSITIVE)
     p = ShootingProblem.from_scenario(sc)

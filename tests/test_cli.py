@@ -11,8 +11,6 @@ import tfopt
 from tfopt.cli import main
 from tfopt.solvers import MISS_TOLERANCE
 
-from .conftest import PAPER_HILL
-
 GOOD = """
 units = "ft"
 [vehicle]
@@ -141,7 +139,7 @@ def test_console_script_runs():
 
 
 def test_scenario_format_contract_keys_accepted(tmp_path):
-    """The issue's full example format parses (every documented key)."""
+    """The README's full example format parses, every documented key with its value."""
     text = GOOD + """
 [[threats]]
 x = 600.0
@@ -163,4 +161,12 @@ direction = "clockwise"
     text = text.replace('units = "ft"', 'name = "n"\nunits = "ft"')
     sc = tfopt.load_scenario(write(tmp_path, text))
     assert sc.threats[0].velocity[1] == pytest.approx(20 * math.sin(math.radians(135)))
-    assert PAPER_HILL["units"] == sc.units
+    assert sc.threats[0].velocity[0] == pytest.approx(20 * math.cos(math.radians(135)))
+    assert (sc.threats[0].height, sc.threats[0].width, sc.threats[0].appears_at) == (
+        400.0, 2.0e4, 0.0)
+    v = sc.wind.vortices[0]
+    assert (v.x, v.y, v.strength, v.width, v.direction) == (500.0, 1000.0, 20.0, 5.0e5,
+                                                            "clockwise")
+    assert sc.name == "n" and sc.units == "ft" and sc.wind.uniform == (0.0, 0.0)
+    assert (sc.terrain.hills[0].height, sc.vehicle.eom, sc.cost.K) == (300.0, "simplified",
+                                                                      0.01)

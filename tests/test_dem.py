@@ -15,7 +15,7 @@ from tfopt.problem import ShootingProblem
 from tfopt.solvers.auto import solve_auto
 from tfopt.verify import direct_transcription, grid_search
 
-from .test_solutions import check_honest
+from .helpers import EXAMPLES, check_honest
 
 GLOBAL_RTOL = 1e-3  # the acceptance: within 0.1% of the global optimum
 ROUND_TRIP_M = 1.0
@@ -85,7 +85,7 @@ def test_srtm_tile_and_geotiff_agree(tmp_path):
 
 
 def test_geographic_dem_is_utm_and_latlon_round_trips():
-    sc = tfopt.load_scenario("examples/jacksboro.toml")
+    sc = tfopt.load_scenario(EXAMPLES / "jacksboro.toml")
     grid = dem.load(dem.resolve_path(sc.terrain.dem, "."), sc.terrain.smoothing,
                     sc.terrain.crs, sc.units)
     from pyproj import Transformer
@@ -110,7 +110,7 @@ JACKSBORO = None
 
 
 def jacksboro(**changes):
-    d = tfopt.load_scenario("examples/jacksboro.toml").model_dump(exclude_none=True)
+    d = tfopt.load_scenario(EXAMPLES / "jacksboro.toml").model_dump(exclude_none=True)
     for k, v in changes.items():
         d[k] = {**d[k], **v} if isinstance(d.get(k), dict) and isinstance(v, dict) else v
     return tfopt.scenario_from_dict(d)

@@ -73,3 +73,18 @@ def test_the_method_names_match_the_methods_table():
     from tfopt.solvers import methods
 
     assert tuple(methods()) == METHOD_NAMES
+
+
+@pytest.mark.parametrize("example", ["hill.toml", "jacksboro.toml", "hill_wind_clockwise.toml",
+                                     "moving_target_tangent.toml"])
+def test_validating_a_scenario_compiles_nothing(example):
+    import subprocess
+    import sys
+
+    examples = SRC.parents[1] / "examples"
+    code = ("import sys, tfopt; tfopt.load_scenario(sys.argv[1]); "
+            "print(sorted(m for m in ('numba', 'matplotlib', 'dask', 'tfopt.problem') "
+            "if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code, str(examples / example)],
+                         capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]", out.stdout + out.stderr

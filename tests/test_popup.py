@@ -10,7 +10,7 @@ from tfopt.solvers.auto import solve_auto
 from tfopt.verify import direct_transcription
 
 from .conftest import PAPER_HILL, scenario
-from .test_solutions import check_honest
+from .helpers import check_honest
 
 GLOBAL_RTOL = 1e-3
 

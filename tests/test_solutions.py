@@ -7,16 +7,15 @@ import pytest
 
 import tfopt
 from tfopt.integrate import STATUS_ARRIVED
-from tfopt.physics.eom import EOM_CODES, airspeed
-from tfopt.physics.fields import make_fields, terrain, wind
+from tfopt.physics.eom import EOM_CODES
+from tfopt.physics.fields import make_fields
 from tfopt.problem import ShootingProblem
 from tfopt.solvers.auto import solve_auto
 
 from .conftest import PAPER_HILL, scenario
+from .helpers import EXAMPLES, check_honest
 
 COST_RTOL = 1e-8  # analytic cases: RK4 is exact to round-off on straight lines
-AIRSPEED_RTOL = 1e-2  # the issue's acceptance: airspeed error below 1%
-MISS_RTOL = 1e-3  # the issue's acceptance: 0.1% of the start-target distance
 ZERMELO_TIME_RTOL = 1e-7
 
 FLAT = {k: v for k, v in PAPER_HILL.items() if k != "terrain"}
@@ -37,7 +36,8 @@ def test_flat_terrain_no_wind_is_the_straight_line(eom, K, base):
 
 
 def zermelo_closed_form(th0, thf, V, h):
-    """FORMATS.md: x, y at th0 for a path ending at the origin with heading thf."""
+    """x, y at th0 for a path ending at the origin with heading thf (Bryson & Ho, Applied
+    Optimal Control, sec. 2.7)."""
     sec = 1 / math.cos(th0)
     secf = 1 / math.cos(thf)
     y = h * (secf - sec)
@@ -143,68 +143,25 @@ def test_tangent_plane_on_flat_terrain_equals_simplified():
         np.testing.assert_allclose(a.trajectory[key], b.trajectory[key], rtol=1e-10, atol=1e-9)
 
 
-def check_honest(result):
-    """The issue's acceptance checks on a result, from its arrays alone."""
-    sc = tfopt.Scenario.model_validate(result.scenario)
-    tr = result.trajectory
-    t, x, y = tr["t"], tr["x"], tr["y"]
-    assert len(t) >= 200 and t[0] == 0.0 and t[-1] == pytest.approx(result.final_time)
-    assert (x[0], y[0]) == (sc.start.x, sc.start.y)
-    # meets the (moving) target at the final time
-    tv = sc.target.velocity
-    miss = math.hypot(x[-1] - (sc.target.x + tv[0] * t[-1]), y[-1] - (sc.target.y + tv[1] * t[-1]))
-    D = math.hypot(sc.start.x - sc.target.x, sc.start.y - sc.target.y)
-    assert miss <= MISS_RTOL * D
-    assert miss == pytest.approx(result.miss_distance, abs=1e-9 * D)
-    # the airspeed implied by the path (finite differences) and the wind
-    from tfopt import model
-
-    fld = model.field_arrays(sc)
-    seg = np.diff(t) > 0
-    tm = 0.5 * (t[1:] + t[:-1])[seg]
-    xm = 0.5 * (x[1:] + x[:-1])[seg]
-    ym = 0.5 * (y[1:] + y[:-1])[seg]
-    xd = (np.diff(x)[seg]) / np.diff(t)[seg]
-    yd = (np.diff(y)[seg]) / np.diff(t)[seg]
-    w = np.array([wind(a, b, fld)[:2] for a, b in zip(xm, ym)])
-    g = np.array([terrain(a, b, fld)[1:3] for a, b in zip(xm, ym)])
-    V = airspeed(EOM_CODES[sc.vehicle.eom], xd, yd, w[:, 0], w[:, 1], g[:, 0], g[:, 1])
-    assert np.max(np.abs(V / sc.vehicle.speed - 1)) < AIRSPEED_RTOL
-    assert tm.size > 0
-    # the reported cost is the integral of L along the reported path, each threat counted
-    # from the time it appears
-    from tfopt.physics.fields import threat_penalty
-
-    every = model.field_arrays(sc, known_at=math.inf)
-    f = np.array([terrain(a, b, every)[0] for a, b in zip(x, y)])
-    p = np.zeros_like(t)
-    for k, th in enumerate(sc.threats):
-        one = every._replace(threats=every.threats[k:k + 1])
-        pk = np.array([threat_penalty(a, b, c, one)[0] for a, b, c in zip(x, y, t)])
-        p += np.where(t >= th.appears_at, pk, 0.0)
-    L = 1 - sc.cost.K + sc.cost.K * (f + p)
-    J = np.sum(0.5 * (L[1:] + L[:-1]) * np.diff(t))
-    assert J == pytest.approx(result.cost, rel=1e-4)  # trapezoid rule on the samples
-
-
 @pytest.mark.parametrize("example", ["hill", "hill_wind_clockwise", "hill_wind_counterclockwise",
                                      "moving_target_tangent", "moving_target_simplified"])
 def test_examples_are_honest(example):
-    r = tfopt.solve(tfopt.load_scenario(f"examples/{example}.toml"))
+    r = tfopt.solve(tfopt.load_scenario(EXAMPLES / f"{example}.toml"))
     assert r.success
     check_honest(r)
 
 
 def test_wind_direction_picks_the_side():
     """The paper's Fig. 5: the optimal path goes with the circulating wind."""
-    cw = tfopt.solve(tfopt.load_scenario("examples/hill_wind_clockwise.toml"))
-    ccw = tfopt.solve(tfopt.load_scenario("examples/hill_wind_counterclockwise.toml"))
+    cw = tfopt.solve(tfopt.load_scenario(EXAMPLES / "hill_wind_clockwise.toml"))
+    ccw = tfopt.solve(tfopt.load_scenario(EXAMPLES / "hill_wind_counterclockwise.toml"))
     # clockwise about the hill (map view): from the east the vehicle passes south of it
     assert np.min(cw.trajectory["x"]) < 500.0 - 300 and np.max(cw.trajectory["x"]) <= 500.0 + 1
     assert np.max(ccw.trajectory["x"]) > 500.0 + 300
-    no_wind = tfopt.solve(tfopt.load_scenario("examples/hill.toml").model_copy(
-        update={"vehicle": cw.scenario and tfopt.load_scenario(
-            "examples/hill_wind_clockwise.toml").vehicle}))
+    # the same vehicle (tangent plane) without the wind
+    no_wind = tfopt.solve(tfopt.load_scenario(EXAMPLES / "hill.toml").model_copy(
+        update={"vehicle": tfopt.load_scenario(EXAMPLES / "hill_wind_clockwise.toml").vehicle}))
+    assert no_wind.scenario["vehicle"]["eom"] == "tangent"
     assert cw.cost < no_wind.cost
 
 

@@ -25,8 +25,11 @@ DIRECT_VS_INDIRECT = 1e-3
 MESH_CONVERGENCE = 1e-4
 MESHES = (40, 80, 160)
 HILL = {"x": 500.0, "y": 1000.0, "height": 300.0, "width": 1e5}
-# the indirect cost of the hill case with the simplified EOM (for orientation)
-HILL_SIMPLIFIED_COST = 21.6425
+# the indirect costs of the hill case: tfopt auto at commit 304c491 (21.642518 and 21.645666),
+# each agreeing with the direct transcription within DIRECT_VS_INDIRECT
+# (test_hill_direct_agrees_with_indirect); held to a tighter tolerance to catch drift
+HILL_COST = {"simplified": 21.6425, "tangent": 21.6457}
+HILL_COST_ABS = 1e-4
 
 
 def problem_of(**data):
@@ -93,8 +96,7 @@ def hill_case(request):
 
 def test_hill_indirect_cost(hill_case):
     eom, _, indirect, _, _ = hill_case
-    if eom == "simplified":
-        assert indirect.cost == pytest.approx(HILL_SIMPLIFIED_COST, abs=1e-4)
+    assert indirect.cost == pytest.approx(HILL_COST[eom], abs=HILL_COST_ABS)
 
 
 def test_hill_grid_goes_around(hill_case):

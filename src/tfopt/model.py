@@ -10,8 +10,8 @@ import math
 
 import numpy as np
 
-from tfopt.physics import fields
-from tfopt.physics.eom import EOM_CODES
+from tfopt.physics import arrays
+from tfopt.physics.arrays import EOM_CODES
 
 SENSE = {"clockwise": 1.0, "counterclockwise": -1.0}
 
@@ -91,13 +91,13 @@ def _vortex_rows(scenario):
     return [(v.x, v.y, v.strength, v.width, SENSE[v.direction]) for v in scenario.wind.vortices]
 
 
-def field_arrays(scenario, known_at: float = 0.0) -> fields.FieldArrays:
+def field_arrays(scenario, known_at: float = 0.0) -> arrays.FieldArrays:
     """Fields of ``scenario`` with the threats known at time ``known_at`` (appears_at <= it)."""
     hills = [(h.x, h.y, h.height, h.width) for h in scenario.terrain.hills]
     threats = [(t.x, t.y, t.height, t.width, *t.velocity)
                for t in scenario.threats if t.appears_at <= known_at]
     d = dem_terrain(scenario)
-    return fields.make_fields(base=scenario.terrain.base, hills=hills, threats=threats,
+    return arrays.make_fields(base=scenario.terrain.base, hills=hills, threats=threats,
                               wind_uniform=scenario.wind.uniform,
                               wind_gradient=scenario.wind.gradient,
                               vortices=_vortex_rows(scenario), dem=None if d is None else d[0])
@@ -105,10 +105,10 @@ def field_arrays(scenario, known_at: float = 0.0) -> fields.FieldArrays:
 
 def wind_at(scenario, x: float, y: float) -> tuple[float, float]:
     """The wind (north, east) at one point (needs no terrain)."""
-    fld = fields.make_fields(wind_uniform=scenario.wind.uniform,
+    fld = arrays.make_fields(wind_uniform=scenario.wind.uniform,
                              wind_gradient=scenario.wind.gradient,
                              vortices=_vortex_rows(scenario))
-    u, v = fields.wind(float(x), float(y), fld)[:2]
+    u, v = arrays.wind(float(x), float(y), fld)[:2]
     return u, v
 
 

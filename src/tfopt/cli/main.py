@@ -13,6 +13,7 @@ COMMANDS = {
     "export": "tfopt.cli.export:export_command",
     "sweep": "tfopt.cli.sweep:sweep_command",
     "reproduce": "tfopt.cli.reproduce:reproduce_command",
+    "view": "tfopt.cli.view:view_command",
 }
 
 

@@ -24,11 +24,8 @@ import math
 
 import numpy as np
 
+from tfopt.physics.arrays import EOM_CODES, EOM_SIMPLIFIED, EOM_TANGENT  # noqa: F401
 from tfopt.physics.jit import kernel
-
-EOM_TANGENT = 0
-EOM_SIMPLIFIED = 1
-EOM_CODES = {"tangent": EOM_TANGENT, "simplified": EOM_SIMPLIFIED}
 
 
 @kernel(inline="always")

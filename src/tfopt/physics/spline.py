@@ -2,8 +2,9 @@
 
 The spline is the one :class:`scipy.interpolate.RectBivariateSpline` builds (``kx = ky = 3``,
 ``s = 0``). Inside each knot interval it is exactly a bicubic polynomial, so
-:func:`piecewise_from_spline` converts it once into per-cell coefficients: with breakpoints
-``bx`` (length m + 1), ``by`` (length n + 1) and ``c`` of shape (m, n, 4, 4),
+:func:`tfopt.physics.pieces.piecewise_from_spline` converts it once into per-cell
+coefficients: with breakpoints ``bx`` (length m + 1), ``by`` (length n + 1) and ``c`` of
+shape (m, n, 4, 4),
 
     s(x, y) = sum_ab c[i, j, a, b] u^a v^b,   u = (x - bx[i]) / hx_i,  v = (y - by[j]) / hy_j,
 
@@ -13,29 +14,7 @@ breakpoints the end polynomials extend; callers that must not extrapolate check 
 
 from __future__ import annotations
 
-import numpy as np
-
 from tfopt.physics.jit import kernel
-
-# samples at u = 0, 1/3, 2/3, 1 determine a cubic; this inverts the Vandermonde matrix
-_U = np.arange(4) / 3.0
-_VINV = np.linalg.inv(np.vander(_U, 4, increasing=True))
-
-
-def piecewise_from_spline(spline):
-    """``(bx, by, c)`` for a fitted :class:`~scipy.interpolate.RectBivariateSpline`."""
-    tx, ty = spline.get_knots()
-    bx, by = np.unique(tx), np.unique(ty)
-    m, n = bx.size - 1, by.size - 1
-    xs = (bx[:-1, None] + np.diff(bx)[:, None] * _U[None, :]).ravel()
-    ys = (by[:-1, None] + np.diff(by)[:, None] * _U[None, :]).ravel()
-    # scipy wants increasing points; per-cell samples repeat at shared edges, so sort/unique
-    ux, ix = np.unique(xs, return_inverse=True)
-    uy, iy = np.unique(ys, return_inverse=True)
-    vals = spline(ux, uy)[np.ix_(ix, iy)].reshape(m, 4, n, 4).transpose(0, 2, 1, 3)
-    # P = Vinv S Vinv^T on each cell: c[a, b] multiplies u^a v^b
-    c = np.einsum("ak,ijkl,bl->ijab", _VINV, vals, _VINV)
-    return bx, by, np.ascontiguousarray(c)
 
 
 @kernel(inline="always")
