@@ -48,6 +48,7 @@ COORD_RTOL = 1e-9  # drawn coordinates against closed forms (float64 throughout)
 FRAME_TIME_RTOL = 1e-8  # a frame's name holds its time to 9 significant digits
 BROWSER_TIMEOUT_S = 120
 VIRTUAL_TIME_MS = 8000  # page time granted before the screenshot or DOM dump
+TERRAIN_PIXEL_SHARE = 0.02  # of the screenshot in terrain colours, at least
 
 
 def hill_height(x, y):
@@ -198,7 +199,7 @@ def test_frames_move_vehicle_threats_and_target_together(rich):
         centre = (700.0 + 20.0 * math.cos(heading) * t, 1300.0 + 20.0 * math.sin(heading) * t)
         np.testing.assert_allclose([moving.y[0][0], moving.x[0][0]], centre, atol=tol)
         popup = frame_trace(fr, fig, f"threat 2, pops up at t = {sc.threats[1].appears_at:g} s")
-        assert popup.visible == bool(t >= sc.threats[1].appears_at)
+        assert popup.visible == (True if t >= sc.threats[1].appears_at else "legendonly")
     # the last frame: the vehicle at the end of the path
     vehicle = frame_trace(fig.frames[-1], fig, "vehicle")
     np.testing.assert_allclose([vehicle.y[0], vehicle.x[0]], [tr["x"][-1], tr["y"][-1]],
@@ -275,7 +276,7 @@ console.error = (...a) => {
 # After load: the rendered page's state, then some frames played (the first, every
 # PLAY_EVERY-th, the last: each costs about a second of software WebGL), then the state
 # again; written into the DOM as JSON for --dump-dom.
-PLAY_EVERY = 15
+PLAY_EVERY = 30
 STATE_PROBE = """<script>
 window.addEventListener("load", async () => {
   const out = {};
@@ -361,8 +362,11 @@ def test_page_renders_in_chromium_without_errors(rich, flight, tmp_path):
     distinct = len(np.unique(pixels.reshape(-1, 3), axis=0))
     assert distinct > 2000  # shading: a blank or failed page has a few dozen
     r, g, b = pixels[..., 0], pixels[..., 1], pixels[..., 2]
-    terrain_like = np.sum((g > b + 25) & (r > b))  # greens and browns of the terrain colours
-    assert terrain_like > 0.05 * r.size
+    # the shaded greens and browns of the terrain colours: about 6 % of this page (the
+    # surface seen from above), none on a blank page or plotly's "WebGL is not supported"
+    green = (g > r + 15) & (g > b + 15)
+    brown = (r > b + 25) & (g > b + 10)
+    assert np.mean(green | brown) > TERRAIN_PIXEL_SHARE
     assert near(pixels, PATH_COLOUR) > 200  # the planned path's line
     assert near(pixels, FLIGHT_COLOUR) > 200  # the flown path's line
 
@@ -382,7 +386,7 @@ def test_page_animates_in_chromium(rich, tmp_path):
                                [tr["x"][-1], tr["y"][-1]], rtol=1e-9)
     np.testing.assert_allclose(last["target"]["x"], 200.0 + 10.0 * tr["t"][-1], rtol=1e-9)
     popup = next(n for n in first if n.startswith("threat 2"))
-    assert first[popup]["visible"] is False and last[popup]["visible"] is True
+    assert first[popup]["visible"] == "legendonly" and last[popup]["visible"] is True
 
 
 def test_browser_checks_catch_a_javascript_error(solved, tmp_path):

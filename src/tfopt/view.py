@@ -201,10 +201,8 @@ def _terrain_trace(x, y, Z, units):
 
 
 def _dome(sc, box, scale, threat, t):
-    """A threat's dome at time ``t`` (x, y, z mesh in scene order), or None before it
-    appears."""
-    if t < threat.appears_at:
-        return None
+    """A threat's dome at time ``t``: (east, north, z) meshes of rings x spokes, the first
+    ring its centre, the last its edge."""
     r = threat_radius(threat.width)
     cx, cy = threat.position(t)
     rho = np.linspace(0.0, 1.0, DOME_RINGS)[:, None]
@@ -217,13 +215,20 @@ def _dome(sc, box, scale, threat, t):
     return east, north, z
 
 
-def _dome_trace(dome, i, threat):
-    east, north, z = dome if dome is not None else (np.full((2, 2), np.nan),) * 3
+def _dome_trace(sc, box, scale, i, threat, t):
+    """Threat ``i``'s dome at time ``t``; before a pop-up appears only its legend entry
+    shows (greyed: a click shows where it will be)."""
+    east, north, z = _dome(sc, box, scale, threat, t)
     pop = f", pops up at t = {threat.appears_at:g} s" if threat.appears_at > 0 else ""
+    name = f"threat {i + 1}{pop}"
+    hover = (f"{name}<br>peak penalty {threat.height:g}; edge "
+             f"({100 * THREAT_CUT_FRACTION:g} %) at "
+             f"{threat_radius(threat.width):.0f} {sc.units}<extra></extra>")
     return go.Surface(
         x=east, y=north, z=z, colorscale=[[0, THREAT_COLOUR], [1, THREAT_COLOUR]],
-        showscale=False, opacity=0.35, name=f"threat {i + 1}{pop}", showlegend=True,
-        visible=dome is not None, hoverinfo="name", lighting=dict(ambient=0.8, diffuse=0.3))
+        showscale=False, opacity=0.35, name=name, showlegend=True,
+        visible=True if t >= threat.appears_at else "legendonly", hovertemplate=hover,
+        lighting=dict(ambient=0.8, diffuse=0.3))
 
 
 def _marker(name, x, y, z, colour, symbol, size, hover):
@@ -242,18 +247,17 @@ def _moving(result, sc, box, scale, flight, t):
     else:
         vz = np.interp(t, traj["t"], traj["z"]) + scale.lift
     u = sc.units
-    traces = [_marker("vehicle", vx, vy, vz, PATH_COLOUR, "diamond", 7,
+    traces = [_marker("vehicle", vx, vy, vz, PATH_COLOUR, "diamond", 9,
                       f"vehicle, t = {t:.2f} s<br>height {vz:.1f} {u}")]
     tx, ty = sc.target.position(t)
     tz = float(_clipped_heights(sc, box, tx, ty)) + scale.lift
     traces.append(_marker("target", tx, ty, tz, TARGET_COLOUR, "square", 6,
                           f"target, t = {t:.2f} s"))
-    traces += [_dome_trace(_dome(sc, box, scale, th, t), i, th)
-               for i, th in enumerate(sc.threats)]
+    traces += [_dome_trace(sc, box, scale, i, th, t) for i, th in enumerate(sc.threats)]
     if flight is not None:
         fx, fy = np.interp(t, flight["t"], flight["x"]), np.interp(t, flight["t"], flight["y"])
         fz = float(np.interp(t, flight["t"], flight["altitude"]))
-        traces.append(_marker("flown vehicle", fx, fy, fz, FLIGHT_COLOUR, "diamond", 6,
+        traces.append(_marker("flown vehicle", fx, fy, fz, FLIGHT_COLOUR, "diamond", 8,
                               f"flown, t = {t:.2f} s<br>height {fz:.1f} {u}"))
     return traces
 
@@ -286,7 +290,8 @@ def _scene(box, scale, units):
         zaxis=dict(title=dict(text=f"height ({units})"), range=list(scale.z_range), **PLAIN),
         aspectmode="manual", aspectratio=dict(x=ly / scale.span, y=lx / scale.span,
                                               z=lz / scale.span),
-        camera=dict(eye=dict(x=-0.75, y=-1.05, z=1.05)))
+        domain=dict(x=[0.0, 1.0], y=[0.12, 1.0]),  # the slider below
+        camera=dict(eye=dict(x=-0.55, y=-0.8, z=1.35), center=dict(x=0, y=0, z=-0.1)))
 
 
 def _times(result, flight):
