@@ -162,7 +162,8 @@ def _path_trace(traj, sc, scale):
     template = ("t = %{customdata[0]:.2f} s<br>"
                 + (f"height %{{customdata[1]:.1f}} {u}<br>clearance %{{customdata[3]:.1f}} {u}"
                    f"<br>terrain %{{customdata[2]:.1f}} {u}" if profile else
-                   f"height %{{customdata[1]:.1f}} {u} (on the terrain: no vertical profile)")
+                   f"height %{{customdata[1]:.1f}} {u} (the terrain's)<br>clearance: no "
+                   "vertical profile, drawn on the terrain")
                 + "<br>cost so far J = %{customdata[4]:.4g}<br>threat penalty %{customdata[5]:.3g}")
     if "lat" in traj and "lon" in traj:
         table = np.column_stack([table, traj["lat"], traj["lon"]])
@@ -242,13 +243,15 @@ def _moving(result, sc, box, scale, flight, t):
     """The traces that move, at time ``t``: vehicle, target, threat domes, flown vehicle."""
     traj = result.trajectory
     vx, vy = np.interp(t, traj["t"], traj["x"]), np.interp(t, traj["t"], traj["y"])
+    ground = np.interp(t, traj["t"], traj["z"])
     if "altitude" in traj:
-        vz = np.interp(t, traj["t"], traj["altitude"])
+        vz = height = np.interp(t, traj["t"], traj["altitude"])
     else:
-        vz = np.interp(t, traj["t"], traj["z"]) + scale.lift
+        vz, height = ground + scale.lift, ground
     u = sc.units
     traces = [_marker("vehicle", vx, vy, vz, PATH_COLOUR, "diamond", 9,
-                      f"vehicle, t = {t:.2f} s<br>height {vz:.1f} {u}")]
+                      f"vehicle, t = {t:.2f} s<br>height {height:.1f} {u}<br>"
+                      f"terrain {ground:.1f} {u}")]
     tx, ty = sc.target.position(t)
     tz = float(_clipped_heights(sc, box, tx, ty)) + scale.lift
     traces.append(_marker("target", tx, ty, tz, TARGET_COLOUR, "square", 6,
@@ -274,7 +277,7 @@ def _slider(names, times):
                                  frame=dict(duration=120, redraw=True),
                                  transition=dict(duration=0))])
     pause = dict(label="pause", method="animate", args=[[None], dict(mode="immediate")])
-    sliders = [dict(steps=steps, active=0, x=0.08, len=0.9, y=0.02,
+    sliders = [dict(steps=steps, active=0, x=0.08, len=0.9, y=0.02, font=dict(size=9),
                     currentvalue=dict(prefix="t = ", suffix=" s"))]
     menus = [dict(type="buttons", buttons=[play, pause], x=0.0, y=0.02, xanchor="left",
                   yanchor="bottom", direction="left", showactive=False)]
@@ -333,7 +336,7 @@ def view_figure(result, flight: dict | None = None) -> go.Figure:
         tx, ty = sc.target.position(times)
         static.append(go.Scatter3d(x=ty, y=tx, z=_clipped_heights(sc, box, tx, ty) + scale.lift,
                                    mode="lines", name="target track", hoverinfo="skip",
-                                   line=dict(color=TARGET_COLOUR, width=3, dash="dash")))
+                                   line=dict(color=TARGET_COLOUR, width=5)))
     moving = [_moving(result, sc, box, scale, track, t) for t in times]
     indices = list(range(len(static), len(static) + len(moving[0])))
     names = [f"{t:.9g}" for t in times]  # a frame's name is its time (s)
