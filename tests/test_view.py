@@ -120,14 +120,22 @@ def test_terrain_surface_is_the_hill_over_the_planning_region(solved):
     np.testing.assert_allclose(np.diff(north)[0], np.diff(east)[0], rtol=0.02)
 
 
-def test_stated_vertical_exaggeration_is_the_one_drawn(solved):
-    fig = view_figure(solved)
+def stated_and_drawn_exaggeration(fig):
     scene = fig.layout.scene
     stated = float(re.search(r"vertical exaggeration (\d+(?:\.\d+)?)x", fig.layout.title.text)[1])
     span = {a: np.ptp(getattr(scene, f"{a}axis").range) for a in "xyz"}
     per_unit = {a: getattr(scene.aspectratio, a) / span[a] for a in "xyz"}
     np.testing.assert_allclose(per_unit["x"], per_unit["y"], rtol=COORD_RTOL)  # map scale
-    np.testing.assert_allclose(per_unit["z"] / per_unit["x"], stated, rtol=COORD_RTOL)
+    return stated, per_unit["z"] / per_unit["x"]
+
+
+def test_stated_vertical_exaggeration_is_the_one_drawn(solved, rich):
+    stated, drawn = stated_and_drawn_exaggeration(view_figure(rich))  # domes raise the top
+    np.testing.assert_allclose(drawn, stated, rtol=COORD_RTOL)
+    fig = view_figure(solved)
+    scene = fig.layout.scene
+    stated, drawn = stated_and_drawn_exaggeration(fig)
+    np.testing.assert_allclose(drawn, stated, rtol=COORD_RTOL)
     # the relief is exaggerated to a visible share of the longer side, within one step
     # of the exaggeration ladder (each step at most doubles it)
     drawn_share = scene.aspectratio.z / max(scene.aspectratio.x, scene.aspectratio.y)

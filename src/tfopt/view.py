@@ -26,6 +26,7 @@ import plotly.graph_objects as go
 from tfopt import model
 from tfopt.io import write_text_atomic
 from tfopt.plotting import result_title, terrain_heights, threat_exposure
+from tfopt.result import Result
 
 THREAT_CUT_FRACTION = 0.05  # a dome's edge: where the penalty is 5 % of its peak
 MAX_GRID_POINTS = 150  # terrain samples along the longer side (the file stays a few MB)
@@ -303,11 +304,30 @@ def _times(result, flight):
     return np.linspace(float(np.nanmin(t)), t_end, min(MAX_FRAMES, max(len(t), 2)))
 
 
-def view_figure(result, flight: dict | None = None) -> go.Figure:
-    """The 3-D figure of ``result`` (and of a flown path, the content of a FLIGHT.json).
+def view_figure(result: Result, flight: dict | None = None) -> go.Figure:
+    """The 3-D figure of a result.
 
-    Raises ``ValueError`` when the result has no trajectory or ``flight`` is malformed
-    (see :func:`flight_track`).
+    Parameters
+    ----------
+    result : Result
+        A solved (or read back) result; its ``scenario`` redraws terrain and threats. The
+        trajectory's ``altitude`` and ``agl`` columns, when present, give the path's
+        vertical profile; without them the path is drawn on the terrain.
+    flight : dict, optional
+        A flown path, the content of a FLIGHT.json (see :func:`flight_track`).
+
+    Returns
+    -------
+    plotly.graph_objects.Figure
+        Static traces (terrain, paths, start, target track) and, in every frame (named by
+        its time in s), the vehicle, the target, the threat domes and the flown vehicle.
+
+    Raises
+    ------
+    ValueError
+        The result has no trajectory, or ``flight`` is malformed.
+    tfopt.ScenarioError
+        The result's scenario no longer validates (e.g. its DEM file has moved).
     """
     from tfopt.scenario import scenario_from_dict
 
@@ -353,12 +373,14 @@ def view_figure(result, flight: dict | None = None) -> go.Figure:
     return fig
 
 
-def view_html(result, flight: dict | None = None) -> str:
-    """The figure of :func:`view_figure` as one HTML page with plotly.js embedded."""
+def view_html(result: Result, flight: dict | None = None) -> str:
+    """The figure of :func:`view_figure` as one HTML page with plotly.js embedded (no
+    network access needed to open it; about 5 MB, most of it plotly.js)."""
     return view_figure(result, flight).to_html(include_plotlyjs=True, full_html=True,
                                                auto_play=False, div_id="tfopt-view")
 
 
-def write_view(result, path: str | Path, flight: dict | None = None) -> None:
-    """Write :func:`view_html` to ``path`` atomically (nothing is written on error)."""
+def write_view(result: Result, path: str | Path, flight: dict | None = None) -> None:
+    """Write :func:`view_html` of ``result`` (and ``flight``) to ``path`` atomically: on
+    any error nothing is written and an existing file is left as it was."""
     write_text_atomic(path, view_html(result, flight))
