@@ -27,8 +27,7 @@ from PIL import Image
 
 import tfopt
 from tfopt import model
-from tfopt.physics.fields import make_fields, penalties
-from tfopt.view import (
+from tfopt.outputs.view import (
     FLIGHT_COLOUR,
     MAX_FRAMES,
     MAX_GRID_POINTS,
@@ -39,6 +38,7 @@ from tfopt.view import (
     view_html,
     write_view,
 )
+from tfopt.physics.fields import make_fields, penalties
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 HILL = dict(x=500.0, y=1000.0, height=300.0, width=1.0e5)  # examples/hill.toml
@@ -402,3 +402,25 @@ def test_browser_checks_catch_a_javascript_error(solved, tmp_path):
                          extra="<script>tfoptMissing();</script>", play_every=0)
     assert any("tfoptMissing" in e for e in out["errors"])
     assert any("tfoptMissing" in e for e in errors)
+
+
+def test_the_view_command_writes_the_page_and_refuses_a_bad_flight(solved, flight, tmp_path):
+    from click.testing import CliRunner
+
+    from tfopt.cli import main
+
+    src = tmp_path / "r.json"
+    solved.to_json(src)
+    good = tmp_path / "flight.json"
+    good.write_text(json.dumps(flight))
+    out = tmp_path / "v.html"
+    res = CliRunner().invoke(main, ["view", str(src), "-o", str(out), "--flight", str(good)],
+                             catch_exceptions=False)
+    assert res.exit_code == 0, res.output
+    assert out.read_text().count("tfopt-view") >= 1
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps({"trajectory": {"t": [0.0, 1.0]}}))
+    res = CliRunner().invoke(main, ["view", str(src), "-o", str(tmp_path / "w.html"),
+                                    "--flight", str(bad)], catch_exceptions=False)
+    assert res.exit_code == 2 and "bad.json" in res.stderr and "trajectory" in res.stderr
+    assert not (tmp_path / "w.html").exists()

@@ -25,7 +25,7 @@ import plotly.graph_objects as go
 
 from tfopt import model
 from tfopt.io import write_text_atomic
-from tfopt.plotting import result_title, terrain_heights, threat_exposure
+from tfopt.outputs.plotting import result_title, terrain_heights, threat_exposure
 from tfopt.result import Result
 
 THREAT_CUT_FRACTION = 0.05  # a dome's edge: where the penalty is 5 % of its peak
