@@ -14,6 +14,10 @@ from tfopt.io import write_text_atomic
 TRAJECTORY_KEYS = ("t", "x", "y", "z", "heading_deg", "hamiltonian", "running_cost")
 
 
+class ResultFormatError(ValueError):
+    """A file that is not a tfopt result; the message says which part is wrong."""
+
+
 @dataclass
 class Outcome:
     """What one plan, or the whole flight, achieved: shared by :class:`Plan` and
@@ -84,13 +88,36 @@ class Result(Outcome):
 
     @classmethod
     def from_json(cls, path: str | Path) -> Result:
-        d = json.loads(Path(path).read_text(encoding="utf-8"))
+        """A result written by :meth:`to_json`; raises :class:`ResultFormatError` (a
+        ValueError) saying which part is missing or malformed (OSError if unreadable)."""
+        text = Path(path).read_text(encoding="utf-8")
+        try:
+            d = json.loads(text)
+        except ValueError as err:
+            raise ResultFormatError(f"not JSON: {err}") from None
+        try:
+            return cls._from_dict(d)
+        except (KeyError, TypeError, AttributeError, ValueError, IndexError) as err:
+            what = f"missing key {err}" if isinstance(err, KeyError) else str(err)
+            raise ResultFormatError(what) from None
+
+    @classmethod
+    def _from_dict(cls, d: dict) -> Result:
         plans = [Plan(**{**p, "trajectory": _arrays(p["trajectory"])}) for p in d["plans"]]
+        for key in ("success", "message", "solver", "scenario", "flight"):
+            want = {"success": bool, "message": str}.get(key, dict)
+            if key in d and not isinstance(d[key], want):
+                raise TypeError(f"{key}: not a {want.__name__}")
+        trajectory = _arrays(d["trajectory"])
+        if len({len(v) for v in trajectory.values()}) > 1:
+            raise ValueError("trajectory: columns of different lengths")
+        if not isinstance(d["scenario"].get("vehicle"), dict):
+            raise TypeError("scenario.vehicle: not a table")
         return cls(success=d["success"], message=d["message"], cost=_nan(d["cost"]),
                    final_time=_nan(d["final_time"]), miss_distance=_nan(d["miss_distance"]),
                    initial_hamiltonian=_nan(d["initial"]["hamiltonian"]),
                    initial_heading_deg=_nan(d["initial"]["heading_deg"]),
-                   trajectory=_arrays(d["trajectory"]), plans=plans, solver=d["solver"],
+                   trajectory=trajectory, plans=plans, solver=d["solver"],
                    scenario=d["scenario"], flight=d.get("flight", {}))
 
     def plot(self, path=None, **kwargs):
@@ -136,5 +163,12 @@ def _floats(a):
 
 
 def _arrays(d):
-    return {k: np.array([math.nan if v is None else v for v in vals], dtype=float)
-            for k, vals in d.items()}
+    out = {}
+    for k, vals in d.items():
+        if not isinstance(vals, list):
+            raise TypeError(f"trajectory.{k}: not a list of numbers")
+        a = np.array([math.nan if v is None else v for v in vals], dtype=float)
+        if a.ndim != 1:
+            raise ValueError(f"trajectory.{k}: not a list of numbers")
+        out[k] = a
+    return out

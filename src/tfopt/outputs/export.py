@@ -148,6 +148,19 @@ def _iso_times(t: np.ndarray, start_time: str) -> list[str]:
             .replace("+00:00", "Z") for s in t]
 
 
+def _check_scenario(result, fmt: str) -> None:
+    """The result's scenario is valid (the formats read its units, vehicle and terrain)."""
+    from tfopt.scenario import ScenarioError, scenario_from_dict
+
+    if not isinstance(result.scenario, dict):
+        raise ExportError(f"cannot export {fmt}: the result has no scenario")
+    try:
+        scenario_from_dict(result.scenario, "the result's scenario")
+    except ScenarioError as err:
+        raise ExportError(f"cannot export {fmt}: the clearance cannot be checked without "
+                          f"the scenario's terrain: {err}") from None
+
+
 # -- the checked 3-D path -----------------------------------------------------------------
 
 @dataclass(frozen=True, eq=False)
@@ -534,6 +547,7 @@ def export(result, fmt: str, path, **options) -> str:
                           f"{', '.join(takes) or 'none'})")
     if (parent := missing_directory(path)) is not None:
         raise ExportError(f"{path}: directory {parent} does not exist")
+    _check_scenario(result, fmt)
     text = FORMATS[fmt](result, **options)
     write_text_atomic(path, text)
     if fmt == "plan":
