@@ -42,7 +42,9 @@ from __future__ import annotations
 
 import math
 import time
+import functools
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import casadi as ca
 import numpy as np
@@ -52,10 +54,12 @@ from tfopt.flight import kinematics
 from tfopt.physics.eom import EOM_SIMPLIFIED
 from tfopt.physics.fields import VORTEX_CORE, FieldArrays
 
-DEFAULT_NODES = 121  # knots; the accuracy note of the module docstring was measured with it
+DEFAULT_NODES = 121  # knots at least; the accuracy note above was measured with it
+INTERVALS_PER_FEATURE = 8  # ... and more on long paths: intervals per narrowest field feature
 MIN_NODES = 5
-ACTIVE_RTOL = 1e-5  # the limit is active where |r| is within this fraction of r_max
+ACTIVE_RTOL = 1e-4  # the limit is active where |r| is within this fraction of r_max
 MIN_DURATION = 1e-3  # a lower bound of the flight time, in units of distance / V
+SOLVER_CACHE = 16  # compiled NLPs kept, one per structure (EOM, mesh, field counts, DEM)
 IPOPT_OPTIONS = {"ipopt.print_level": 0, "ipopt.sb": "yes", "print_time": False,
                  "ipopt.max_iter": 3000, "ipopt.tol": 1e-10, "record_time": True}
 TRAJECTORY_COLUMNS = ("t", "x", "y", "heading_deg", "running_cost", "bank_deg")
@@ -98,67 +102,120 @@ class BankLimited:
 
 
 # -- the fields in CasADi symbolics (the formulas of tfopt.physics.fields) ----------------------
-def _terrain(x, y, fld: FieldArrays, dem_fn):
-    f = fld.base[0]
-    for hx, hy, height, width in fld.hills:
-        f = f + height * ca.exp(-((x - hx) ** 2 + (y - hy) ** 2) / width)
+class Counts(NamedTuple):
+    """How many hills, threats and vortices a field has: the shape of its parameters."""
+
+    hills: int
+    threats: int
+    vortices: int
+
+    @classmethod
+    def of(cls, fld: FieldArrays) -> Counts:
+        return cls(fld.hills.shape[0], fld.threats.shape[0], fld.vortices.shape[0])
+
+    @property
+    def size(self) -> int:
+        return 2 + 1 + 4 * self.hills + 6 * self.threats + 6 + 5 * self.vortices
+
+
+def field_parameters(V: float, K: float, fld: FieldArrays) -> np.ndarray:
+    """``[V, K, base, hills, threats, wind_affine, vortices]`` (tables row by row): the
+    parameter vector :func:`point_function` takes (the DEM is not in it)."""
+    return np.concatenate([[V, K], fld.base, fld.hills.ravel(), fld.threats.ravel(),
+                           fld.wind_affine, fld.vortices.ravel()]).astype(float)
+
+
+def _split(p, counts: Counts):
+    """The symbolic parameter vector cut as :func:`field_parameters` packs it."""
+    pos = 3 + 4 * counts.hills
+    hills = [p[3 + 4 * i:7 + 4 * i] for i in range(counts.hills)]
+    threats = [p[pos + 6 * i:pos + 6 + 6 * i] for i in range(counts.threats)]
+    pos += 6 * counts.threats
+    wind = p[pos:pos + 6]
+    vortices = [p[pos + 6 + 5 * i:pos + 11 + 5 * i] for i in range(counts.vortices)]
+    return p[0], p[1], p[2], hills, threats, wind, vortices
+
+
+def _terrain(x, y, base, hills, dem_fn):
+    f = base
+    for h in hills:  # [x, y, height, width]
+        f = f + h[2] * ca.exp(-((x - h[0]) ** 2 + (y - h[1]) ** 2) / h[3])
     if dem_fn is not None:
         f = f + dem_fn(ca.vertcat(x, y))
     return f
 
 
-def _threat_penalty(x, y, t, fld: FieldArrays):
+def _threat_penalty(x, y, t, threats):
     p = 0.0
-    for x0, y0, height, width, vx, vy in fld.threats:
-        p = p + height * ca.exp(-((x - x0 - vx * t) ** 2 + (y - y0 - vy * t) ** 2) / width)
+    for th in threats:  # [x0, y0, height, width, vx, vy]
+        dx, dy = x - th[0] - th[4] * t, y - th[1] - th[5] * t
+        p = p + th[2] * ca.exp(-(dx * dx + dy * dy) / th[3])
     return p
 
 
-def _wind(x, y, fld: FieldArrays):
-    u0, v0, ux, uy, vx, vy = fld.wind_affine
-    u = u0 + ux * x + uy * y
-    v = v0 + vx * x + vy * y
-    for cx, cy, strength, width, sense in fld.vortices:
-        dx, dy = x - cx, y - cy
+def _wind(x, y, wa, vortices):
+    u = wa[0] + wa[2] * x + wa[3] * y
+    v = wa[1] + wa[4] * x + wa[5] * y
+    for vo in vortices:  # [x, y, strength, width, sense]; the core as in fields.wind
+        dx, dy = x - vo[0], y - vo[1]
         r2 = dx * dx + dy * dy
-        phi = strength * ca.exp(-r2 / width) / ca.sqrt(r2 + VORTEX_CORE ** 2 * width)
-        u = u - sense * phi * dy
-        v = v + sense * phi * dx
+        phi = vo[2] * ca.exp(-r2 / vo[3]) / ca.sqrt(r2 + VORTEX_CORE ** 2 * vo[3])
+        u = u - vo[4] * phi * dy
+        v = v + vo[4] * phi * dx
     return u, v
 
 
-def _dem_function(scenario):
-    """``casadi.interpolant('bspline')`` over the grid tfopt's spline is fitted to (the DEM
-    cropped to the planning region as :func:`tfopt.dem.planning_spline` crops it), or None."""
-    grid = model.dem_grid(scenario)
-    if grid is None:
-        return None
-    part = grid.crop(*model.planning_region(scenario))
-    return ca.interpolant("dem", "bspline", [part.north, part.east],
-                          np.asarray(part.z, float).ravel(order="F"))
+def point_function(eom: int, counts: Counts, dem_fn=None) -> ca.Function:
+    """``(x, y, psi, t, p) -> (x', y', L)``: the EOM's ground velocity and the running cost at
+    one point, ``p`` from :func:`field_parameters` (fields of ``counts``' shape).
 
-
-def point_function(V: float, K: float, eom: int, fld: FieldArrays, dem_fn=None) -> ca.Function:
-    """``(x, y, psi, t) -> (x', y', L)``: the EOM's ground velocity and the running cost.
-
-    SX (expanded) for analytic fields; MX when a DEM interpolant is in it (it has no SX form).
+    SX for analytic fields; MX when a DEM interpolant is in it (it has no SX form).
     """
     sym = ca.MX if dem_fn is not None else ca.SX
     x, y, psi, t = (sym.sym(n) for n in ("x", "y", "psi", "t"))
-    f = _terrain(x, y, fld, dem_fn)
+    p = sym.sym("p", counts.size)
+    V, K, base, hills, threats, wind, vortices = _split(p, counts)
+    f = _terrain(x, y, base, hills, dem_fn)
     c, s = ca.cos(psi), ca.sin(psi)
     if eom == EOM_SIMPLIFIED:
         a1, a2 = c, s
     else:  # M of tfopt.physics.eom (the tangent plane's axes projected on the level plane)
         grad = ca.jacobian(f, ca.vertcat(x, y))
-        p, q = grad[0], grad[1]
-        A1 = ca.sqrt(1 + p * p)
-        A2 = ca.sqrt(1 + p * p + q * q)
-        a1 = c / A1 - p * q / (A1 * A2) * s
+        fx, fy = grad[0], grad[1]
+        A1 = ca.sqrt(1 + fx * fx)
+        A2 = ca.sqrt(1 + fx * fx + fy * fy)
+        a1 = c / A1 - fx * fy / (A1 * A2) * s
         a2 = A1 / A2 * s
-    u, v = _wind(x, y, fld)
-    L = 1.0 - K + K * (f + _threat_penalty(x, y, t, fld))
-    return ca.Function("point", [x, y, psi, t], [V * a1 + u, V * a2 + v, L])
+    u, v = _wind(x, y, wind, vortices)
+    L = 1.0 - K + K * (f + _threat_penalty(x, y, t, threats))
+    return ca.Function("point", [x, y, psi, t, p], [V * a1 + u, V * a2 + v, L])
+
+
+@dataclass(frozen=True)
+class _Grid:
+    """A DEM grid as hashable bytes (a key of the solver cache)."""
+
+    north: bytes
+    east: bytes
+    z: bytes
+
+    @classmethod
+    def of(cls, scenario) -> _Grid | None:
+        """The grid tfopt's spline is fitted to: the scenario's DEM (smoothed) cropped to the
+        planning region as :func:`tfopt.dem.planning_spline` crops it; None without a DEM."""
+        grid = model.dem_grid(scenario)
+        if grid is None:
+            return None
+        part = grid.crop(*model.planning_region(scenario))
+        return cls(*(np.ascontiguousarray(a, float).tobytes()
+                     for a in (part.north, part.east, part.z)))
+
+    def interpolant(self) -> ca.Function:
+        """``casadi.interpolant('bspline')`` through the samples: the not-a-knot cubic
+        interpolating spline, as ``RectBivariateSpline(s=0)``."""
+        north, east = np.frombuffer(self.north), np.frombuffer(self.east)
+        z = np.frombuffer(self.z).reshape(north.size, east.size)
+        return ca.interpolant("dem", "bspline", [north, east], z.ravel(order="F"))
 
 
 # -- the problem of one plan ----------------------------------------------------------------------
@@ -181,6 +238,13 @@ class _Setup:
     D: float  # length scale: the start-target distance
     Tref: float  # time scale D / V
 
+    def parameters(self) -> np.ndarray:
+        """The NLP's parameters: :func:`field_parameters`, then ``t0, x0, y0, D, Tref,
+        rate_max, J_ref`` and the target ``[x0, y0, vx, vy]``."""
+        return np.concatenate([field_parameters(self.V, self.K, self.fields),
+                               [self.t0, self.x0, self.y0, self.D, self.Tref, self.rate_max,
+                                max(self.unconstrained_cost, 1e-300)], self.target])
+
 
 def _check(scenario, result, max_bank_deg, initial_heading_deg, nodes) -> dict:
     """The plan's trajectory, after refusing what cannot be solved (ValueError)."""
@@ -188,7 +252,7 @@ def _check(scenario, result, max_bank_deg, initial_heading_deg, nodes) -> dict:
         raise ValueError(f"max_bank_deg: {max_bank_deg!r} must lie strictly between 0 and 90")
     if initial_heading_deg is not None and not math.isfinite(initial_heading_deg):
         raise ValueError(f"initial_heading_deg: {initial_heading_deg!r} must be finite")
-    if nodes < MIN_NODES:
+    if nodes is not None and nodes < MIN_NODES:
         raise ValueError(f"nodes: {nodes} must be at least {MIN_NODES}")
     traj = result.trajectory
     if len(traj.get("t", ())) < 2 or not math.isfinite(result.cost):
@@ -218,6 +282,14 @@ def _setup(scenario, result, traj, max_bank_deg) -> _Setup:
                   duration=float(traj["t"][-1] - t0), D=D, Tref=D / V)
 
 
+def default_nodes(scenario, duration_s: float) -> int:
+    """:data:`DEFAULT_NODES`, or more on a path longer than :data:`INTERVALS_PER_FEATURE`
+    intervals per narrowest field feature (:func:`tfopt.model.feature_length`) allow."""
+    feature = model.feature_length(scenario)
+    intervals = INTERVALS_PER_FEATURE * scenario.vehicle.speed * duration_s / feature
+    return max(DEFAULT_NODES, int(math.ceil(intervals)) + 1)
+
+
 def _initial_guess(su: _Setup, traj, N, psi0):
     """The plan resampled at the 2N + 1 knots and midpoints: ``(x, y, psi, r at the knots,
     T)``; with ``psi0`` imposed, the heading is turned from it to the plan's at r_max."""
@@ -244,18 +316,6 @@ def _control_matrix(N: int) -> np.ndarray:
     return m
 
 
-@dataclass
-class _Nlp:
-    """The transcription as an IPOPT solver, its bounds, initial point and read-out."""
-
-    solver: ca.Function
-    w0: np.ndarray
-    lbw: np.ndarray
-    ubw: np.ndarray
-    n_g: int
-    read: ca.Function  # w -> (X, Y, P, R, T, L, J)
-
-
 def _layout(N: int) -> dict[str, slice]:
     """Where each unknown sits in the NLP's vector: X = (x - x0) / D, Y = (y - y0) / D and
     psi at the 2N + 1 knots and midpoints, R = r / r_max at the N + 1 knots, T / Tref."""
@@ -266,7 +326,7 @@ def _layout(N: int) -> dict[str, slice]:
 
 def _bounds(su: _Setup, N: int, psi0):
     """Bounds of the unknowns: the start, the heading when given, |R| <= 1, T > 0, the DEM's
-    box (the start and the limit are simple bounds, so IPOPT meets them exactly)."""
+    box (all simple bounds, which IPOPT's final point meets exactly)."""
     lay = _layout(N)
     size = lay["Ts"].stop
     lbw, ubw = np.full(size, -np.inf), np.full(size, np.inf)
@@ -282,38 +342,79 @@ def _bounds(su: _Setup, N: int, psi0):
     return lbw, ubw
 
 
-def _build(su: _Setup, N: int, guess, psi0, dem_fn) -> _Nlp:
-    """The separated Hermite-Simpson NLP (see the module docstring), scaled."""
+class _Structure(NamedTuple):
+    """What fixes the NLP's graph; everything else is a parameter (a key of the cache)."""
+
+    eom: int
+    N: int
+    counts: Counts
+    grid: _Grid | None
+
+
+@dataclass
+class _Compiled:
+    solver: ca.Function
+    read: ca.Function  # (w, q) -> (X, Y, P, R, T, L, J)
+    n_g: int
+
+
+def _hermite_simpson(Z, Fk, Fm, h):
+    """Separated Hermite-Simpson defects of one state: ``Z`` at the 2N + 1 knots and
+    midpoints, its rate ``Fk`` at the knots and ``Fm`` at the midpoints, interval ``h``."""
+    Zk, Zm = Z[0::2], Z[1::2]
+    return [Zm - 0.5 * (Zk[:-1] + Zk[1:]) - h / 8 * (Fk[:-1] - Fk[1:]),
+            Zk[1:] - Zk[:-1] - h / 6 * (Fk[:-1] + 4 * Fm + Fk[1:])]
+
+
+@functools.lru_cache(maxsize=SOLVER_CACHE)
+def _compiled(structure: _Structure) -> _Compiled:
+    """The scaled NLP of the module docstring as an IPOPT solver over unknowns ``w``
+    (:func:`_layout`) and parameters ``q`` (:meth:`_Setup.parameters`)."""
+    eom, N, counts, grid = structure
+    dem_fn = grid.interpolant() if grid is not None else None
+    sym = ca.MX if dem_fn is not None else ca.SX
     lay = _layout(N)
-    w = (ca.MX if dem_fn is not None else ca.SX).sym("w", lay["Ts"].stop)
+    w, q = sym.sym("w", lay["Ts"].stop), sym.sym("q", counts.size + 11)
     X, Y, P, R, Ts = (w[lay[k]] for k in ("X", "Y", "P", "R", "Ts"))
-    xs, ys = su.x0 + su.D * X, su.y0 + su.D * Y
-    T = Ts * su.Tref
-    ts = su.t0 + T * np.linspace(0.0, 1.0, 2 * N + 1)
-    point = point_function(su.V, su.K, su.eom, su.fields, dem_fn)
-    F1, F2, L = (v.T for v in point.map(2 * N + 1)(xs.T, ys.T, P.T, ts.T))
-    omega = su.Tref * su.rate_max  # the largest turn in one unit of scaled time
+    V = q[0]
+    t0, x0, y0, D, Tref, rate_max, Jref, tx, ty, tvx, tvy = (q[counts.size + i]
+                                                            for i in range(11))
+    T = Ts * Tref
+    ts = t0 + T * np.linspace(0.0, 1.0, 2 * N + 1)
+    point = point_function(eom, counts, dem_fn).map(2 * N + 1)
+    F1, F2, L = (v.T for v in point((x0 + D * X).T, (y0 + D * Y).T, P.T, ts.T,
+                                    q[:counts.size]))
     h = Ts / N
-    k, m, k1 = slice(0, 2 * N - 1, 2), slice(1, 2 * N, 2), slice(2, 2 * N + 1, 2)
-    defects = []
-    for Z, Fk, Fm in ((X, F1[0::2] / su.V, F1[m] / su.V), (Y, F2[0::2] / su.V, F2[m] / su.V),
-                      (P, omega * R, omega * 0.5 * (R[:-1] + R[1:]))):
-        Zk = Z[0::2]
-        defects += [Z[m] - 0.5 * (Zk[:-1] + Zk[1:]) - h / 8 * (Fk[:-1] - Fk[1:]),
-                    Zk[1:] - Zk[:-1] - h / 6 * (Fk[:-1] + 4 * Fm + Fk[1:])]
-    tf = su.t0 + T
-    terminal = ca.vertcat(xs[-1] - su.target[0] - su.target[2] * tf,
-                          ys[-1] - su.target[1] - su.target[3] * tf) / su.D
-    g = ca.vertcat(*defects, terminal)
-    J = su.Tref * h / 6 * ca.sum1(L[k] + 4 * L[m] + L[k1])
-    solver = ca.nlpsol("bank", "ipopt", {"x": w, "f": J / su.unconstrained_cost, "g": g},
+    omega = Tref * rate_max  # the largest turn in one unit of scaled time
+    g = ca.vertcat(*_hermite_simpson(X, F1[0::2] / V, F1[1::2] / V, h),
+                   *_hermite_simpson(Y, F2[0::2] / V, F2[1::2] / V, h),
+                   *_hermite_simpson(P, omega * R, omega * 0.5 * (R[:-1] + R[1:]), h),
+                   (x0 + D * X[-1] - tx - tvx * (t0 + T)) / D,
+                   (y0 + D * Y[-1] - ty - tvy * (t0 + T)) / D)
+    Lk = L[0::2]  # (casadi reads a slice with a step and a negative stop wrongly)
+    J = Tref * h / 6 * ca.sum1(Lk[:-1] + 4 * L[1::2] + Lk[1:])
+    solver = ca.nlpsol("bank", "ipopt", {"x": w, "p": q, "f": J / Jref, "g": g},
                        IPOPT_OPTIONS)
+    read = ca.Function("read", [w, q], [X, Y, P, R, T, L, J])
+    return _Compiled(solver, read, int(g.numel()))
+
+
+def _solve(compiled: _Compiled, su: _Setup, N: int, guess, psi0):
+    """IPOPT's solution (its last iterate when it fails): ``(values, stats)``."""
     gx, gy, gpsi, grate, gT = guess
     w0 = np.concatenate([(gx - su.x0) / su.D, (gy - su.y0) / su.D, gpsi,
                          grate / su.rate_max, [gT / su.Tref]])
     lbw, ubw = _bounds(su, N, psi0)
-    read = ca.Function("read", [w], [X, Y, P, R, T, L, J])
-    return _Nlp(solver, np.clip(w0, lbw, ubw), lbw, ubw, int(g.numel()), read)
+    q = su.parameters()
+    zeros = np.zeros(compiled.n_g)
+    sol = compiled.solver(x0=np.clip(w0, lbw, ubw), p=q, lbx=lbw, ubx=ubw, lbg=zeros,
+                          ubg=zeros)
+    out = compiled.read(sol["x"], q)
+    values = {k: np.asarray(v, float).ravel() for k, v in zip("X Y P R T L J".split(), out,
+                                                             strict=True)}
+    values["T"] = float(values["T"][0])
+    values["J"] = float(values["J"][0])
+    return values, compiled.solver.stats()
 
 
 def _trajectory(su: _Setup, N: int, values: dict, units: str) -> dict:
@@ -334,18 +435,6 @@ def _trajectory(su: _Setup, N: int, values: dict, units: str) -> dict:
             "x": su.x0 + su.D * values["X"], "y": su.y0 + su.D * values["Y"],
             "heading_deg": np.degrees(values["P"]), "running_cost": running,
             "bank_deg": kinematics.bank_deg(su.V, rate, units)}
-
-
-def _solve(nlp: _Nlp):
-    """IPOPT's solution (its last iterate when it fails): ``(values, stats)``."""
-    sol = nlp.solver(x0=nlp.w0, lbx=nlp.lbw, ubx=nlp.ubw, lbg=np.zeros(nlp.n_g),
-                     ubg=np.zeros(nlp.n_g))
-    out = nlp.read(sol["x"])
-    values = {k: np.asarray(v, float).ravel() for k, v in zip("X Y P R T L J".split(), out,
-                                                             strict=True)}
-    values["T"] = float(values["T"][0])
-    values["J"] = float(values["J"][0])
-    return values, nlp.solver.stats()
 
 
 def bank_limited(scenario, result, max_bank_deg: float, initial_heading_deg: float | None = None,
@@ -369,7 +458,7 @@ def bank_limited(scenario, result, max_bank_deg: float, initial_heading_deg: flo
         The heading at the start (deg from north toward east), imposed when given (the
         aircraft's current heading at a re-plan); free otherwise.
     nodes : int, optional
-        Knots of the uniform mesh (default :data:`DEFAULT_NODES`).
+        Knots of the uniform mesh (default :func:`default_nodes`).
 
     Returns
     -------
@@ -384,9 +473,9 @@ def bank_limited(scenario, result, max_bank_deg: float, initial_heading_deg: flo
         knots, a result without a trajectory or with several plans.
     """
     wall = time.perf_counter()
-    nodes = DEFAULT_NODES if nodes is None else int(nodes)
     traj = _check(scenario, result, max_bank_deg, initial_heading_deg, nodes)
     su = _setup(scenario, result, traj, float(max_bank_deg))
+    nodes = default_nodes(scenario, su.duration) if nodes is None else int(nodes)
     N = nodes - 1
     psi0 = None
     if initial_heading_deg is not None:  # on the branch of the plan's own heading
@@ -394,7 +483,8 @@ def bank_limited(scenario, result, max_bank_deg: float, initial_heading_deg: flo
         psi0 = plan_psi0 + math.remainder(math.radians(initial_heading_deg) - plan_psi0,
                                           2.0 * math.pi)
     guess = _initial_guess(su, traj, N, psi0)
-    values, stats = _solve(_build(su, N, guess, psi0, _dem_function(scenario)))
+    structure = _Structure(su.eom, N, Counts.of(su.fields), _Grid.of(scenario))
+    values, stats = _solve(_compiled(structure), su, N, guess, psi0)
     trajectory = _trajectory(su, N, values, scenario.units)
     tf = trajectory["t"][-1]
     miss = math.hypot(trajectory["x"][-1] - (su.target[0] + su.target[2] * tf),
