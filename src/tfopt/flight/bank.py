@@ -40,9 +40,9 @@ a given initial heading far from the plan's is turned toward it the short way ro
 
 from __future__ import annotations
 
+import functools
 import math
 import time
-import functools
 from dataclasses import dataclass, field
 from typing import NamedTuple
 
@@ -57,11 +57,18 @@ from tfopt.physics.fields import VORTEX_CORE, FieldArrays
 DEFAULT_NODES = 121  # knots at least; the accuracy note above was measured with it
 INTERVALS_PER_FEATURE = 8  # ... and more on long paths: intervals per narrowest field feature
 MIN_NODES = 5
-ACTIVE_RTOL = 1e-4  # the limit is active where |r| is within this fraction of r_max
+# the limit is active where |r| comes within this fraction of r_max: where it barely binds
+# (the cost hardly feels it), the interior-point solution keeps a gap of a few 0.1 % from it
+ACTIVE_RTOL = 1e-2
 MIN_DURATION = 1e-3  # a lower bound of the flight time, in units of distance / V
+DUBINS_ITERATIONS = 8  # fixed-point steps for where a Dubins start meets a moving target
+TIE_RTOL = 1e-9  # starts whose costs agree this closely found the same plan
 SOLVER_CACHE = 16  # compiled NLPs kept, one per structure (EOM, mesh, field counts, DEM)
+# IPOPT relaxes bounds by 1e-8 while it iterates; honor_original_bounds (off by default since
+# 3.14) puts the final point back inside them, so the limit holds exactly
 IPOPT_OPTIONS = {"ipopt.print_level": 0, "ipopt.sb": "yes", "print_time": False,
-                 "ipopt.max_iter": 3000, "ipopt.tol": 1e-10, "record_time": True}
+                 "ipopt.max_iter": 3000, "ipopt.tol": 1e-10,
+                 "ipopt.honor_original_bounds": "yes", "record_time": True}
 TRAJECTORY_COLUMNS = ("t", "x", "y", "heading_deg", "running_cost", "bank_deg")
 
 
@@ -85,6 +92,7 @@ class BankLimited:
     limit_cost: float
     active: bool
     max_bank_deg: float  # the limit
+    peak_bank_deg: float  # the largest bank the plan flies
     miss_distance: float  # |end - target(final_time)|, length units
     trajectory: dict[str, np.ndarray]
     nodes: int
@@ -101,7 +109,7 @@ class BankLimited:
                 float(np.interp(t, tr["t"], tr["heading_deg"])))
 
 
-# -- the fields in CasADi symbolics (the formulas of tfopt.physics.fields) ----------------------
+# -- the fields in CasADi symbolics (the formulas of tfopt.physics.fields) --------------------
 class Counts(NamedTuple):
     """How many hills, threats and vortices a field has: the shape of its parameters."""
 
@@ -136,12 +144,10 @@ def _split(p, counts: Counts):
     return p[0], p[1], p[2], hills, threats, wind, vortices
 
 
-def _terrain(x, y, base, hills, dem_fn):
+def _terrain(x, y, base, hills):
     f = base
     for h in hills:  # [x, y, height, width]
         f = f + h[2] * ca.exp(-((x - h[0]) ** 2 + (y - h[1]) ** 2) / h[3])
-    if dem_fn is not None:
-        f = f + dem_fn(ca.vertcat(x, y))
     return f
 
 
@@ -165,30 +171,31 @@ def _wind(x, y, wa, vortices):
     return u, v
 
 
-def point_function(eom: int, counts: Counts, dem_fn=None) -> ca.Function:
-    """``(x, y, psi, t, p) -> (x', y', L)``: the EOM's ground velocity and the running cost at
-    one point, ``p`` from :func:`field_parameters` (fields of ``counts``' shape).
-
-    SX for analytic fields; MX when a DEM interpolant is in it (it has no SX form).
+def point_function(eom: int, counts: Counts) -> ca.Function:
+    """``(x, y, psi, t, p, dem) -> (x', y', L)``: the EOM's ground velocity and the running
+    cost at one point, ``p`` from :func:`field_parameters` (fields of ``counts``' shape) and
+    ``dem`` the DEM's ``[height, d/dx, d/dy]`` there (zeros without a DEM; see
+    :meth:`_Grid.function`), added to the analytic terrain. An SX function: the DEM's spline,
+    which has no SX form, stays outside it.
     """
-    sym = ca.MX if dem_fn is not None else ca.SX
-    x, y, psi, t = (sym.sym(n) for n in ("x", "y", "psi", "t"))
-    p = sym.sym("p", counts.size)
+    x, y, psi, t = (ca.SX.sym(n) for n in ("x", "y", "psi", "t"))
+    p, dem = ca.SX.sym("p", counts.size), ca.SX.sym("dem", 3)
     V, K, base, hills, threats, wind, vortices = _split(p, counts)
-    f = _terrain(x, y, base, hills, dem_fn)
+    analytic = _terrain(x, y, base, hills)
+    f = analytic + dem[0]
     c, s = ca.cos(psi), ca.sin(psi)
     if eom == EOM_SIMPLIFIED:
         a1, a2 = c, s
     else:  # M of tfopt.physics.eom (the tangent plane's axes projected on the level plane)
-        grad = ca.jacobian(f, ca.vertcat(x, y))
-        fx, fy = grad[0], grad[1]
+        grad = ca.jacobian(analytic, ca.vertcat(x, y))
+        fx, fy = grad[0] + dem[1], grad[1] + dem[2]
         A1 = ca.sqrt(1 + fx * fx)
         A2 = ca.sqrt(1 + fx * fx + fy * fy)
         a1 = c / A1 - fx * fy / (A1 * A2) * s
         a2 = A1 / A2 * s
     u, v = _wind(x, y, wind, vortices)
     L = 1.0 - K + K * (f + _threat_penalty(x, y, t, threats))
-    return ca.Function("point", [x, y, psi, t, p], [V * a1 + u, V * a2 + v, L])
+    return ca.Function("point", [x, y, psi, t, p, dem], [V * a1 + u, V * a2 + v, L])
 
 
 @dataclass(frozen=True)
@@ -210,15 +217,19 @@ class _Grid:
         return cls(*(np.ascontiguousarray(a, float).tobytes()
                      for a in (part.north, part.east, part.z)))
 
-    def interpolant(self) -> ca.Function:
-        """``casadi.interpolant('bspline')`` through the samples: the not-a-knot cubic
-        interpolating spline, as ``RectBivariateSpline(s=0)``."""
+    def function(self) -> ca.Function:
+        """``(x, y) -> [height, d/dx, d/dy]`` (MX) of ``casadi.interpolant('bspline')``
+        through the samples: the not-a-knot cubic interpolating spline, the one
+        ``RectBivariateSpline(s=0)`` fits."""
         north, east = np.frombuffer(self.north), np.frombuffer(self.east)
         z = np.frombuffer(self.z).reshape(north.size, east.size)
-        return ca.interpolant("dem", "bspline", [north, east], z.ravel(order="F"))
+        spline = ca.interpolant("dem", "bspline", [north, east], z.ravel(order="F"))
+        xy = ca.MX.sym("xy", 2)
+        height = spline(xy)
+        return ca.Function("dem", [xy], [ca.vertcat(height, ca.jacobian(height, xy).T)])
 
 
-# -- the problem of one plan ----------------------------------------------------------------------
+# -- the problem of one plan -------------------------------------------------------------------
 @dataclass
 class _Setup:
     """One plan's problem, in physical units, and the scales of the NLP."""
@@ -306,7 +317,34 @@ def _initial_guess(su: _Setup, traj, N, psi0):
     return x, y, psi, rate[::2], su.duration
 
 
-# -- the NLP ----------------------------------------------------------------------------------------
+def _dubins_guess(su: _Setup, N: int, psi0: float, sense: int):
+    """A start that turns at the full rate with ``sense`` (+1: heading increasing) from
+    ``psi0``, then flies straight to the target (Dubins' CS path in still air over flat
+    ground; a moving target where that path meets it): ``(x, y, psi, r, T)`` as
+    :func:`_initial_guess`, or None if the target lies inside that turn circle."""
+    R = su.V / su.rate_max
+    z0 = complex(su.x0, su.y0)
+    centre = z0 + 1j * sense * R * complex(math.cos(psi0), math.sin(psi0))
+    T = su.duration
+    for _ in range(DUBINS_ITERATIONS):  # where the path meets a moving target
+        q = complex(*(su.target[:2] + su.target[2:] * (su.t0 + T))) - centre
+        if abs(q) <= R:
+            return None
+        ell = math.sqrt(abs(q) ** 2 - R * R)
+        psi_t = math.atan2(q.imag, q.real) + sense * math.atan2(R, ell)
+        theta = (sense * (psi_t - psi0)) % (2.0 * math.pi)
+        T = (R * theta + ell) / su.V
+    t = T * np.linspace(0.0, 1.0, 2 * N + 1)
+    turning = t < R * theta / su.V
+    psi = np.where(turning, psi0 + sense * su.rate_max * t, psi0 + sense * theta)
+    z = np.where(turning, centre - 1j * sense * R * np.exp(1j * psi),
+                 centre - 1j * sense * R * np.exp(1j * psi[-1])
+                 + su.V * (t - R * theta / su.V) * np.exp(1j * psi[-1]))
+    rate = np.where(turning, sense * su.rate_max, 0.0)
+    return z.real, z.imag, psi, rate[::2], T
+
+
+# -- the NLP ------------------------------------------------------------------------------------
 def _control_matrix(N: int) -> np.ndarray:
     """(2N + 1, N + 1): the control at knots and midpoints from the knots' (linear between)."""
     m = np.zeros((2 * N + 1, N + 1))
@@ -371,8 +409,7 @@ def _compiled(structure: _Structure) -> _Compiled:
     """The scaled NLP of the module docstring as an IPOPT solver over unknowns ``w``
     (:func:`_layout`) and parameters ``q`` (:meth:`_Setup.parameters`)."""
     eom, N, counts, grid = structure
-    dem_fn = grid.interpolant() if grid is not None else None
-    sym = ca.MX if dem_fn is not None else ca.SX
+    sym = ca.MX if grid is not None else ca.SX
     lay = _layout(N)
     w, q = sym.sym("w", lay["Ts"].stop), sym.sym("q", counts.size + 11)
     X, Y, P, R, Ts = (w[lay[k]] for k in ("X", "Y", "P", "R", "Ts"))
@@ -381,9 +418,10 @@ def _compiled(structure: _Structure) -> _Compiled:
                                                             for i in range(11))
     T = Ts * Tref
     ts = t0 + T * np.linspace(0.0, 1.0, 2 * N + 1)
-    point = point_function(eom, counts, dem_fn).map(2 * N + 1)
-    F1, F2, L = (v.T for v in point((x0 + D * X).T, (y0 + D * Y).T, P.T, ts.T,
-                                    q[:counts.size]))
+    xs, ys = (x0 + D * X).T, (y0 + D * Y).T
+    dem = ca.DM.zeros(3) if grid is None else grid.function().map(2 * N + 1)(ca.vertcat(xs, ys))
+    point = point_function(eom, counts).map(2 * N + 1)
+    F1, F2, L = (v.T for v in point(xs, ys, P.T, ts.T, q[:counts.size], dem))
     h = Ts / N
     omega = Tref * rate_max  # the largest turn in one unit of scaled time
     g = ca.vertcat(*_hermite_simpson(X, F1[0::2] / V, F1[1::2] / V, h),
@@ -437,6 +475,51 @@ def _trajectory(su: _Setup, N: int, values: dict, units: str) -> dict:
             "bank_deg": kinematics.bank_deg(su.V, rate, units)}
 
 
+def _starts(su: _Setup, traj, N: int, psi0):
+    """Initial guesses: the plan resampled; with an imposed heading also Dubins' two turns
+    (which way to turn first is the choice a local solver cannot make)."""
+    starts = [("plan", _initial_guess(su, traj, N, psi0))]
+    if psi0 is not None:
+        for sense, label in ((1, "dubins right"), (-1, "dubins left")):
+            guess = _dubins_guess(su, N, psi0, sense)
+            if guess is not None:
+                starts.append((label, guess))
+    return starts
+
+
+def _best(runs):
+    """The cheapest converged run (the earliest of those equal to rounding), else the first
+    (the plan's start)."""
+    done = [r for r in runs if r[2].get("success", False)]
+    if not done:
+        return runs[0]
+    cheapest = min(r[1]["J"] for r in done)
+    return next(r for r in done if r[1]["J"] <= cheapest + TIE_RTOL * abs(cheapest))
+
+
+def _result(su: _Setup, N: int, values, stats, units: str, max_bank_deg) -> BankLimited:
+    trajectory = _trajectory(su, N, values, units)
+    tf = float(trajectory["t"][-1])
+    miss = math.hypot(trajectory["x"][-1] - (su.target[0] + su.target[2] * tf),
+                      trajectory["y"][-1] - (su.target[1] + su.target[3] * tf))
+    status = str(stats.get("return_status", "unknown"))
+    success = bool(stats.get("success", False))
+    active = bool(np.any(np.abs(values["R"]) >= 1.0 - ACTIVE_RTOL))
+    if success:
+        message = (f"bank limited to {max_bank_deg:g} deg: the limit "
+                   + ("is active" if active else "is not reached"))
+    else:
+        message = f"IPOPT did not converge: {status}"
+    cost = values["J"]
+    return BankLimited(success=success, status=status, message=message, cost=cost,
+                       final_time=tf, unconstrained_cost=su.unconstrained_cost,
+                       limit_cost=cost - su.unconstrained_cost, active=active,
+                       max_bank_deg=float(max_bank_deg),
+                       peak_bank_deg=float(np.abs(trajectory["bank_deg"]).max()),
+                       miss_distance=float(miss), trajectory=trajectory, nodes=N + 1,
+                       iterations=int(stats.get("iter_count", -1)), wall_time_s=math.nan)
+
+
 def bank_limited(scenario, result, max_bank_deg: float, initial_heading_deg: float | None = None,
                  nodes: int | None = None) -> BankLimited:
     """Re-solve a plan with the bank limited to ``max_bank_deg`` (see the module docstring).
@@ -482,25 +565,16 @@ def bank_limited(scenario, result, max_bank_deg: float, initial_heading_deg: flo
         plan_psi0 = math.radians(float(traj["heading_deg"][0]))
         psi0 = plan_psi0 + math.remainder(math.radians(initial_heading_deg) - plan_psi0,
                                           2.0 * math.pi)
-    guess = _initial_guess(su, traj, N, psi0)
-    structure = _Structure(su.eom, N, Counts.of(su.fields), _Grid.of(scenario))
-    values, stats = _solve(_compiled(structure), su, N, guess, psi0)
-    trajectory = _trajectory(su, N, values, scenario.units)
-    tf = trajectory["t"][-1]
-    miss = math.hypot(trajectory["x"][-1] - (su.target[0] + su.target[2] * tf),
-                      trajectory["y"][-1] - (su.target[1] + su.target[3] * tf))
-    status = str(stats.get("return_status", "unknown"))
-    success = bool(stats.get("success", False))
-    active = bool(np.any(np.abs(values["R"]) >= 1.0 - ACTIVE_RTOL))
-    message = (f"bank limited to {max_bank_deg:g} deg: "
-               + ("the limit is active" if active else "the limit is not reached")
-               if success else f"IPOPT did not converge: {status}")
-    cost = values["J"]
-    return BankLimited(success=success, status=status, message=message, cost=cost,
-                       final_time=float(tf), unconstrained_cost=su.unconstrained_cost,
-                       limit_cost=cost - su.unconstrained_cost, active=active,
-                       max_bank_deg=float(max_bank_deg), miss_distance=float(miss),
-                       trajectory=trajectory, nodes=nodes,
-                       iterations=int(stats.get("iter_count", -1)),
-                       wall_time_s=time.perf_counter() - wall,
-                       initial_heading_deg=initial_heading_deg)
+    compiled = _compiled(_Structure(su.eom, N, Counts.of(su.fields), _Grid.of(scenario)))
+    runs = []
+    for label, guess in _starts(su, traj, N, psi0):
+        values, stats = _solve(compiled, su, N, guess, psi0)
+        runs.append((label, values, dict(stats)))
+    label, values, stats = _best(runs)
+    out = _result(su, N, values, stats, scenario.units, max_bank_deg)
+    out.initial_heading_deg = initial_heading_deg
+    out.info = {"start": label, "starts": [
+        {"start": lb, "status": str(st.get("return_status")), "cost": v["J"]}
+        for lb, v, st in runs]}
+    out.wall_time_s = time.perf_counter() - wall
+    return out
