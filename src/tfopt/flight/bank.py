@@ -17,25 +17,35 @@ its heading too when ``initial_heading_deg`` is given) to the target where it is
 with the threats known at ``t0``.
 
 Transcription (separated Hermite-Simpson, as :mod:`tfopt.verify.direct`, here in CasADi and
-solved by IPOPT): a uniform mesh of ``N = nodes - 1`` intervals of normalised time; states
-``(x, y, psi)`` at the knots and the interval midpoints, the control at the knots and linear
-in between (its midpoint value the mean of the knots'). With a linear control the heading
-is exactly quadratic on each interval, so bounding the control at the knots bounds the turn
-rate at every instant, and every difference quotient of the heading samples with it.
-Positions follow the Hermite-Simpson scheme, the cost its Simpson rule (fourth order for
-smooth solutions; a switch of the bound inside an interval costs accuracy there, see the
-accuracy note below). The fields are written again in CasADi symbolics from the same
-:class:`~tfopt.physics.fields.FieldArrays` (hills, moving threats, affine wind, vortices
-with the same core); a DEM goes through ``casadi.interpolant('bspline')`` over the same
-cropped, smoothed grid tfopt fits, which is the same not-a-knot interpolating spline as
-tfopt's ``RectBivariateSpline(s=0)`` (they agree to rounding).
+solved by IPOPT): a uniform mesh of ``N = nodes - 1`` intervals of normalised time, the
+flight time free; states ``(x, y, psi)`` at the knots and the interval midpoints, the control
+at the knots and linear in between (its midpoint value the mean of the knots'). With a linear
+control the heading is exactly quadratic on each interval, so bounding the control at the
+knots (simple bounds, met exactly) bounds the turn rate at every instant, and every
+difference quotient of the heading samples with it. Positions follow the Hermite-Simpson
+scheme, the cost its Simpson rule. The fields are written again in CasADi symbolics from the
+same :class:`~tfopt.physics.fields.FieldArrays` (hills, moving threats, affine wind,
+vortices with the same core); a DEM goes through ``casadi.interpolant('bspline')`` over the
+cropped, smoothed grid tfopt fits, the same not-a-knot interpolating spline as tfopt's
+``RectBivariateSpline(s=0)`` (J recomputed with tfopt's kernels agrees to 1e-12). The NLP is
+compiled once per structure (EOM, mesh, numbers of hills, threats and vortices, DEM): start,
+target, fields' values and the limit are its parameters, so a call after each plan reuses it.
 
-Accuracy (measured, :data:`DEFAULT_NODES` knots): with the limit not binding, J equals the
-unconstrained extremal's within 1e-6 relative on the paper's hill; on the flat Dubins case
-(a bound switching off inside one interval) J is within 1e-5 of the closed form.
+Accuracy, measured with the default mesh (121 knots): a limit that does not bind leaves J
+equal to the unconstrained extremal's within 5e-10 relative (the hill, the hill in a
+circulating wind on the tangent plane), 4e-8 (the moving target) and 6e-9 (the Jacksboro DEM,
+370 knots); Dubins' turn-then-straight length (the bound switching off inside an interval) is
+met within 2.1e-7 relative. The cost converges about as ``nodes^-3`` through such a switch.
+Where the bound switches on or off, the bank of the one or two samples before the switch can
+oscillate (a step of the true control inside an interval, which a linear control cannot
+follow); it stays within the limit.
 
-The solve is local: it starts from the plan's own path (resampled) and stays in its basin;
-a given initial heading far from the plan's is turned toward it the short way round.
+The solve is local. It starts from the plan's own path (resampled; with an imposed heading,
+turned from it to the plan's at the full rate), and with an imposed heading also from
+Dubins' two turn-then-straight paths (turn right first or left first: the choice a local
+solver cannot make); the cheapest converged solution is returned. A tighter limit admits
+fewer paths, so the optimal J rises monotonically as the limit tightens; a local solution
+can miss that when the tighter problem's basin differs (``info`` lists every start's cost).
 """
 
 from __future__ import annotations
@@ -77,10 +87,12 @@ class BankLimited:
     """The bank-limited plan (see the module docstring).
 
     ``trajectory``: arrays ``t, x, y, heading_deg, running_cost, bank_deg`` at the mesh's
-    knots and midpoints (``2 nodes - 1`` samples; the heading is quadratic and the bank's
-    turn rate linear between knots). ``cost`` is its J, ``unconstrained_cost`` the plan's
-    and ``limit_cost`` their difference (what the limit costs, within the transcription's
-    accuracy). ``active``: whether the turn rate reaches the limit anywhere.
+    knots and midpoints (``2 nodes - 1`` samples; the heading is quadratic and the turn rate
+    linear between knots). ``cost`` is its J, ``unconstrained_cost`` the plan's and
+    ``limit_cost`` their difference (what the limit costs, within the transcription's
+    accuracy). ``active``: the turn rate comes within :data:`ACTIVE_RTOL` of the limit's
+    somewhere (the limit binds there, or nearly). ``success``, ``status`` (IPOPT's return
+    status) and ``message`` describe the chosen start's solve; ``info`` lists every start.
     """
 
     success: bool
@@ -259,7 +271,11 @@ class _Setup:
 
 def _check(scenario, result, max_bank_deg, initial_heading_deg, nodes) -> dict:
     """The plan's trajectory, after refusing what cannot be solved (ValueError)."""
-    if not (isinstance(max_bank_deg, int | float) and 0.0 < max_bank_deg < 90.0):
+    try:
+        inside = 0.0 < float(max_bank_deg) < 90.0
+    except (TypeError, ValueError):
+        inside = False
+    if not inside:
         raise ValueError(f"max_bank_deg: {max_bank_deg!r} must lie strictly between 0 and 90")
     if initial_heading_deg is not None and not math.isfinite(initial_heading_deg):
         raise ValueError(f"initial_heading_deg: {initial_heading_deg!r} must be finite")
@@ -546,8 +562,9 @@ def bank_limited(scenario, result, max_bank_deg: float, initial_heading_deg: flo
     Returns
     -------
     BankLimited
-        ``success`` false (with IPOPT's status in ``status`` and ``message``) when IPOPT did
-        not converge; the arrays are then its last iterate.
+        The cheapest converged start's solution; ``success`` false (IPOPT's status in
+        ``status`` and ``message``) when no start converged, the arrays then the last
+        iterate from the plan's start.
 
     Raises
     ------
