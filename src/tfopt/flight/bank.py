@@ -26,8 +26,9 @@ difference quotient of the heading samples with it. Positions follow the Hermite
 scheme, the cost its Simpson rule. The fields are written again in CasADi symbolics from the
 same :class:`~tfopt.physics.fields.FieldArrays` (hills, moving threats, affine wind,
 vortices with the same core); a DEM goes through ``casadi.interpolant('bspline')`` over the
-cropped, smoothed grid tfopt fits, the same not-a-knot interpolating spline as tfopt's
-``RectBivariateSpline(s=0)`` (J recomputed with tfopt's kernels agrees to 1e-12). The NLP is
+samples of tfopt's own spline (read back from its pieces), the same not-a-knot
+interpolating spline as tfopt's ``RectBivariateSpline(s=0)`` (J recomputed with tfopt's
+kernels agrees to 1e-12). The NLP is
 compiled once per structure (EOM, mesh, numbers of hills, threats and vortices, DEM): start,
 target, fields' values and the limit are its parameters, so a call after each plan reuses it.
 
@@ -62,7 +63,7 @@ import numpy as np
 from tfopt import model
 from tfopt.flight import kinematics
 from tfopt.physics.eom import EOM_SIMPLIFIED
-from tfopt.physics.fields import VORTEX_CORE, FieldArrays
+from tfopt.physics.fields import VORTEX_CORE, FieldArrays, heights, make_fields
 
 DEFAULT_NODES = 121  # knots at least; the accuracy note above was measured with it
 INTERVALS_PER_FEATURE = 8  # ... and more on long paths: intervals per narrowest field feature
@@ -72,6 +73,7 @@ MIN_NODES = 5
 ACTIVE_RTOL = 1e-2
 MIN_DURATION = 1e-3  # a lower bound of the flight time, in units of distance / V
 DUBINS_ITERATIONS = 8  # fixed-point steps for where a Dubins start meets a moving target
+GRID_ATOL = 1e-9  # of the DEM's extent: breakpoints on the regular grid
 TIE_RTOL = 1e-9  # starts whose costs agree this closely found the same plan
 SOLVER_CACHE = 16  # compiled NLPs kept, one per structure (EOM, mesh, field counts, DEM)
 # IPOPT relaxes bounds by 1e-8 while it iterates; honor_original_bounds (off by default since
@@ -212,22 +214,31 @@ def point_function(eom: int, counts: Counts) -> ca.Function:
 
 @dataclass(frozen=True)
 class _Grid:
-    """A DEM grid as hashable bytes (a key of the solver cache)."""
+    """A DEM's samples (north, east, heights) as hashable bytes: a key of the solver cache."""
 
     north: bytes
     east: bytes
     z: bytes
 
     @classmethod
-    def of(cls, scenario) -> _Grid | None:
-        """The grid tfopt's spline is fitted to: the scenario's DEM (smoothed) cropped to the
-        planning region as :func:`tfopt.dem.planning_spline` crops it; None without a DEM."""
-        grid = model.dem_grid(scenario)
-        if grid is None:
+    def of(cls, fld: FieldArrays) -> _Grid | None:
+        """The samples tfopt's DEM spline interpolates, read back from its pieces (so that
+        the interpolant is the kernels' surface, however the planning region was cut); None
+        without a DEM. A not-a-knot spline through n regular samples has breakpoints at all
+        of them but the second and the last but one, and takes the sample values there."""
+        if fld.dem is None:
             return None
-        part = grid.crop(*model.planning_region(scenario))
-        return cls(*(np.ascontiguousarray(a, float).tobytes()
-                     for a in (part.north, part.east, part.z)))
+        axes = []
+        for breaks in fld.dem[:2]:
+            samples = np.linspace(breaks[0], breaks[-1], breaks.size + 2)
+            if breaks.size > 2 and not np.allclose(breaks[1:-1], samples[2:-2],
+                                                   rtol=0.0, atol=GRID_ATOL * np.ptp(breaks)):
+                raise ValueError("the DEM's spline is not on a regular grid")
+            axes.append(samples)
+        north, east = axes
+        n, e = np.meshgrid(north, east, indexing="ij")
+        z = heights(n.ravel(), e.ravel(), make_fields(dem=fld.dem)).reshape(n.shape)
+        return cls(*(np.ascontiguousarray(a, float).tobytes() for a in (north, east, z)))
 
     def function(self) -> ca.Function:
         """``(x, y) -> [height, d/dx, d/dy]`` (MX) of ``casadi.interpolant('bspline')``
@@ -582,7 +593,7 @@ def bank_limited(scenario, result, max_bank_deg: float, initial_heading_deg: flo
         plan_psi0 = math.radians(float(traj["heading_deg"][0]))
         psi0 = plan_psi0 + math.remainder(math.radians(initial_heading_deg) - plan_psi0,
                                           2.0 * math.pi)
-    compiled = _compiled(_Structure(su.eom, N, Counts.of(su.fields), _Grid.of(scenario)))
+    compiled = _compiled(_Structure(su.eom, N, Counts.of(su.fields), _Grid.of(su.fields)))
     runs = []
     for label, guess in _starts(su, traj, N, psi0):
         values, stats = _solve(compiled, su, N, guess, psi0)
