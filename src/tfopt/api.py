@@ -52,6 +52,39 @@ def _plan(scenario, method, rng, t0, position, fallback):
     return problem, outcome, rows, False
 
 
+def _bank_limit(scenario, problem, outcome, rows, heading_deg):
+    """The plan's track re-solved under the bank limit (:mod:`tfopt.flight.bank`), from the
+    aircraft's heading when known; returns ``(rows, banked)`` (rows ``[t, x, y, H, psi, J]``
+    with H NaN: not an extremal), or the plan's own rows when the limit is not needed."""
+    from types import SimpleNamespace
+
+    from tfopt.flight.bank import bank_limited
+    from tfopt.flight.kinematics import bank_deg, heading_rate
+
+    limit = scenario.vehicle.max_bank_deg
+    traj = _trajectory_dict(scenario, problem.fields, rows)
+    needed = float(np.abs(bank_deg(problem.V, heading_rate(traj["t"], traj["heading_deg"]),
+                                   scenario.units)).max())
+    if needed <= limit and heading_deg is None:
+        return rows, {"limit_deg": limit, "active": False, "needed_deg": needed,
+                      "cost_increase": 0.0}
+    plan = SimpleNamespace(trajectory=traj, cost=float(rows[-1, 5]))
+    b = bank_limited(scenario, plan, limit, initial_heading_deg=heading_deg)
+    info = {"limit_deg": limit, "active": bool(b.active), "needed_deg": needed,
+            "cost_increase": float(b.limit_cost), "initial_heading_deg": heading_deg,
+            "nodes": b.nodes, "wall_time_s": b.wall_time_s, "message": b.message}
+    if not b.success:
+        outcome.success = False
+        outcome.message += f"; the bank-limited track failed: {b.message}"
+        return None, info
+    tr = b.trajectory
+    outcome.message += (f"; flown under the {limit:g} deg bank limit (direct transcription, not "
+                        f"an extremal): J {b.cost:.6g}, {b.limit_cost:+.3g} for the limit")
+    banked = np.column_stack([tr["t"], tr["x"], tr["y"], np.full(len(tr["t"]), np.nan),
+                              np.radians(tr["heading_deg"]), tr["running_cost"]])
+    return banked, info
+
+
 def _fly_until(problem, best, rows, direct, t_end):
     """The plan's path flown from its start up to ``t_end`` (before its arrival)."""
     if direct:  # the recorded path, cut at t_end
@@ -97,10 +130,16 @@ def solve(scenario, method: str = "auto", seed: int = 0) -> Result:
     evaluations = 0
     popups = sorted({th.appears_at for th in scenario.threats if th.appears_at > 0.0})
     t0, position = 0.0, (scenario.start.x, scenario.start.y)
-    plans, flown, infos = [], [], []
+    heading = scenario.start.heading_deg  # the aircraft's, when known
+    plans, flown, infos, banks = [], [], [], []
     while True:
         problem, outcome, rows, direct = _plan(scenario, solver, rng, t0, position,
                                                fallback=method == "auto")
+        if rows is not None and scenario.vehicle.max_bank_deg is not None:
+            limited, bank_info = _bank_limit(scenario, problem, outcome, rows, heading)
+            banks.append(bank_info)
+            direct = direct or limited is not rows
+            rows = limited
         evaluations += problem.evaluations
         infos.append(outcome.info)
         known = [i for i, th in enumerate(scenario.threats) if th.appears_at <= t0]
@@ -131,6 +170,7 @@ def solve(scenario, method: str = "auto", seed: int = 0) -> Result:
         part = _fly_until(problem, best, rows, direct, tp)
         flown.append(part)
         t0, position = tp, (part[-1, 1], part[-1, 2])
+        heading = math.degrees(part[-1, 4])  # known at a re-plan: the bank limit starts from it
 
     wall = time.perf_counter() - start_clock
     success = all(p.success for p in plans)
@@ -161,6 +201,8 @@ def solve(scenario, method: str = "auto", seed: int = 0) -> Result:
     traj["plan"] = all_rows[:, 6]
     columns, flight = flyability(scenario, traj)
     traj.update(columns)
+    if banks:
+        flight["bank_limit"] = banks
     return Result(success=success, message=message, cost=float(all_rows[-1, 5]),
                   final_time=float(all_rows[-1, 0]), miss_distance=plans[-1].miss_distance,
                   initial_hamiltonian=plans[0].initial_hamiltonian,

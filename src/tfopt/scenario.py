@@ -135,6 +135,13 @@ class Target(Moving):
     pass
 
 
+class Start(Point):
+    """The start; ``heading_deg`` (optional) is the aircraft's current heading there, which a
+    bank-limited plan (``vehicle.max_bank_deg``) starts from."""
+
+    heading_deg: Finite | None = None
+
+
 class Hill(Point):
     height: Finite
     width: Positive
@@ -194,7 +201,7 @@ class Scenario(_Strict):
     units: Literal["ft", "m"]
     vehicle: Vehicle
     cost: Cost
-    start: Point
+    start: Start
     target: Target
     terrain: Terrain = Terrain()
     threats: list[Threat] = []

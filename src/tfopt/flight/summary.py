@@ -14,6 +14,7 @@ from tfopt.flight import kinematics
 from tfopt.flight.profile import Limits, vertical_profile
 
 DEFAULT_CLEARANCE_M = 30.0
+BANK_RTOL = 1e-6
 DEFAULT_MIN_CLEARANCE_FRACTION = 0.5
 
 
@@ -37,7 +38,9 @@ def flyability(scenario, traj: dict) -> tuple[dict, dict]:
     columns = {"bank_deg": bank}
     summary = {"max_bank_deg": float(np.abs(bank).max()) if len(bank) else 0.0}
     if v.max_bank_deg is not None:
-        summary["bank_limit_exceeded"] = bool(summary["max_bank_deg"] > v.max_bank_deg)
+        # beyond the finite-difference error of the recomputed bank (1e-6 relative)
+        summary["bank_limit_exceeded"] = bool(summary["max_bank_deg"]
+                                              > v.max_bank_deg * (1.0 + BANK_RTOL))
     if not v.vertical_limits_given:
         return columns, summary
     from tfopt.ground import raw_ground
