@@ -149,3 +149,16 @@ def test_true_headings_match_the_geodesic_course(jacksboro):
     mid = 0.5 * (convergence[:-1] + convergence[1:])
     assert np.abs(geodesic[moved] - mid[moved]).max() < 1e-3
     assert 1.0 < convergence.mean() < 2.5  # east of the zone's central meridian: positive
+
+
+def test_geographic_exports_name_the_heights_datum(tmp_path, jacksboro):
+    import xml.etree.ElementTree as ET
+
+    export(jacksboro, "geojson", tmp_path / "j.geojson")
+    props = json.loads((tmp_path / "j.geojson").read_text())["properties"]
+    # the sample .npz states no datum: tfopt says what it assumes
+    assert props["vertical_datum"] == "not stated by the DEM file (taken as mean sea level)"
+    export(jacksboro, "kml", tmp_path / "j.kml")
+    desc = ET.parse(tmp_path / "j.kml").getroot().find(
+        ".//{http://www.opengis.net/kml/2.2}description").text
+    assert "heights above not stated by the DEM file" in desc

@@ -148,6 +148,17 @@ def _iso_times(t: np.ndarray, start_time: str) -> list[str]:
             .replace("+00:00", "Z") for s in t]
 
 
+def _vertical_datum(result) -> str:
+    """The heights' datum as the DEM file states it, or what tfopt assumes."""
+    t = result.scenario.get("terrain", {})
+    if not t.get("dem"):
+        return "the scenario's analytic terrain (no datum)"
+    from tfopt import dem
+
+    grid = dem.load(t["dem"], t.get("smoothing", 0.0), t.get("crs"), result.scenario["units"])
+    return grid.vertical_datum or "not stated by the DEM file (taken as mean sea level)"
+
+
 def _check_scenario(result, fmt: str) -> None:
     """The result's scenario is valid (the formats read its units, vehicle and terrain)."""
     from tfopt.scenario import ScenarioError, scenario_from_dict
@@ -333,6 +344,7 @@ def to_geojson(result, clearance=None, min_clearance=None,
             "checked_min_clearance_m": bound * m,
             "height": f"altitude above the DEM's vertical datum in m (not converted to the WGS "
                       f"84 ellipsoid); every leg checked against {path.source}",
+            "vertical_datum": _vertical_datum(result),
             "times": [float(s) for s in t],
             "coordTimes": _iso_times(t, start_time),
             "ground_m": [float(v) for v in path.ground * m],
@@ -358,7 +370,7 @@ def to_kml(result, clearance=None, min_clearance=None,
     desc = escape(f"J = {result.cost:.6g}, final time = {result.final_time:.6g} s, "
                   f"{path.clearance * m:g} m above the ground, never less than "
                   f"{path.min_clearance * m:g} m (checked: {bound * m:.2f} m) above "
-                  f"{path.source}"
+                  f"{path.source}; heights above {_vertical_datum(result)}"
                   + ("" if result.success else " (the solve did not converge)"))
     lines = [
         '<?xml version="1.0" encoding="UTF-8"?>',

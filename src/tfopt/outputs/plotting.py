@@ -14,6 +14,8 @@ from matplotlib.colors import LightSource
 
 from tfopt.io import atomic_path
 
+MAX_THREAT_LABELS = 12  # beyond this many threats labels overlap: one legend entry instead
+
 
 def _scenario(result):
     from tfopt.scenario import Scenario
@@ -100,9 +102,10 @@ def draw_map(ax, result, n=160):
         cx, cy = th.position(max(th.appears_at, 0.0))
         style = dict(color="red", fill=False, lw=1.2, ls="--" if th.appears_at > 0 else "-")
         ax.add_patch(plt.Circle((cy, cx), r, **style))
-        label = f"threat {i + 1}" + (f" (pops up t={th.appears_at:g} s)" if th.appears_at > 0
-                                     else "")
-        ax.annotate(label, (cy, cx), color="darkred", fontsize=7, ha="center")
+        if len(sc.threats) <= MAX_THREAT_LABELS:
+            label = f"threat {i + 1}" + (f" (pops up t={th.appears_at:g} s)"
+                                         if th.appears_at > 0 else "")
+            ax.annotate(label, (cy, cx), color="darkred", fontsize=7, ha="center")
         if th.speed > 0:
             tx, ty = th.position(np.linspace(0.0, tf, 5))
             ax.plot(ty, tx, color="red", lw=1, alpha=0.8)
@@ -115,6 +118,9 @@ def draw_map(ax, result, n=160):
             if k < len(traj["t"]):
                 ax.plot(traj["y"][k], traj["x"][k], "*", color="magenta", ms=12,
                         label=f"re-plan at t={th.appears_at:g} s")
+    if len(sc.threats) > MAX_THREAT_LABELS:  # one legend line instead of a label each
+        ax.plot([], [], color="red", lw=1.2, label=f"{len(sc.threats)} threats (radius "
+                "sqrt(width); dashed: pop-ups)")
     if sc.target.speed > 0:
         tx, ty = sc.target.position(np.linspace(0.0, tf, 50))
         ax.plot(ty, tx, color="purple", lw=2, label="target track")
@@ -133,7 +139,6 @@ def draw_map(ax, result, n=160):
         sca = ax.scatter(traj["y"], traj["x"], c=traj["t"], cmap="plasma", s=4, zorder=5)
         ax.figure.colorbar(sca, ax=ax, label="time (s)", fraction=0.035, pad=0.02)
     map_axes(ax, sc.units, (x0, x1, y0, y1))
-    ax.ticklabel_format(useOffset=False, style="plain")
     ax.legend(loc="best", fontsize=7)
     ax.set_title(result_title(result, sc), fontsize=9)
 
@@ -145,6 +150,7 @@ def map_axes(ax, units, box, offset=(0.0, 0.0), labelsize=7):
     ax.set_xlim(y0 - offset[1], y1 - offset[1])
     ax.set_ylim(x0 - offset[0], x1 - offset[0])
     ax.set_aspect("equal")
+    ax.ticklabel_format(useOffset=False, style="plain")  # UTM metres, not 1e6 + offsets
     ax.set_xlabel(f"y, east ({units})")
     ax.set_ylabel(f"x, north ({units})")
     ax.tick_params(labelsize=labelsize)
