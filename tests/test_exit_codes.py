@@ -98,3 +98,12 @@ def test_the_exit_code_table_is_in_the_readme():
     table = readme[readme.index("| exit |"):]
     for code in ("| 0 |", "| 1 |", "| 2 |", "| 130 |"):
         assert code in table[:800]
+
+
+def test_reproduce_without_its_examples_is_refused(tmp_path):
+    empty = tmp_path / "examples"
+    empty.mkdir()
+    res = run(["reproduce", tmp_path / "figs", "--examples", empty])
+    assert res.exit_code == EXIT_BAD_INPUT, res.output
+    assert "not tfopt's examples folder" in res.stderr and "jacksboro.toml" in res.stderr
+    assert not (tmp_path / "figs").exists()

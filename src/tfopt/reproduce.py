@@ -42,6 +42,7 @@ from PIL import Image
 from tfopt.io import atomic_path, write_text_atomic
 from tfopt.outputs.plotting import map_axes
 
+# the examples of a source checkout; an installed package is given its examples folder
 EXAMPLES_DIR = Path(__file__).resolve().parents[2] / "examples"
 DPI = 100
 # the paper's frame for the single-hill figures (Figs. 3-7): x (north) 0..1000, y (east) 0..2000
@@ -87,18 +88,27 @@ class Case:
 
 # --------------------------------------------------------------------------- cases
 
-def _example(name: str) -> dict:
-    path = EXAMPLES_DIR / f"{name}.toml"
-    if not path.is_file():
-        raise FileNotFoundError(f"{path}: the examples directory is needed (run tfopt "
-                                "reproduce from a source checkout)")
-    return tomllib.loads(path.read_text(encoding="utf-8"))
+EXAMPLE_NAMES = ("hill_wind_clockwise", "hill_wind_counterclockwise", "moving_target_tangent",
+                 "moving_target_simplified", "jacksboro", "jacksboro_popup")
 
 
-def _scenario(data: dict, source: str):
+def check_examples(examples: Path) -> None:
+    """Raise FileNotFoundError naming what is missing unless ``examples`` holds the cases."""
+    missing = [n for n in EXAMPLE_NAMES if not (Path(examples) / f"{n}.toml").is_file()]
+    if missing:
+        raise FileNotFoundError(f"{examples}: not tfopt's examples folder (no "
+                                f"{', '.join(m + '.toml' for m in missing)}); give the "
+                                "examples folder of a source checkout")
+
+
+def _example(name: str, examples: Path) -> dict:
+    return tomllib.loads((Path(examples) / f"{name}.toml").read_text(encoding="utf-8"))
+
+
+def _scenario(data: dict, source: str, examples: Path):
     from tfopt.scenario import scenario_from_dict
 
-    return scenario_from_dict(data, source, base_dir=EXAMPLES_DIR)
+    return scenario_from_dict(data, source, base_dir=examples)
 
 
 def _with_threats(data: dict, n: int) -> dict:
@@ -107,19 +117,21 @@ def _with_threats(data: dict, n: int) -> dict:
     return d
 
 
-def _static_cases() -> list[Case]:
-    cases = [Case(f"{sense} wind", "fig5", _scenario(_example(f"hill_wind_{sense}"),
-                                                     f"hill_wind_{sense}.toml"))
+def _static_cases(examples: Path) -> list[Case]:
+    cases = [Case(f"{sense} wind", "fig5",
+                  _scenario(_example(f"hill_wind_{sense}", examples),
+                            f"hill_wind_{sense}.toml", examples))
              for sense in ("clockwise", "counterclockwise")]
     labels = ("path 1 (target only)", "path 2 (+ threat 1)", "path 3 (+ threats 1, 2)")
     for fig, eom in (("fig6", "tangent"), ("fig7", "simplified")):
-        data = _example(f"moving_target_{eom}")
+        data = _example(f"moving_target_{eom}", examples)
         cases += [Case(f"moving target, {label}", fig,
-                       _scenario(_with_threats(data, n), f"moving_target_{eom}.toml"))
+                       _scenario(_with_threats(data, n), f"moving_target_{eom}.toml",
+                                 examples))
                   for n, label in enumerate(labels)]
-    popup = _example("jacksboro_popup")
+    popup = _example("jacksboro_popup", examples)
     cases.append(Case("Jacksboro, original (threat unknown)", "fig8",
-                      _scenario(_with_threats(popup, 0), "jacksboro_popup.toml")))
+                      _scenario(_with_threats(popup, 0), "jacksboro_popup.toml", examples)))
     return cases
 
 
@@ -130,15 +142,15 @@ def popup_times(original_final_time_s: float) -> list[float]:
     return [t * scale for t in PAPER_POPUP_TIMES_S]
 
 
-def _popup_cases(original_final_time_s: float) -> list[Case]:
-    data = _example("jacksboro_popup")
+def _popup_cases(original_final_time_s: float, examples: Path) -> list[Case]:
+    data = _example("jacksboro_popup", examples)
     cases = []
     for tp in popup_times(original_final_time_s):
         d = copy.deepcopy(data)
         for th in d["threats"]:
             th["appears_at"] = round(tp, 2)
         cases.append(Case(f"Jacksboro, threat found at {tp:.2f} s", "fig8",
-                          _scenario(d, "jacksboro_popup.toml")))
+                          _scenario(d, "jacksboro_popup.toml", examples)))
     return cases
 
 
@@ -556,7 +568,8 @@ def _write_tables(rows: list[dict], outdir: Path) -> None:
 
 # --------------------------------------------------------------------------- driver
 
-def reproduce(outdir, quiet: bool = False, methods=("auto", "paper")) -> list[dict]:
+def reproduce(outdir, quiet: bool = False, methods=("auto", "paper"),
+              examples=EXAMPLES_DIR) -> list[dict]:
     """Solve the paper's cases and write its figures and a table of results into ``outdir``.
 
     Parameters
@@ -568,6 +581,8 @@ def reproduce(outdir, quiet: bool = False, methods=("auto", "paper")) -> list[di
         No progress bar (there is none either when stderr is not a terminal).
     methods : sequence of str
         Solver methods; each case is solved by each (seed 0). The figures show the first.
+    examples : path
+        The examples folder the cases are built from (default: the source checkout's).
 
     Returns
     -------
@@ -583,9 +598,11 @@ def reproduce(outdir, quiet: bool = False, methods=("auto", "paper")) -> list[di
     unknown = [m for m in methods if m not in METHOD_NAMES]
     if not methods or unknown:
         raise ValueError(f"methods {methods!r}: choose from {', '.join(METHOD_NAMES)}")
+    examples = Path(examples)
+    check_examples(examples)
     outdir = Path(outdir)
     outdir.mkdir(parents=True, exist_ok=True)
-    cases = _static_cases()
+    cases = _static_cases(examples)
     n_steps = (len(cases) + len(PAPER_POPUP_TIMES_S)) * len(methods) + len(FIGURES)
     results: dict[str, dict[str, object]] = {m: {} for m in methods}
     rows = []
@@ -609,14 +626,15 @@ def reproduce(outdir, quiet: bool = False, methods=("auto", "paper")) -> list[di
                     bar.update()
 
         run(cases)
-        popups = _popup_cases(results[methods[0]][cases[-1].key].final_time)
+        popups = _popup_cases(results[methods[0]][cases[-1].key].final_time, examples)
         run(popups)
         cases += popups
         shown = results[methods[0]]
         by_fig = {f: [c for c in cases if c.figure == f]
                   for f in ("fig5", "fig6", "fig7", "fig8")}
         drawings = (
-            (fig2_terrain, _scenario(_example("jacksboro"), "jacksboro.toml")),
+            (fig2_terrain, _scenario(_example("jacksboro", examples), "jacksboro.toml",
+                                     examples)),
             (fig3_4_hill_wind, by_fig["fig5"][0].scenario),
             (fig5_wind_paths, by_fig["fig5"], shown),
             (fig_moving, by_fig["fig6"], shown, 6),
