@@ -52,3 +52,15 @@ def test_a_replan_starts_from_the_heading_flown():
     bank = bank_deg(100.0, heading_rate(tr["t"], tr["heading_deg"], tr["plan"]), "ft")
     assert np.abs(bank).max() <= 20.0 + BANK_TOL_DEG
     assert [b["initial_heading_deg"] is None for b in r.flight["bank_limit"]] == [True, False]
+
+
+def test_the_status_says_what_kind_of_answer_it_is(tmp_path):
+    from tfopt.result import STATUS_DIRECT, STATUS_EXTREMAL, STATUS_MESSAGES
+
+    free = tfopt.solve(scenario())
+    limited = tfopt.solve(scenario(vehicle={"speed": 100.0, "eom": "simplified",
+                                            "max_bank_deg": LIMIT_DEG}))
+    assert (free.status, limited.status) == (STATUS_EXTREMAL, STATUS_DIRECT)
+    limited.to_json(tmp_path / "r.json")
+    back = tfopt.Result.from_json(tmp_path / "r.json")
+    assert back.status == STATUS_DIRECT and "not an extremal" in STATUS_MESSAGES[back.status]

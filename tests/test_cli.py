@@ -130,6 +130,7 @@ def test_unconverged_solve_exits_1_and_still_writes(tmp_path):
     res = run(["solve", str(src), "-o", str(out)], tmp_path)
     d = json.loads(out.read_text())
     assert res.exit_code == 1 and d["success"] is False and d["message"]
+    assert d["status"] == 2  # tfopt.result.STATUS_FAILED
 
 
 def test_console_script_runs():

@@ -12,7 +12,7 @@ from tfopt.flight.summary import flyability
 from tfopt.integrate import STATUS_MESSAGES, arrival
 from tfopt.physics.fields import heights
 from tfopt.problem import ShootingProblem
-from tfopt.result import TRAJECTORY_KEYS, Plan, Result
+from tfopt.result import STATUS_DIRECT, STATUS_EXTREMAL, TRAJECTORY_KEYS, Plan, Result
 from tfopt.solvers import get_method
 from tfopt.solvers.fallback import fall_back
 
@@ -131,7 +131,7 @@ def solve(scenario, method: str = "auto", seed: int = 0) -> Result:
     popups = sorted({th.appears_at for th in scenario.threats if th.appears_at > 0.0})
     t0, position = 0.0, (scenario.start.x, scenario.start.y)
     heading = scenario.start.heading_deg  # the aircraft's, when known
-    plans, flown, infos, banks = [], [], [], []
+    plans, flown, infos, banks, directs = [], [], [], [], []
     while True:
         problem, outcome, rows, direct = _plan(scenario, solver, rng, t0, position,
                                                fallback=method == "auto")
@@ -142,6 +142,7 @@ def solve(scenario, method: str = "auto", seed: int = 0) -> Result:
             rows = limited
         evaluations += problem.evaluations
         infos.append(outcome.info)
+        directs.append(bool(direct))
         known = [i for i, th in enumerate(scenario.threats) if th.appears_at <= t0]
         best = outcome.best
         if rows is None:
@@ -208,4 +209,4 @@ def solve(scenario, method: str = "auto", seed: int = 0) -> Result:
                   initial_hamiltonian=plans[0].initial_hamiltonian,
                   initial_heading_deg=plans[0].initial_heading_deg, trajectory=traj,
                   plans=plans, solver=solver_info, scenario=scenario.model_dump(mode="json"),
-                  flight=flight)
+                  flight=flight, status=STATUS_DIRECT if any(directs) else STATUS_EXTREMAL)

@@ -14,6 +14,16 @@ from tfopt.io import write_text_atomic
 TRAJECTORY_KEYS = ("t", "x", "y", "z", "heading_deg", "hamiltonian", "running_cost")
 
 
+# Result.status: what kind of answer the flight is
+STATUS_EXTREMAL, STATUS_DIRECT, STATUS_FAILED = 0, 1, 2
+STATUS_MESSAGES = {
+    STATUS_EXTREMAL: "every plan is an extremal of the paper's system meeting the target",
+    STATUS_DIRECT: "a plan is a direct path meeting the target, not an extremal (the "
+                   "fallback's transcription or a bank-limited track)",
+    STATUS_FAILED: "no flyable path meeting the target was found",
+}
+
+
 class ResultFormatError(ValueError):
     """A file that is not a tfopt result; the message says which part is wrong."""
 
@@ -62,10 +72,16 @@ class Result(Outcome):
     solver: dict
     scenario: dict = field(repr=False)
     flight: dict = field(default_factory=dict)  # what the track asks: tfopt.flight.summary
+    status: int = STATUS_EXTREMAL  # see STATUS_MESSAGES
+
+    def __post_init__(self):
+        if not self.success:
+            self.status = STATUS_FAILED
 
     def to_dict(self) -> dict:
         return {
             "success": self.success,
+            "status": self.status,
             "message": self.message,
             "cost": json_float(self.cost),
             "final_time": json_float(self.final_time),
@@ -118,7 +134,8 @@ class Result(Outcome):
                    initial_hamiltonian=_nan(d["initial"]["hamiltonian"]),
                    initial_heading_deg=_nan(d["initial"]["heading_deg"]),
                    trajectory=trajectory, plans=plans, solver=d["solver"],
-                   scenario=d["scenario"], flight=d.get("flight", {}))
+                   scenario=d["scenario"], flight=d.get("flight", {}),
+                   status=int(d.get("status", STATUS_EXTREMAL)))
 
     def plot(self, path=None, **kwargs):
         """Draw the result (see :func:`tfopt.outputs.plotting.plot_result`)."""

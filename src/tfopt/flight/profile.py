@@ -215,8 +215,9 @@ def _solve_lp(t, x, y, z, floor, speed, limits: Limits, units) -> np.ndarray:
     cost = np.concatenate([np.zeros(n), w / w.sum()])
     bounds = np.column_stack([np.concatenate([floor, np.zeros(n)]),
                               np.full(2 * n, np.inf)])
+    # HiGHS without presolve: 10-20 % faster on these banded LPs (benchmarks/profile.py)
     res = linprog(cost, A_ub=vstack(rows, format="csr"), b_ub=np.concatenate(rhs),
-                  bounds=bounds, method="highs")
+                  bounds=bounds, method="highs", options={"presolve": False})
     if res.status != 0:
         raise ProfileError(f"the vertical-profile LP failed: {res.message}")
     h = res.x[:n]
