@@ -56,7 +56,8 @@ DEFAULT_MAX_BANK_DEG = 30.0  # a gentle limit for a light aircraft; the plan may
 L1_PERIOD_S = 18.0  # L1 = damping * period * V / pi, ArduPilot's parametrisation
 L1_DAMPING = 0.75  # ArduPilot's NAVL1_DAMPING default
 GUIDANCE_HZ = 30.0  # L1 and profile look-ups; the inner loops run every JSBSim step
-ROLL_KP = 1.2  # aileron per rad of bank error
+NEAREST_WINDOW = 3.0  # the nearest point is sought this many guidance steps' flight around
+ROLL_KP = 2.0  # aileron per rad of bank error
 ROLL_KI = 0.1  # aileron per rad s
 ROLL_KD = 0.3  # aileron per rad/s of roll rate (damping)
 PITCH_KP = 2.0  # elevator per rad of pitch-attitude error
@@ -65,8 +66,8 @@ GAMMA_KP = 1.0  # pitch per rad of flight-path error
 GAMMA_KI = 0.5  # pitch per rad s of flight-path error (the alpha of turns and climbs)
 GAMMA_I_MAX = 0.5  # rad s: bounds that integral's pitch to GAMMA_KI * this
 TURN_ELEVATOR = 0.25  # elevator per unit of (1/cos(bank) - 1): the lift a bank takes
-ALTITUDE_TAU_S = 6.0  # altitude error closed in this time
-PROFILE_LEAD_S = 2.0  # the profile's slope looked ahead by the flight-path response lag
+ALTITUDE_TAU_S = 3.0  # altitude error closed in this time
+PROFILE_LEAD_S = 0.5  # the profile's slope looked ahead by the flight-path response lag
 SLOPE_HALF_WINDOW_S = 1.5  # the profile's slope is a central difference over +-V * this
 MAX_DESCENT_DEG = 8.0  # steepest descent commanded
 THROTTLE_KP = 0.06  # throttle per m/s of airspeed error
@@ -249,7 +250,7 @@ class FlightPlan:
                    wind=_scenario_wind(fld, unit_m),
                    min_clearance_m=0.5 * clearance_m if min_clearance_m is None
                    else min_clearance_m,
-                   cost_rate=_scenario_cost(sc, unit_m), planned_cost=float(result.cost))
+                   cost_rate=_scenario_cost(sc, unit_m, box), planned_cost=float(result.cost))
 
 
 def _scenario_terrain(fld, box, unit_m):
@@ -274,8 +275,9 @@ def _scenario_wind(fld, unit_m):
     return wind
 
 
-def _scenario_cost(sc, unit_m):
-    """L = (1 - K) + K (terrain + penalty of the threats known at t), as tfopt plans it."""
+def _scenario_cost(sc, unit_m, box):
+    """L = (1 - K) + K (terrain + penalty of the threats known at t), as tfopt plans it (the
+    terrain held at its edge values outside the planning region, as :func:`_scenario_terrain`)."""
     from tfopt import model
     from tfopt.physics.fields import heights, penalties
 
@@ -287,7 +289,8 @@ def _scenario_cost(sc, unit_m):
         xs = np.ascontiguousarray(np.asarray(x, dtype=float).ravel() / unit_m)
         ys = np.ascontiguousarray(np.asarray(y, dtype=float).ravel() / unit_m)
         ts = np.ascontiguousarray(np.asarray(t, dtype=float).ravel())
-        g = heights(xs, ys, flds[0])
+        g = heights(np.ascontiguousarray(np.clip(xs, box[0], box[1])),
+                    np.ascontiguousarray(np.clip(ys, box[2], box[3])), flds[0])
         which = np.searchsorted(known, ts, side="right") - 1
         p = np.zeros_like(ts)
         for k, fld in enumerate(flds):
@@ -434,8 +437,10 @@ def _planned_bank_deg(plan, grid):
 @dataclass(frozen=True)
 class LocalMapping:
     """Plan frame (x north, y east, m) to WGS 84 geodetic (lat, lon) and back, exactly
-    inverse (see the module docstring)."""
+    inverse: the point (x0, y0) sits at (lat0, lon0) (see the module docstring)."""
 
+    x0_m: float
+    y0_m: float
     lat0_deg: float
     lon0_deg: float
 
@@ -450,23 +455,25 @@ class LocalMapping:
         return WGS84_A_M * np.cos(lat_rad) / np.sqrt(1.0 - WGS84_E2 * np.sin(lat_rad) ** 2)
 
     def latlon(self, x_m, y_m):
-        lat = math.radians(self.lat0_deg) + np.asarray(x_m) / self._meridian_m
-        lon = math.radians(self.lon0_deg) + np.asarray(y_m) / self._parallel_m(lat)
+        lat = (math.radians(self.lat0_deg)
+               + (np.asarray(x_m, dtype=float) - self.x0_m) / self._meridian_m)
+        lon = (math.radians(self.lon0_deg)
+               + (np.asarray(y_m, dtype=float) - self.y0_m) / self._parallel_m(lat))
         return np.degrees(lat), np.degrees(lon)
+
+    def xy(self, lat_deg, lon_deg):
+        lat = np.radians(lat_deg)
+        x = self.x0_m + (lat - math.radians(self.lat0_deg)) * self._meridian_m
+        y = self.y0_m + (np.radians(lon_deg) - math.radians(self.lon0_deg)) * self._parallel_m(lat)
+        return x, y
 
     def point_xy(self, lat_deg: float, lon_deg: float) -> tuple[float, float]:
         """:meth:`xy` of one point, in plain floats (the simulation loop's hot path)."""
         lat = math.radians(lat_deg)
         sin_lat = math.sin(lat)
-        x = (lat - math.radians(self.lat0_deg)) * self._meridian_m
-        y = ((math.radians(lon_deg) - math.radians(self.lon0_deg)) * WGS84_A_M * math.cos(lat)
-             / math.sqrt(1.0 - WGS84_E2 * sin_lat * sin_lat))
-        return x, y
-
-    def xy(self, lat_deg, lon_deg):
-        lat = np.radians(lat_deg)
-        x = (lat - math.radians(self.lat0_deg)) * self._meridian_m
-        y = (np.radians(lon_deg) - math.radians(self.lon0_deg)) * self._parallel_m(lat)
+        x = self.x0_m + (lat - math.radians(self.lat0_deg)) * self._meridian_m
+        y = self.y0_m + ((math.radians(lon_deg) - math.radians(self.lon0_deg)) * WGS84_A_M
+                         * math.cos(lat) / math.sqrt(1.0 - WGS84_E2 * sin_lat * sin_lat))
         return x, y
 
 
@@ -627,7 +634,7 @@ _STATE = ("position/lat-geod-deg", "position/long-gc-deg", "position/h-sl-ft",
           "attitude/phi-rad", "attitude/theta-rad", "velocities/p-rad_sec",
           "velocities/q-rad_sec", "velocities/r-rad_sec", "velocities/v-north-fps",
           "velocities/v-east-fps", "velocities/v-down-fps", "velocities/vtrue-fps",
-          "accelerations/Nz")
+          "accelerations/Nz", "forces/fbz-gear-lbs")
 _CONTROLS = ("fcs/aileron-cmd-norm", "fcs/elevator-cmd-norm", "fcs/throttle-cmd-norm",
              "fcs/rudder-cmd-norm")
 _TERRAIN = "position/terrain-elevation-asl-ft"
@@ -749,7 +756,7 @@ class _Run:
         x0, y0 = float(self.path.x[0]), float(self.path.y[0])
         lat0, lon0 = (REFERENCE_LATLON if plan.latlon is None
                       else (float(np.ravel(v)[0]) for v in plan.latlon(x0, y0)))
-        self.mapping = LocalMapping(lat0, lon0)
+        self.mapping = LocalMapping(x0, y0, lat0, lon0)
         self.max_bank_rad = math.radians(plan.max_bank_deg or DEFAULT_MAX_BANK_DEG)
         wind0 = plan.wind_at(x0, y0)
         psi0 = _heading_into_wind(self.path, plan.speed, wind0)
@@ -769,7 +776,9 @@ class _Run:
         planned altitude)``; advances the along-track position ``s_near``."""
         path = self.path
         gs = max(math.hypot(vn, ve), 1.0)
-        self.s_near, cross = path.nearest(x, y, self.s_near, gs / GUIDANCE_HZ * 4.0 + 50.0)
+        # the reference point may move at most a few times the aircraft's own progress
+        self.s_near, cross = path.nearest(x, y, self.s_near,
+                                          NEAREST_WINDOW * gs / GUIDANCE_HZ + 1.0)
         l1 = gd.l1_length(L1_PERIOD_S, L1_DAMPING, gs)
         rx, ry = path.l1_point(x, y, self.s_near, l1)
         eta = gd.eta_to(vn, ve, rx - x, ry - y)
@@ -796,7 +805,7 @@ class _Run:
         step = 0
         while True:
             (lat, lon, h_ft, phi, theta, p, q, r, vn_fps, ve_fps, vd_fps, vt_fps,
-             nz) = (n.get_double_value() for n in state)
+             nz, contact) = (n.get_double_value() for n in state)
             t = step * self.dt_s
             x, y = self.mapping.point_xy(lat, lon)
             h, vt = h_ft * FT_M, vt_fps * FT_M
@@ -805,7 +814,7 @@ class _Run:
             agl = h - ground
             if agl < self.min_agl[0]:
                 self.min_agl = (agl, t)
-            if agl < 0.0:
+            if agl < 0.0 or contact != 0.0:  # any gear or structure touching the ground
                 self.outcome = "crash"
                 break
             if step % every == 0:
@@ -865,9 +874,9 @@ class _Run:
         flags = list(flags)
         planned_time = float(plan.t[-1] - plan.t[0])
         if self.outcome == "crash":
-            flags.append(f"CRASH: the aircraft hit the terrain at t = {self.end_time:.1f} s "
-                         f"(x {rec['x'][-1]:.0f} m, y {rec['y'][-1]:.0f} m); the flight "
-                         f"stopped there")
+            flags.append(f"CRASH: the aircraft touched the terrain at t = {self.end_time:.1f} s "
+                         f"(x {rec['x'][-1]:.0f} m, y {rec['y'][-1]:.0f} m, AGL "
+                         f"{rec['agl'][-1]:.1f} m); the flight stopped there")
         elif self.outcome == "time limit":
             flags.append(f"the end of the path was not reached in {self.end_time:.0f} s "
                          f"(the plan takes {planned_time:.0f} s)")
