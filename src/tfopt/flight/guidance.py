@@ -135,7 +135,7 @@ class Path:
         (past the end: the last segment extended), or the aircraft is more than L1 from the
         path, the point ``l1`` ahead of ``s_near`` along the path."""
         n = self.s.size
-        i = min(max(int(np.searchsorted(self.s, s_near_m)), 1), n - 1)
+        i = max(int(np.searchsorted(self.s, s_near_m, side="right")), 1)  # first ahead
         j = min(int(np.searchsorted(self.s, s_near_m + L1_SEARCH * l1_m)) + 1, n)
         vx, vy = self.x[i:j], self.y[i:j]
         beyond = np.flatnonzero((vx - x_m) ** 2 + (vy - y_m) ** 2 >= l1_m * l1_m)

@@ -628,7 +628,6 @@ def _start(aircraft, dt_s, lat_deg, lon_deg, altitude_m, terrain_m, psi_rad, air
 # The closed loop
 
 
-_DEBUG = None
 # JSBSim properties read every step, in this order (see _Run.loop)
 _STATE = ("position/lat-geod-deg", "position/long-gc-deg", "position/h-sl-ft",
           "attitude/phi-rad", "attitude/theta-rad", "velocities/p-rad_sec",
@@ -828,8 +827,6 @@ class _Run:
                     break
                 if t > t_limit:
                     break
-                if _DEBUG is not None:
-                    _DEBUG.append((t, gamma_cmd, math.atan2(-vd_fps, math.hypot(vn_fps, ve_fps)), fdm["fcs/elevator-cmd-norm"], fdm["fcs/throttle-cmd-norm"], phi_cmd, phi, fdm["fcs/aileron-cmd-norm"], fdm["fcs/rudder-cmd-norm"], fdm["aero/beta-deg"], self.autopilot.i_gamma, 0, planned_h, h))
             gamma = math.atan2(-vd_fps, math.hypot(vn_fps, ve_fps))
             commands = self.autopilot.controls(phi_cmd, gamma_cmd, plan.speed, phi, theta, p,
                                                q, r, gamma, vt)
