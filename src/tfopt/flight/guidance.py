@@ -21,7 +21,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-G_M_S2 = 9.80665  # standard gravity
+from tfopt.flight.kinematics import G_M_S2
+
 L1_SEARCH = 3.0  # the L1 point is looked for within this many L1 along the path
 
 

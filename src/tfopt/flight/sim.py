@@ -39,9 +39,10 @@ from pathlib import Path as FilePath
 import numpy as np
 
 from tfopt.flight import guidance as gd
+from tfopt.flight import kinematics
+from tfopt.flight.kinematics import M_PER_FT as FT_M
 from tfopt.io import write_text_atomic
 
-FT_M = 0.3048
 KT_M_S = 1852.0 / 3600.0
 WGS84_A_M = 6378137.0
 WGS84_E2 = 6.69437999014e-3
@@ -215,15 +216,18 @@ class FlightPlan:
                     min_clearance_m: float | None = None) -> FlightPlan:
         """The plan of a :class:`tfopt.result.Result`, converted to SI.
 
-        The altitude is the trajectory's ``altitude`` column if it has one (in the scenario's
-        units), else the terrain under it plus ``clearance_m``. ``min_clearance_m`` (default
-        half of ``clearance_m``) is the AGL below which the flight is flagged. The terrain is
-        the scenario's (hills and DEM; held at the DEM's edge values outside the planning
-        region, where the spline would extrapolate), the wind the scenario's field, the cost
-        the scenario's running cost (threats counted from their appearance), in the result's
-        cost units.
+        The altitude is the trajectory's ``altitude`` column if it has one (the vertical
+        profile, in the scenario's units), else the planner's terrain under it plus
+        ``clearance_m``. ``min_clearance_m`` (default: the scenario's ``min_clearance``, else
+        half of ``clearance_m``) is the AGL below which the flight is flagged; the bank limit
+        is the scenario's ``max_bank_deg`` if it has one. The terrain is the raw ground
+        (:func:`tfopt.ground.raw_ground`: the raw DEM cells and the analytic hills), held at
+        its values on the planning region's edge beyond it; the wind the scenario's field;
+        the cost the scenario's running cost over the planner's terrain (threats counted from
+        their appearance), in the result's cost units.
         """
         from tfopt import model
+        from tfopt.ground import raw_ground
         from tfopt.scenario import scenario_from_dict
 
         sc = scenario_from_dict(result.scenario)
@@ -231,35 +235,46 @@ class FlightPlan:
         traj = result.trajectory
         if "t" not in traj or len(traj["t"]) < 2:
             raise FlightError("result: has no trajectory to fly (the solve failed?)")
+        x, y = (np.asarray(traj[k], dtype=float) for k in ("x", "y"))
+        fld = model.field_arrays(sc, known_at=math.inf)
+        box = model.domain_box(sc)
         if "altitude" in traj:
             altitude = np.asarray(traj["altitude"], dtype=float) * unit_m
         else:
-            altitude = np.asarray(traj["z"], dtype=float) * unit_m + clearance_m
-        fld = model.field_arrays(sc, known_at=math.inf)
-        box = model.domain_box(sc)
+            altitude = _planner_terrain(fld, box, x, y) * unit_m + clearance_m
         grid = model.dem_grid(sc)
         latlon = None
         if grid is not None and grid.georeferenced:
-            def latlon(x, y):
-                return grid.latlon(np.asarray(x) / unit_m, np.asarray(y) / unit_m)
-        return cls(t=np.asarray(traj["t"], dtype=float),
-                   x_north=np.asarray(traj["x"], dtype=float) * unit_m,
-                   y_east=np.asarray(traj["y"], dtype=float) * unit_m,
-                   altitude=altitude, speed=sc.vehicle.speed * unit_m,
-                   terrain=_scenario_terrain(fld, box, unit_m), latlon=latlon,
-                   wind=_scenario_wind(fld, unit_m),
-                   min_clearance_m=0.5 * clearance_m if min_clearance_m is None
-                   else min_clearance_m,
+            def latlon(xm, ym):
+                return grid.latlon(np.asarray(xm) / unit_m, np.asarray(ym) / unit_m)
+        if min_clearance_m is None:
+            given = sc.vehicle.min_clearance
+            min_clearance_m = 0.5 * clearance_m if given is None else given * unit_m
+        return cls(t=np.asarray(traj["t"], dtype=float), x_north=x * unit_m,
+                   y_east=y * unit_m, altitude=altitude, speed=sc.vehicle.speed * unit_m,
+                   terrain=_raw_terrain(raw_ground(sc), box, unit_m), latlon=latlon,
+                   wind=_scenario_wind(fld, unit_m), min_clearance_m=min_clearance_m,
+                   max_bank_deg=sc.vehicle.max_bank_deg,
                    cost_rate=_scenario_cost(sc, unit_m, box), planned_cost=float(result.cost))
 
 
-def _scenario_terrain(fld, box, unit_m):
+def _in_box(box, x, y):
+    """Points held inside ``box`` = ``[xmin, xmax, ymin, ymax]`` (contiguous float64)."""
+    return (np.ascontiguousarray(np.clip(np.asarray(x, dtype=float).ravel(), box[0], box[1])),
+            np.ascontiguousarray(np.clip(np.asarray(y, dtype=float).ravel(), box[2], box[3])))
+
+
+def _planner_terrain(fld, box, x, y):
+    """The planner's (smoothed) terrain at scenario-unit points."""
     from tfopt.physics.fields import heights
 
+    return heights(*_in_box(box, x, y), fld)
+
+
+def _raw_terrain(ground, box, unit_m):
     def terrain(x, y):
-        xs = np.clip(np.asarray(x, dtype=float).ravel() / unit_m, box[0], box[1])
-        ys = np.clip(np.asarray(y, dtype=float).ravel() / unit_m, box[2], box[3])
-        return heights(np.ascontiguousarray(xs), np.ascontiguousarray(ys), fld) * unit_m
+        xs, ys = _in_box(box, np.asarray(x) / unit_m, np.asarray(y) / unit_m)
+        return ground.height(xs, ys) * unit_m
     return terrain
 
 
@@ -289,8 +304,7 @@ def _scenario_cost(sc, unit_m, box):
         xs = np.ascontiguousarray(np.asarray(x, dtype=float).ravel() / unit_m)
         ys = np.ascontiguousarray(np.asarray(y, dtype=float).ravel() / unit_m)
         ts = np.ascontiguousarray(np.asarray(t, dtype=float).ravel())
-        g = heights(np.ascontiguousarray(np.clip(xs, box[0], box[1])),
-                    np.ascontiguousarray(np.clip(ys, box[2], box[3])), flds[0])
+        g = heights(*_in_box(box, xs, ys), flds[0])
         which = np.searchsorted(known, ts, side="right") - 1
         p = np.zeros_like(ts)
         for k, fld in enumerate(flds):
@@ -427,7 +441,7 @@ def _planned_bank_deg(plan, grid):
         wn, we = plan.wind(xx, yy)
         vx, vy = vx - np.asarray(wn), vy - np.asarray(we)
     psi = np.unwrap(np.arctan2(vy, vx))
-    return np.degrees(np.arctan(plan.speed * np.gradient(psi, tt) / gd.G_M_S2))
+    return kinematics.bank_deg(plan.speed, np.gradient(psi, tt), "m")
 
 
 # ---------------------------------------------------------------------------------------
@@ -659,8 +673,8 @@ def fly(plan: FlightPlan, aircraft: str = "c172x", dt_s: float = 1.0 / 120.0, *,
     aircraft : str
         A JSBSim aircraft shipped with the ``jsbsim`` package.
     dt_s : float
-        JSBSim's integration step (s); the inner loops run every step, the guidance at
-        :data:`GUIDANCE_HZ`.
+        JSBSim's integration step (s); the inner loops run and the terrain height under the
+        aircraft is set every step, the guidance and the wind at :data:`GUIDANCE_HZ`.
     envelope : Envelope, optional
         The aircraft's envelope; default the one in :data:`ENVELOPES`.
     refuse_infeasible : bool
@@ -737,7 +751,7 @@ class _Autopilot:
                                                      dt, st.throttle, THROTTLE_KP,
                                                      THROTTLE_KI, THROTTLE_PER_CLIMB)
         # JSBSim's positive rudder-cmd yaws the nose left (measured on the c172x)
-        r_turn = gd.G_M_S2 * math.sin(phi) / max(vt, 1.0)
+        r_turn = kinematics.G_M_S2 * math.sin(phi) / max(vt, 1.0)
         rudder = min(max(st.rudder + YAW_KR * (r - r_turn), -1.0), 1.0)
         aileron, self.aileron_out = gd.backlash_inverse(aileron, self.aileron_out,
                                                         self.backlash[1])
@@ -800,6 +814,7 @@ class _Run:
         wind_nodes = [pm.get_node(k, False) for k in _WIND]
         every = max(int(round(1.0 / (GUIDANCE_HZ * self.dt_s))), 1)
         t_limit = TIME_LIMIT_FACTOR * (plan.t[-1] - plan.t[0]) + 60.0
+        ahead_s = np.arange(every) * self.dt_s
         phi_cmd = gamma_cmd = 0.0
         step = 0
         while True:
@@ -808,7 +823,13 @@ class _Run:
             t = step * self.dt_s
             x, y = self.mapping.point_xy(lat, lon)
             h, vt = h_ft * FT_M, vt_fps * FT_M
-            ground = plan.terrain_at(x, y)
+            if step % every == 0:
+                # the terrain under this step and the positions of the next steps to the
+                # next guidance step, in one call (a few cm off at most in between)
+                ground_ahead = np.asarray(plan.terrain(x + vn_fps * FT_M * ahead_s,
+                                                       y + ve_fps * FT_M * ahead_s),
+                                          dtype=float).ravel().tolist()
+            ground = ground_ahead[step % every]
             terrain_node.set_double_value(ground / FT_M)
             agl = h - ground
             if agl < self.min_agl[0]:
