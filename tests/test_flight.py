@@ -314,6 +314,33 @@ def test_turning_flight(wind):
         assert np.mean(tr["bank_deg"][steady_turn]) == pytest.approx(bank, abs=ARC_BANK_TOL_DEG)
 
 
+def test_a_georeferenced_plan_is_flown_where_it_lies():
+    """With ``latlon`` the aircraft starts at the plan's first point's latitude and longitude
+    (36.5 N here, where east distances shrink by cos(lat)) and tracks as on the equator; the
+    reported lat/lon are the plan's own mapping of the flown x, y."""
+    where = LocalMapping(0.0, 0.0, 36.5, -84.3)
+    plan = FlightPlan(**{**arc_plan().__dict__, "latlon": where.latlon})
+    flight = fly(plan)
+    check_tracking(flight, plan)
+    assert flight.summary["reference_latlon"] == [36.5, -84.3]
+    tr = flight.trajectory
+    lat, lon = where.latlon(tr["x"], tr["y"])
+    assert np.array_equal(tr["lat"], lat) and np.array_equal(tr["lon"], lon)
+
+
+def test_an_untrimmable_start_is_flagged():
+    """112 KEAS at 9000 ft is beyond the c172x's full throttle: refused, or flown from an
+    untrimmed start that says so."""
+    plan = straight_plan(duration_s=20.0)
+    high = FlightPlan(**{**plan.__dict__, "altitude": np.full(plan.t.size, 2743.0),
+                         "terrain": flat(2400.0), "speed": 66.0})
+    with pytest.raises(FlightError, match="cruise limit"):
+        fly(high)
+    flight = fly(high, refuse_infeasible=False)
+    assert flight.summary["trim"] == "none"
+    assert any("trim failed" in f and "udot" in f for f in flight.summary["flags"])
+
+
 def test_climbing_flight():
     """A 4 deg climb (3.1 m/s; the c172x sustains 6.4 deg there) between level legs."""
     plan = straight_plan(duration_s=75.0)

@@ -29,6 +29,7 @@ import atexit
 import bisect
 import json
 import math
+import re
 import shutil
 import tempfile
 import xml.etree.ElementTree as ET
@@ -79,6 +80,7 @@ YAW_KR = 4.0  # rudder per rad/s of yaw rate beyond the coordinated turn's (yaw 
 MIN_SPEED_OVER_STALL = 1.3  # the usual margin above the 1-g stall speed
 CLIMB_WINDOW_S = 10.0  # a plan's sustained climb: its steepest climb over this long
 CLIMB_FLAG_FRACTION = 0.8  # above this fraction of the aircraft's best climb: flagged
+CLEARANCE_STEP_S = 0.25  # the plan's own clearance is checked this often
 TIME_LIMIT_FACTOR = 1.5  # give up after this many times the plan's duration (+ a minute)
 AIRSPEED_FLAG_M_S = 5.0  # flag an airspeed this far from the planned one
 
@@ -195,10 +197,13 @@ class FlightPlan:
         if len(sizes) != 1:
             raise FlightError("plan: t, x_north, y_east and altitude differ in length "
                               f"({', '.join(f'{k} {v.size}' for k, v in arrays.items())})")
-        if np.any(np.diff(self.t) < 0.0):
-            raise FlightError("plan.t: must not decrease")
+        if np.any(np.diff(self.t) < 0.0) or self.t[-1] <= self.t[0]:
+            raise FlightError("plan.t: must not decrease, and must span some time")
         if not (math.isfinite(self.speed) and self.speed > 0.0):
             raise FlightError(f"plan.speed: {self.speed} is not a positive airspeed")
+        if not (math.isfinite(self.min_clearance_m) and self.min_clearance_m >= 0.0):
+            raise FlightError(f"plan.min_clearance_m: {self.min_clearance_m} is not a "
+                              "clearance (m, >= 0)")
         if self.max_bank_deg is not None and not 0.0 < self.max_bank_deg < 90.0:
             raise FlightError(f"plan.max_bank_deg: {self.max_bank_deg} is not in (0, 90)")
 
@@ -292,7 +297,7 @@ def _scenario_wind(fld, unit_m):
 
 def _scenario_cost(sc, unit_m, box):
     """L = (1 - K) + K (terrain + penalty of the threats known at t), as tfopt plans it (the
-    terrain held at its edge values outside the planning region, as :func:`_scenario_terrain`)."""
+    terrain held at its edge values outside the planning region, as :func:`_planner_terrain`)."""
     from tfopt import model
     from tfopt.physics.fields import heights, penalties
 
@@ -388,13 +393,14 @@ def check_plan(plan: FlightPlan, envelope: Envelope, aircraft: str = "the aircra
             problems.append(text)
         elif ratio > CLIMB_FLAG_FRACTION:
             flags.append(text + " (near its limit: expect the airspeed to sag)")
-    tt, xx, yy, hh = grid
+    tt, xx, yy, hh = _uniform_in_time(plan, CLEARANCE_STEP_S)
     clearance = hh - np.asarray(plan.terrain(xx, yy), dtype=float)
     if clearance.min() < plan.min_clearance_m:
         k = int(np.argmin(clearance))
         flags.append(f"the plan itself is {clearance[k]:.0f} m above the terrain at "
                      f"t = {tt[k]:.0f} s, below the minimum clearance "
                      f"{plan.min_clearance_m:g} m")
+    tt = grid[0]
     bank = _planned_bank_deg(plan, grid)
     limit = plan.max_bank_deg or DEFAULT_MAX_BANK_DEG
     if bank.size and np.abs(bank).max() > limit:
@@ -495,27 +501,25 @@ class LocalMapping:
 # JSBSim
 
 
-_STRIPPED: dict[str, FilePath] = {}
+_COPIES: dict[str, FilePath] = {}  # aircraft name -> the aircraft path holding its copy
 
 
 def _aircraft_path(root: FilePath, aircraft: str) -> FilePath:
-    """A private copy of JSBSim's aircraft directory for ``aircraft`` with its ``<output>``
+    """An aircraft path holding a copy of JSBSim's ``aircraft`` with its ``<output>``
     elements removed: the shipped c172x writes a CSV into the working directory and opens
-    sockets to localhost:1138 and 1140, which a library must not. The copy (one XML file;
-    the rest are links) lives in a temporary directory removed at exit."""
-    if aircraft in _STRIPPED:
-        return _STRIPPED[aircraft]
+    sockets to localhost:1138 and 1140, which a library must not. The copy (the main XML
+    file; the rest are links) lives in a temporary directory removed at exit."""
+    if aircraft in _COPIES:
+        return _COPIES[aircraft]
     src = root / "aircraft" / aircraft
     main = src / f"{aircraft}.xml"
-    if not main.is_file():
+    if not re.fullmatch(r"[A-Za-z0-9_.-]+", aircraft) or not main.is_file():
         known = sorted(p.name for p in (root / "aircraft").iterdir()
                        if (p / f"{p.name}.xml").is_file())
         raise FlightError(f"aircraft {aircraft!r}: not among JSBSim's ({', '.join(known)})")
-    if not _STRIPPED:
-        base = FilePath(tempfile.mkdtemp(prefix="tfopt-jsbsim-"))
-        atexit.register(shutil.rmtree, base, ignore_errors=True)
-        _STRIPPED["__base__"] = base
-    dst = _STRIPPED["__base__"] / aircraft
+    base = FilePath(tempfile.mkdtemp(prefix=f"tfopt-jsbsim-{aircraft}-"))
+    atexit.register(shutil.rmtree, base, ignore_errors=True)
+    dst = base / aircraft
     dst.mkdir()
     for f in src.iterdir():
         if f.name != main.name:
@@ -524,8 +528,8 @@ def _aircraft_path(root: FilePath, aircraft: str) -> FilePath:
     for out in tree.getroot().findall("output"):
         tree.getroot().remove(out)
     tree.write(dst / main.name)
-    _STRIPPED[aircraft] = _STRIPPED["__base__"]
-    return _STRIPPED[aircraft]
+    _COPIES[aircraft] = base
+    return base
 
 
 def _new_fdm(aircraft: str, dt_s: float):
