@@ -391,6 +391,9 @@ def test_flight_json(tmp_path):
                                        "airspeed", "load_factor", "cross_track",
                                        "altitude_error"}
     assert len(data["trajectory"]["t"]) == len(flight.trajectory["t"])
+    assert data["plan"]["x"] == plan.x_north.tolist()
+    flight.plot(tmp_path / "flight.png")
+    assert (tmp_path / "flight.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
 def test_plan_from_a_result():

@@ -6,7 +6,7 @@ radians unless a name says ``_deg``. A positive lateral acceleration or bank tur
 
 * Lateral: L1 guidance (Park, Deyst and How, "A new nonlinear guidance logic for trajectory
   tracking", AIAA GNC 2004): a reference point on the path at distance L1 ahead, eta the
-  angle from the ground velocity to it, ``a_cmd = 2 V^2 sin(eta) / L1`` (their eq. 1), flown
+  angle from the ground velocity to it, ``a_cmd = 2 V^2 sin(eta) / L1``, flown
   as the bank ``phi = atan(a_cmd / g)`` of a level coordinated turn.
 * Vertical: a flight-path-angle command on the planned altitude profile h(s) over the
   along-track distance s: the profile's slope looked ahead by the aircraft's response lag,

@@ -1,8 +1,9 @@
 """Fly a plan closed-loop in JSBSim: the aircraft, its envelope and the control loop.
 
 JSBSim (LGPL-2.1, used as a library through its Python module) integrates the aircraft at
-``dt_s``; the loop here reads its state, runs the guidance of :mod:`tfopt.flight.guidance`
-and writes the controls, the terrain height under the aircraft and the wind every step.
+``dt_s``; the loop here reads its state and writes the controls (the inner loops) and the
+terrain height under the aircraft every step, and runs the guidance of
+:mod:`tfopt.flight.guidance` and sets the wind at :data:`GUIDANCE_HZ`.
 
 Frames: the plan's ``x`` north, ``y`` east (metres) are mapped to JSBSim's geodetic latitude
 and longitude by a local flat-earth mapping about a reference point, exact both ways:
@@ -42,7 +43,7 @@ import numpy as np
 from tfopt.flight import guidance as gd
 from tfopt.flight import kinematics
 from tfopt.flight.kinematics import M_PER_FT as FT_M
-from tfopt.io import write_text_atomic
+from tfopt.io import atomic_path, write_text_atomic
 
 KT_M_S = 1852.0 / 3600.0
 WGS84_A_M = 6378137.0
@@ -328,17 +329,21 @@ class Flight:
     when the plan is georeferenced), ``altitude`` (m above the datum), ``agl`` (m above the
     plan's terrain), ``bank_deg``, ``airspeed`` (true, m/s), ``load_factor`` (g),
     ``cross_track`` (m, right of the path positive) and ``altitude_error`` (m, above the
-    planned profile positive). The summary's statistics use every step, not just the
-    recorded ones; ``flags`` lists the problems in plain words (empty: none found).
+    planned profile positive). The summary's statistics use every guidance step (the
+    minimum AGL every JSBSim step), not just the recorded ones; ``flags`` lists the problems
+    in plain words (empty: none found). ``plan`` holds what was planned: ``t, x, y,
+    altitude`` and the ``terrain`` under it.
     """
 
     trajectory: dict[str, np.ndarray]
     summary: dict = field(default_factory=dict)
+    plan: dict[str, np.ndarray] = field(default_factory=dict)  # t, x, y, altitude, terrain
 
     def to_dict(self) -> dict:
-        return {"summary": _json_safe(self.summary),
-                "trajectory": {k: _json_safe(np.asarray(v, dtype=float).tolist())
-                               for k, v in self.trajectory.items()}}
+        def arrays(d):
+            return {k: _json_safe(np.asarray(v, dtype=float).tolist()) for k, v in d.items()}
+        return {"summary": _json_safe(self.summary), "trajectory": arrays(self.trajectory),
+                "plan": arrays(self.plan)}
 
     def to_json(self, path: str | FilePath | None = None) -> str:
         """The flight as JSON (NaN as null); written atomically to ``path`` if given."""
@@ -346,6 +351,47 @@ class Flight:
         if path is not None:
             write_text_atomic(path, text + "\n")
         return text
+
+
+    def plot(self, path: str | FilePath | None = None, dpi: int = 130):
+        """Ground track, altitude and tracking errors, planned against flown; saved
+        atomically to ``path`` (PNG) if given. Returns the matplotlib figure."""
+        import matplotlib.pyplot as plt
+
+        tr, pl = self.trajectory, self.plan
+        fig, (ax_map, ax_alt, ax_err) = plt.subplots(
+            3, 1, figsize=(8, 10), gridspec_kw={"height_ratios": [3, 1.2, 1.2]})
+        x0, y0 = pl["x"][0], pl["y"][0]
+        ax_map.plot(pl["y"] - y0, pl["x"] - x0, "k--", lw=1, label="plan")
+        ax_map.plot(tr["y"] - y0, tr["x"] - x0, "C0", lw=1.5, label="flown")
+        ax_map.set_aspect("equal", adjustable="datalim")
+        ax_map.set_xlabel(f"y - {y0:.0f}, east (m)")
+        ax_map.set_ylabel(f"x - {x0:.0f}, north (m)")
+        ax_map.legend(fontsize=7)
+        ax_alt.fill_between(tr["t"], tr["altitude"] - tr["agl"], color="0.8", label="terrain")
+        ax_alt.plot(pl["t"], pl["altitude"], "k--", lw=1, label="plan")
+        ax_alt.plot(tr["t"], tr["altitude"], "C0", lw=1.5, label="flown")
+        low = np.nanmin(tr["altitude"] - tr["agl"])
+        ax_alt.set_ylim(bottom=low - 0.1 * (np.nanmax(tr["altitude"]) - low + 1.0))
+        ax_alt.set_ylabel("altitude (m)")
+        ax_alt.legend(fontsize=7)
+        ax_err.plot(tr["t"], tr["cross_track"], "C1", label="cross-track (m)")
+        ax_err.plot(tr["t"], tr["altitude_error"], "C2", label="altitude error (m)")
+        ax_err.set_xlabel("time (s)")
+        ax_err.legend(fontsize=7)
+        s = self.summary
+        ax_map.set_title(f"flown {s['flown_time_s']:.0f} s of {s['planned_time_s']:.0f} s "
+                         f"({s['outcome']}); min AGL {s['min_agl_m']:.0f} m; "
+                         f"{len(s['flags'])} flags", fontsize=9)
+        for ax in (ax_map, ax_alt, ax_err):
+            ax.grid(alpha=0.3)
+            ax.tick_params(labelsize=7)
+        fig.tight_layout()
+        if path is not None:
+            with atomic_path(path) as tmp:
+                fig.savefig(tmp, dpi=dpi, format="png")
+            plt.close(fig)
+        return fig
 
 
 def _json_safe(obj):
@@ -667,8 +713,9 @@ def fly(plan: FlightPlan, aircraft: str = "c172x", dt_s: float = 1.0 / 120.0, *,
     that holds its first leg in the wind at the planned airspeed; L1 guidance steers it
     along the planned polyline through a bank-angle loop on the ailerons, a flight-path loop
     on the elevator follows the altitude profile (looked ahead), and the throttle holds the
-    planned airspeed. It stops at the end of the path, at a crash (AGL below zero) or after
-    :data:`TIME_LIMIT_FACTOR` times the plan's duration plus a minute.
+    planned airspeed. It stops at the end of the path, at a crash (AGL below zero, or any
+    gear or structure touching the ground) or after :data:`TIME_LIMIT_FACTOR` times the
+    plan's duration plus a minute.
 
     Parameters
     ----------
@@ -699,6 +746,8 @@ def fly(plan: FlightPlan, aircraft: str = "c172x", dt_s: float = 1.0 / 120.0, *,
                           f"{', '.join(ENVELOPES)}); pass envelope=Envelope(...)")
     if not 0.0 < dt_s <= 0.05:
         raise FlightError(f"dt_s: {dt_s} is not a JSBSim step in (0, 0.05] s")
+    if not record_hz > 0.0:
+        raise FlightError(f"record_hz: {record_hz} is not a positive rate")
     problems, flags = check_plan(plan, envelope, aircraft)
     if problems and refuse_infeasible:
         raise FlightError(f"the plan is beyond the {aircraft}: " + "; ".join(problems))
@@ -874,8 +923,13 @@ class _Run:
 
     def flight(self, flags, record_hz, messages) -> Flight:
         rec = {k: np.asarray(v) for k, v in self.records.items()}
+        plan = self.plan
         return Flight(trajectory=self._trajectory(rec, record_hz),
-                      summary=self._summary(rec, flags, messages))
+                      summary=self._summary(rec, flags, messages),
+                      plan={"t": plan.t, "x": plan.x_north, "y": plan.y_east,
+                            "altitude": plan.altitude,
+                            "terrain": np.asarray(plan.terrain(plan.x_north, plan.y_east),
+                                                  dtype=float)})
 
     def _trajectory(self, rec, record_hz):
         stride = max(int(round(GUIDANCE_HZ / record_hz)), 1)
