@@ -7,6 +7,11 @@ a right turn of 1500 m radius, level 300 m above flat ground; JSBSim at 120 Hz, 
 30 Hz. Timed from the plan to the returned Flight (model load and trim
 included), best and median of ``--repeats`` runs after one untimed run. Target: at most
 2 s on this machine (the issue). Nothing here asserts a time.
+
+A second row flies a real plan: the Jacksboro DEM example at 45 m/s with a vertical profile
+(clearance 60 m, at least 30 m, climb and dive 4 deg, load factor 0.7-1.3), solved once
+untimed; its terrain is the raw DEM (one pyproj call per guidance step). Its flight is
+about 150 s; the time is also given per 2 minutes flown.
 """
 
 from __future__ import annotations
@@ -55,25 +60,51 @@ def two_minute_plan() -> FlightPlan:
         min_clearance_m=30.0)
 
 
+JACKSBORO = {
+    "units": "m",
+    "vehicle": {"speed": 45.0, "clearance": 60.0, "min_clearance": 30.0,
+                "max_climb_deg": 4.0, "max_dive_deg": 4.0, "load_factor": [0.7, 1.3]},
+    "cost": {"K": 0.005},
+    "start": {"lat": 36.555, "lon": -84.300},
+    "target": {"lat": 36.600, "lon": -84.255},
+    "terrain": {"dem": "mpl-sample:jacksboro_fault_dem.npz", "crs": "EPSG:4326",
+                "smoothing": 1.0},
+}
+
+
+def timed(plan, repeats):
+    fly(plan)  # untimed: imports, first model load
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        flight = fly(plan)
+        times.append(time.perf_counter() - t0)
+    return flight, min(times), statistics.median(times)
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=5)
     args = ap.parse_args()
-    plan = two_minute_plan()
-    fly(plan)  # untimed: imports, first model load
-    times = []
-    for _ in range(args.repeats):
-        t0 = time.perf_counter()
-        flight = fly(plan)
-        times.append(time.perf_counter() - t0)
-    s = flight.summary
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else math.nan
+    print(f"load average {load:.2f}")
+    flight, best, median = timed(two_minute_plan(), args.repeats)
+    s = flight.summary
     print(f"2-minute flight ({s['flown_time_s']:.1f} s flown, plan {s['planned_time_s']:.1f} s; "
-          f"cross-track rms {s['cross_track_rms_m']:.2f} m; load average {load:.2f})")
-    print(f"wall time: best {min(times):.3f} s, median {statistics.median(times):.3f} s "
-          f"over {args.repeats} runs; target <= {TARGET_S:g} s: "
-          f"{'met' if statistics.median(times) <= TARGET_S else 'MISSED'}")
+          f"cross-track rms {s['cross_track_rms_m']:.2f} m): best {best:.3f} s, median "
+          f"{median:.3f} s over {args.repeats} runs; target <= {TARGET_S:g} s: "
+          f"{'met' if median <= TARGET_S else 'MISSED'}")
+    import tfopt
+    from tfopt.flight import FlightPlan as Plan
 
+    result = tfopt.solve(tfopt.scenario_from_dict(JACKSBORO))
+    flight, best, median = timed(Plan.from_result(result), args.repeats)
+    s = flight.summary
+    per_2min = median * DURATION_S / s["flown_time_s"]
+    print(f"Jacksboro DEM flight ({s['flown_time_s']:.1f} s flown, plan "
+          f"{s['planned_time_s']:.1f} s; cross-track rms {s['cross_track_rms_m']:.2f} m, "
+          f"min AGL {s['min_agl_m']:.1f} m, {len(s['flags'])} flags): best {best:.3f} s, "
+          f"median {median:.3f} s ({per_2min:.3f} s per 2 minutes flown)")
 
 if __name__ == "__main__":
     main()

@@ -333,6 +333,14 @@ class Flight:
     minimum AGL every JSBSim step), not just the recorded ones; ``flags`` lists the problems
     in plain words (empty: none found). ``plan`` holds what was planned: ``t, x, y,
     altitude`` and the ``terrain`` under it.
+
+    Summary keys: ``outcome`` ("end", "crash" or "time limit"), ``trim`` ("full" or "none"),
+    ``reference_latlon`` (where the plan's first point was placed), ``cross_track_rms_m``,
+    ``cross_track_max_m``, ``altitude_error_rms_m``, ``altitude_error_max_m``, ``min_agl_m``
+    and its time ``min_agl_t_s``, ``max_bank_deg``, ``max_load_factor``,
+    ``min_load_factor``, ``airspeed_error_rms_m_s``, ``flown_time_s`` against
+    ``planned_time_s``, ``flown_cost`` against ``planned_cost`` (NaN without a cost) and
+    ``flags``.
     """
 
     trajectory: dict[str, np.ndarray]
