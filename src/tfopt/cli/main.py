@@ -14,6 +14,7 @@ COMMANDS = {
     "sweep": "tfopt.cli.sweep:sweep_command",
     "reproduce": "tfopt.cli.reproduce:reproduce_command",
     "view": "tfopt.cli.view:view_command",
+    "fly": "tfopt.cli.fly:fly_command",
 }
 
 

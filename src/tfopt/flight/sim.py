@@ -350,7 +350,8 @@ class Flight:
     def to_dict(self) -> dict:
         def arrays(d):
             return {k: _json_safe(np.asarray(v, dtype=float).tolist()) for k, v in d.items()}
-        return {"summary": _json_safe(self.summary), "trajectory": arrays(self.trajectory),
+        return {"units": "m", "summary": _json_safe(self.summary),
+                "trajectory": arrays(self.trajectory),
                 "plan": arrays(self.plan)}
 
     def to_json(self, path: str | FilePath | None = None) -> str:

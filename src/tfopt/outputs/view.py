@@ -63,8 +63,10 @@ def vertical_exaggeration(horizontal_span: float, relief: float) -> float:
     return float(max([e for e in EXAGGERATIONS if e <= wanted], default=1))
 
 
-def flight_track(flight: dict) -> dict[str, np.ndarray]:
-    """The ``t, x, y, altitude`` arrays of a flight (a FLIGHT.json's content) as floats.
+def flight_track(flight: dict, units: str | None = None) -> dict[str, np.ndarray]:
+    """The ``t, x, y, altitude`` arrays of a flight (a FLIGHT.json's content) as floats, in
+    ``units`` (the scenario's) when the flight states its own (``"units": "m"``, as
+    ``tfopt fly`` writes it) and they differ.
 
     Other keys are ignored. Raises ``ValueError`` naming the field when ``trajectory`` or one
     of these columns is missing, not numbers, null or not finite, or of another length than
@@ -91,6 +93,13 @@ def flight_track(flight: dict) -> dict[str, np.ndarray]:
     if len(out["t"]) < 2 or np.any(np.diff(out["t"]) < 0) or not out["t"][-1] > out["t"][0]:
         raise ValueError("flight: trajectory.t: needs two or more samples at times that "
                          "increase")
+    given = flight.get("units")
+    if given not in (None, "m", "ft"):
+        raise ValueError(f"flight: units: {given!r}, not m or ft")
+    if units is not None and given is not None and given != units:
+        factor = 0.3048 if given == "ft" else 1.0 / 0.3048  # to the scenario's units
+        for key in ("x", "y", "altitude"):
+            out[key] = out[key] * factor
     return out
 
 
@@ -335,7 +344,7 @@ def view_figure(result: Result, flight: dict | None = None) -> go.Figure:
     t = np.asarray(traj.get("t", ()), dtype=float)
     if len(t) < 2 or not np.all(np.isfinite(t)) or not t[-1] > t[0]:
         raise ValueError("the result has no trajectory to view")
-    track = flight_track(flight) if flight is not None else None
+    track = flight_track(flight, result.scenario.get("units")) if flight is not None else None
     sc = scenario_from_dict(result.scenario)
     box = _region(sc, traj, track)
     x, y, Z = _terrain_grid(sc, box)
