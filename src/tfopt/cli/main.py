@@ -15,6 +15,7 @@ COMMANDS = {
     "reproduce": "tfopt.cli.reproduce:reproduce_command",
     "view": "tfopt.cli.view:view_command",
     "fly": "tfopt.cli.fly:fly_command",
+    "flight-table": "tfopt.cli.flight_table:flight_table_command",
 }
 
 
