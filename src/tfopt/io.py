@@ -36,3 +36,12 @@ def missing_directory(path: str | Path) -> Path | None:
     """The directory ``path`` would be written into, if it does not exist (else None)."""
     parent = Path(path).resolve().parent
     return None if parent.is_dir() else parent
+
+
+def save_png(fig, path: str | Path, dpi: int) -> None:
+    """Write a matplotlib figure to ``path`` as a PNG, atomically, and close it."""
+    import matplotlib.pyplot as plt
+
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=dpi, format="png")
+    plt.close(fig)

@@ -89,10 +89,10 @@ class Result(Outcome):
             "initial": {"hamiltonian": json_float(self.initial_hamiltonian),
                         "heading_deg": json_float(self.initial_heading_deg)},
             "trajectory": {k: _floats(v) for k, v in self.trajectory.items()},
-            "plans": [_clean(p.to_dict()) for p in self.plans],
-            "solver": _clean(self.solver),
+            "plans": [json_safe(p.to_dict()) for p in self.plans],
+            "solver": json_safe(self.solver),
             "scenario": self.scenario,
-            "flight": _clean(self.flight),
+            "flight": json_safe(self.flight),
         }
 
     def to_json(self, path: str | Path | None = None) -> str:
@@ -150,16 +150,16 @@ class Result(Outcome):
                 f"{self.initial_heading_deg:.4f} deg, H0 = {self.initial_hamiltonian:.6g}")
 
 
-def _clean(obj):
+def json_safe(obj):
     """JSON-safe copy: non-finite floats become null, numpy scalars plain numbers."""
     if isinstance(obj, dict):
-        return {k: _clean(v) for k, v in obj.items()}
+        return {k: json_safe(v) for k, v in obj.items()}
     if isinstance(obj, list | tuple):
-        return [_clean(v) for v in obj]
+        return [json_safe(v) for v in obj]
     if isinstance(obj, float | np.floating):
         return json_float(obj)
-    if isinstance(obj, np.integer):
-        return int(obj)
+    if isinstance(obj, np.integer | np.bool_):
+        return obj.item()
     return obj
 
 

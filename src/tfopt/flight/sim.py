@@ -43,7 +43,8 @@ import numpy as np
 from tfopt.flight import guidance as gd
 from tfopt.flight import kinematics
 from tfopt.flight.kinematics import M_PER_FT as FT_M
-from tfopt.io import atomic_path, write_text_atomic
+from tfopt.io import save_png, write_text_atomic
+from tfopt.result import json_safe
 
 KT_M_S = 1852.0 / 3600.0
 WGS84_A_M = 6378137.0
@@ -349,8 +350,8 @@ class Flight:
 
     def to_dict(self) -> dict:
         def arrays(d):
-            return {k: _json_safe(np.asarray(v, dtype=float).tolist()) for k, v in d.items()}
-        return {"units": "m", "summary": _json_safe(self.summary),
+            return {k: json_safe(np.asarray(v, dtype=float).tolist()) for k, v in d.items()}
+        return {"units": "m", "summary": json_safe(self.summary),
                 "trajectory": arrays(self.trajectory),
                 "plan": arrays(self.plan)}
 
@@ -397,22 +398,8 @@ class Flight:
             ax.tick_params(labelsize=7)
         fig.tight_layout()
         if path is not None:
-            with atomic_path(path) as tmp:
-                fig.savefig(tmp, dpi=dpi, format="png")
-            plt.close(fig)
+            save_png(fig, path, dpi)
         return fig
-
-
-def _json_safe(obj):
-    if isinstance(obj, dict):
-        return {k: _json_safe(v) for k, v in obj.items()}
-    if isinstance(obj, list | tuple):
-        return [_json_safe(v) for v in obj]
-    if isinstance(obj, float | np.floating):
-        return float(obj) if math.isfinite(obj) else None
-    if isinstance(obj, np.integer | np.bool_):
-        return obj.item()
-    return obj
 
 
 # ---------------------------------------------------------------------------------------

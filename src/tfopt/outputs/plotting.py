@@ -12,7 +12,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.colors import LightSource
 
-from tfopt.io import atomic_path
+from tfopt.io import save_png
 
 MAX_THREAT_LABELS = 12  # beyond this many threats labels overlap: one legend entry instead
 
@@ -202,7 +202,6 @@ def plot_result(result, path=None, dpi=130):
     draw_profile(ax_prof, result)
     fig.tight_layout()
     if path is not None:
-        with atomic_path(path) as tmp:
-            fig.savefig(tmp, dpi=dpi, format="png")
-        plt.close(fig)
+        save_png(fig, path, dpi)
     return fig
+

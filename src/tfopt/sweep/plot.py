@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from tfopt.io import atomic_path
+from tfopt.io import save_png
 from tfopt.sweep.spec import Sweep, _kind
 
 
@@ -94,6 +94,4 @@ def plot_sweep(sweep: Sweep, table, path: str | Path) -> None:
         title += f" ({failed} failed, not drawn)"
     fig.suptitle(title)
     fig.tight_layout()
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=110, format="png")
-    plt.close(fig)
+    save_png(fig, path, 110)
