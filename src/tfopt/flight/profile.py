@@ -31,6 +31,9 @@ import numpy as np
 from tfopt.flight.kinematics import gravity
 
 ROUND_OFF = 1e-9  # relative margin above the floor
+# HiGHS primal feasibility (default 1e-7): rows of second differences carry 1/dt^2 ~ 25,
+# so the default let hdd exceed the load-factor limit by 1.6e-6 m/s^2; 1e-10 keeps it < 1e-8
+LP_FEASIBILITY = 1e-10
 MAX_STATIONS = 200_000  # beyond this the station spacing grows (memory of the LP)
 
 
@@ -217,7 +220,8 @@ def _solve_lp(t, x, y, z, floor, speed, limits: Limits, units) -> np.ndarray:
                               np.full(2 * n, np.inf)])
     # HiGHS without presolve: 10-20 % faster on these banded LPs (benchmarks/profile.py)
     res = linprog(cost, A_ub=vstack(rows, format="csr"), b_ub=np.concatenate(rhs),
-                  bounds=bounds, method="highs", options={"presolve": False})
+                  bounds=bounds, method="highs",
+                  options={"presolve": False, "primal_feasibility_tolerance": LP_FEASIBILITY})
     if res.status != 0:
         raise ProfileError(f"the vertical-profile LP failed: {res.message}")
     h = res.x[:n]
