@@ -1,37 +1,9 @@
-"""``tfopt reproduce OUTDIR``: the paper's figure set (Figs. 2-8) and a table of costs and times.
-
-Every case is built from the scenarios in ``examples/`` and solved with each method asked for
-(``tfopt.solve(scenario, method=m, seed=0)``); the figures show the first method's results.
-
-* ``fig2_terrain.png``: the Jacksboro DEM (``jacksboro.toml``) in 3-D and hillshaded, with the
-  planning region, start and target (the paper's Fig. 2 is a DEM near Columbus, Ohio).
-* ``fig3_4_hill_wind.png``: the single hill (eq. 75) and the magnitude and direction of the
-  circulating wind about it (eq. 75 with A = 20, b = 500000, clockwise).
-* ``fig5_wind_paths.png``: the optimal paths in clockwise and counterclockwise wind (tangent
-  EOM): ``hill_wind_clockwise.toml``, ``hill_wind_counterclockwise.toml``.
-* ``fig6_moving_tangent.png``, ``fig7_moving_simplified.png``: ``moving_target_*.toml`` as the
-  paper's three paths: Path 1 with the moving target only, Path 2 with threat 1 too, Path 3
-  with both threats. Each path's closest approach to the moving centre of the first threat it
-  ignores is marked (the paper's yellow x and green star) with the distance and the time.
-* ``fig8_popup.png``: ``jacksboro_popup.toml``: the original path (the threat unknown) and
-  three re-plans, the threat discovered at the paper's 17.2, 29.46 and 39.79 s of its ~90 s
-  flight scaled to this flight's length (about 19%, 33% and 44% of it).
-* ``table.md``, ``table.csv``: per case and method: J, final time, miss distance, success and
-  the wall time of the solve.
-
-Files are written atomically; on a terminal a progress bar counts the solves and figures.
-"""
+"""The paper's figures (Figs. 2-8), drawn from the solved cases."""
 
 from __future__ import annotations
 
-import copy
-import csv
 import io
 import math
-import sys
-import time
-import tomllib
-from dataclasses import dataclass
 from pathlib import Path
 
 import matplotlib.pyplot as plt
@@ -39,24 +11,14 @@ import numpy as np
 from matplotlib.colors import LightSource, ListedColormap, to_rgb
 from PIL import Image
 
-from tfopt.io import atomic_path, write_text_atomic
+from tfopt.io import atomic_path
 from tfopt.outputs.plotting import map_axes
 
-# the examples of a source checkout; an installed package is given its examples folder
-EXAMPLES_DIR = Path(__file__).resolve().parents[2] / "examples"
 DPI = 100
 # the paper's frame for the single-hill figures (Figs. 3-7): x (north) 0..1000, y (east) 0..2000
 HILL_BOX = (0.0, 1000.0, 0.0, 2000.0)
-# Fig. 8: the threat found 17.2, 29.46 and 39.79 s into the "approximately 90 second flight"
-PAPER_POPUP_TIMES_S = (17.2, 29.46, 39.79)
-PAPER_POPUP_FLIGHT_S = 90.0
 FIGURES = ("fig2_terrain.png", "fig3_4_hill_wind.png", "fig5_wind_paths.png",
            "fig6_moving_tangent.png", "fig7_moving_simplified.png", "fig8_popup.png")
-TABLES = ("table.md", "table.csv")
-COLUMNS = ("case", "figure", "eom", "method", "cost", "final_time_s", "miss_distance", "units",
-           "success", "wall_time_s", "message")
-MD_HEADERS = ("case", "EOM", "method", "J", "final time (s)", "miss distance", "success",
-              "solve time (s)")
 PATH_STYLES = ({"color": "tab:red", "ls": "--", "lw": 1.6, "zorder": 6},
                {"color": "tab:orange", "ls": "-.", "lw": 2.2, "zorder": 5},
                {"color": "darkred", "ls": "-", "lw": 3.4, "alpha": 0.55, "zorder": 4})
@@ -71,87 +33,6 @@ MARK_COLORS = ("red", "purple", "k", "white", "magenta", "darkviolet", "crimson"
                "tab:red", "tab:orange", "darkred", "gold", "limegreen", "tab:blue",
                "tab:cyan", "steelblue", "navy")
 PALETTE_SIZE = 256
-
-
-@dataclass(frozen=True)
-class Case:
-    """One scenario to solve: its name in the table and the figure it belongs to."""
-
-    name: str
-    figure: str
-    scenario: object  # tfopt.Scenario
-
-    @property
-    def key(self) -> str:
-        return f"{self.figure}: {self.name}"
-
-
-# --------------------------------------------------------------------------- cases
-
-EXAMPLE_NAMES = ("hill_wind_clockwise", "hill_wind_counterclockwise", "moving_target_tangent",
-                 "moving_target_simplified", "jacksboro", "jacksboro_popup")
-
-
-def check_examples(examples: Path) -> None:
-    """Raise FileNotFoundError naming what is missing unless ``examples`` holds the cases."""
-    missing = [n for n in EXAMPLE_NAMES if not (Path(examples) / f"{n}.toml").is_file()]
-    if missing:
-        raise FileNotFoundError(f"{examples}: not tfopt's examples folder (no "
-                                f"{', '.join(m + '.toml' for m in missing)}); give the "
-                                "examples folder of a source checkout")
-
-
-def _example(name: str, examples: Path) -> dict:
-    return tomllib.loads((Path(examples) / f"{name}.toml").read_text(encoding="utf-8"))
-
-
-def _scenario(data: dict, source: str, examples: Path):
-    from tfopt.scenario import scenario_from_dict
-
-    return scenario_from_dict(data, source, base_dir=examples)
-
-
-def _with_threats(data: dict, n: int) -> dict:
-    d = copy.deepcopy(data)
-    d["threats"] = data.get("threats", [])[:n]
-    return d
-
-
-def _static_cases(examples: Path) -> list[Case]:
-    cases = [Case(f"{sense} wind", "fig5",
-                  _scenario(_example(f"hill_wind_{sense}", examples),
-                            f"hill_wind_{sense}.toml", examples))
-             for sense in ("clockwise", "counterclockwise")]
-    labels = ("path 1 (target only)", "path 2 (+ threat 1)", "path 3 (+ threats 1, 2)")
-    for fig, eom in (("fig6", "tangent"), ("fig7", "simplified")):
-        data = _example(f"moving_target_{eom}", examples)
-        cases += [Case(f"moving target, {label}", fig,
-                       _scenario(_with_threats(data, n), f"moving_target_{eom}.toml",
-                                 examples))
-                  for n, label in enumerate(labels)]
-    popup = _example("jacksboro_popup", examples)
-    cases.append(Case("Jacksboro, original (threat unknown)", "fig8",
-                      _scenario(_with_threats(popup, 0), "jacksboro_popup.toml", examples)))
-    return cases
-
-
-def popup_times(original_final_time_s: float) -> list[float]:
-    """Discovery times: the paper's, scaled from its ~90 s flight to this one's length."""
-    scale = (original_final_time_s / PAPER_POPUP_FLIGHT_S
-             if math.isfinite(original_final_time_s) else 1.0)
-    return [t * scale for t in PAPER_POPUP_TIMES_S]
-
-
-def _popup_cases(original_final_time_s: float, examples: Path) -> list[Case]:
-    data = _example("jacksboro_popup", examples)
-    cases = []
-    for tp in popup_times(original_final_time_s):
-        d = copy.deepcopy(data)
-        for th in d["threats"]:
-            th["appears_at"] = round(tp, 2)
-        cases.append(Case(f"Jacksboro, threat found at {tp:.2f} s", "fig8",
-                          _scenario(d, "jacksboro_popup.toml", examples)))
-    return cases
 
 
 # --------------------------------------------------------------------------- geometry
@@ -545,104 +426,3 @@ def fig8_popup(path: Path, cases, results) -> None:
     _save(fig, path)
 
 
-# --------------------------------------------------------------------------- tables
-
-def _fmt(v, spec):
-    return "—" if v is None or not math.isfinite(v) else format(v, spec)
-
-
-def _write_tables(rows: list[dict], outdir: Path) -> None:
-    buf = io.StringIO()
-    writer = csv.DictWriter(buf, fieldnames=COLUMNS, lineterminator="\n")
-    writer.writeheader()
-    writer.writerows(rows)
-    write_text_atomic(outdir / "table.csv", buf.getvalue())
-    lines = ["| " + " | ".join(MD_HEADERS) + " |", "|" + "---|" * len(MD_HEADERS)]
-    for r in rows:
-        lines.append("| " + " | ".join([
-            f"{r['figure']}: {r['case']}", r["eom"], r["method"], _fmt(r["cost"], ".4f"),
-            _fmt(r["final_time_s"], ".3f"), _fmt(r["miss_distance"], ".2e") + f" {r['units']}",
-            "yes" if r["success"] else "**no**", _fmt(r["wall_time_s"], ".2f")]) + " |")
-    write_text_atomic(outdir / "table.md", "\n".join(lines) + "\n")
-
-
-# --------------------------------------------------------------------------- driver
-
-def reproduce(outdir, quiet: bool = False, methods=("auto", "paper"),
-              examples=EXAMPLES_DIR) -> list[dict]:
-    """Solve the paper's cases and write its figures and a table of results into ``outdir``.
-
-    Parameters
-    ----------
-    outdir : path
-        Created if missing; the files listed in :data:`FIGURES` and :data:`TABLES` are
-        written into it (atomically each).
-    quiet : bool
-        No progress bar (there is none either when stderr is not a terminal).
-    methods : sequence of str
-        Solver methods; each case is solved by each (seed 0). The figures show the first.
-    examples : path
-        The examples folder the cases are built from (default: the source checkout's).
-
-    Returns
-    -------
-    list of dict
-        The table's rows (keys :data:`COLUMNS`), in the order written.
-    """
-    from tqdm import tqdm
-
-    import tfopt
-    from tfopt.methods import METHOD_NAMES
-
-    methods = tuple(methods)
-    unknown = [m for m in methods if m not in METHOD_NAMES]
-    if not methods or unknown:
-        raise ValueError(f"methods {methods!r}: choose from {', '.join(METHOD_NAMES)}")
-    examples = Path(examples)
-    check_examples(examples)
-    outdir = Path(outdir)
-    outdir.mkdir(parents=True, exist_ok=True)
-    cases = _static_cases(examples)
-    n_steps = (len(cases) + len(PAPER_POPUP_TIMES_S)) * len(methods) + len(FIGURES)
-    results: dict[str, dict[str, object]] = {m: {} for m in methods}
-    rows = []
-    with tqdm(total=n_steps, unit="step", disable=quiet or not sys.stderr.isatty(),
-              desc="reproduce") as bar:
-
-        def run(case_list):
-            for case in case_list:
-                for m in methods:
-                    bar.set_postfix_str(f"{case.figure} {case.name} [{m}]")
-                    clock = time.perf_counter()
-                    r = tfopt.solve(case.scenario, method=m, seed=0)
-                    wall = time.perf_counter() - clock
-                    results[m][case.key] = r
-                    rows.append({"case": case.name, "figure": case.figure,
-                                 "eom": case.scenario.vehicle.eom, "method": m,
-                                 "cost": r.cost, "final_time_s": r.final_time,
-                                 "miss_distance": r.miss_distance,
-                                 "units": case.scenario.units, "success": r.success,
-                                 "wall_time_s": wall, "message": r.message})
-                    bar.update()
-
-        run(cases)
-        popups = _popup_cases(results[methods[0]][cases[-1].key].final_time, examples)
-        run(popups)
-        cases += popups
-        shown = results[methods[0]]
-        by_fig = {f: [c for c in cases if c.figure == f]
-                  for f in ("fig5", "fig6", "fig7", "fig8")}
-        drawings = (
-            (fig2_terrain, _scenario(_example("jacksboro", examples), "jacksboro.toml",
-                                     examples)),
-            (fig3_4_hill_wind, by_fig["fig5"][0].scenario),
-            (fig5_wind_paths, by_fig["fig5"], shown),
-            (fig_moving, by_fig["fig6"], shown, 6),
-            (fig_moving, by_fig["fig7"], shown, 7),
-            (fig8_popup, by_fig["fig8"], shown))
-        for name, (draw, *args) in zip(FIGURES, drawings):
-            bar.set_postfix_str(name)
-            draw(outdir / name, *args)
-            bar.update()
-        _write_tables(rows, outdir)
-    return rows
