@@ -71,6 +71,21 @@ def _rk4_step(t, st, dt, V, K, eom, fld, k1, k2, k3, k4, tmp, out, dout):
     return m
 
 
+@kernel(inline="always")
+def _record(rows, k, t, st):
+    """rows[k] = [t, *st]. Element by element: a slice assignment compiles a shape check
+    whose error message (string formatting) takes seconds to compile."""
+    rows[k, 0] = t
+    for i in range(NSTATE):
+        rows[k, 1 + i] = st[i]
+
+
+@kernel(inline="always")
+def _copy(dst, src):
+    for i in range(NSTATE):
+        dst[i] = src[i]
+
+
 @kernel()
 def _range_rate(t, st, d, target):
     """(p - p_T) . (p' - v_T): negative while closing on the target."""
@@ -155,8 +170,7 @@ def shoot(s0, t0, dt, limits, V, K, eom, fld, target, box, traj, events, branch)
     nrow = 0
     passes = 0
     if record:
-        traj[0, 0] = t
-        traj[0, 1:] = st
+        _record(traj, 0, t, st)
         nrow = 1
     m = reduced_rhs(t, st, V, K, eom, fld, k1)
     rr = _range_rate(t, st, k1, target)
@@ -183,26 +197,23 @@ def shoot(s0, t0, dt, limits, V, K, eom, fld, target, box, traj, events, branch)
             tau = _locate_minimum(t, st, h, rr, rrnew, V, K, eom, fld, target,
                                   k1, k2, k3, k4, tmp, here)
             if passes < nev:
-                events[passes, 0] = t + tau
-                events[passes, 1:] = here
+                _record(events, passes, t + tau, here)
             if passes == branch:
                 if record and nrow <= nmax:
-                    traj[nrow, 0] = t + tau
-                    traj[nrow, 1:] = here
+                    _record(traj, nrow, t + tau, here)
                     nrow += 1
                 return STATUS_ARRIVED, nrow, passes + 1
             passes += 1
             if branch < 0 and passes >= nev:
                 break  # every pass that is followed has been recorded
-        st[:] = new
-        k1[:] = dnew
+        _copy(st, new)
+        _copy(k1, dnew)
         t += h
         rr = rrnew
         if record:
             if nrow > nmax:
                 break
-            traj[nrow, 0] = t
-            traj[nrow, 1:] = st
+            _record(traj, nrow, t, st)
             nrow += 1
     if branch < 0 and passes > 0 and status != STATUS_SINGULAR:
         status = STATUS_ARRIVED

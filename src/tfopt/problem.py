@@ -201,9 +201,11 @@ class ShootingProblem:
         (n, BRANCHES, 7): one summary per pass of the target. With ``branch`` an integer or
         an array of them, extremal i stops at its pass ``branch[i]``: shape (n, 7).
         """
-        psi0 = np.ascontiguousarray(psi0, dtype=float).ravel()
-        h0 = np.ascontiguousarray(np.broadcast_to(np.asarray(h0, float), psi0.shape))
-        br = np.full(psi0.size, -1, np.int64) if branch is None else np.ascontiguousarray(
+        # writable copies: a read-only array (np.broadcast_to) is another numba type, and
+        # each type compiles the batch kernel once more (seconds)
+        psi0 = np.array(psi0, dtype=float).ravel()
+        h0 = np.array(np.broadcast_to(np.asarray(h0, float), psi0.shape))
+        br = np.full(psi0.size, -1, np.int64) if branch is None else np.array(
             np.broadcast_to(np.asarray(branch, np.int64), psi0.shape))
         out = np.empty((psi0.size, BRANCHES, 7))
         shoot_batch(h0, psi0, br, self.x0, self.y0, self.t0, *self._args(step), out)
