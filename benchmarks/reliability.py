@@ -41,7 +41,7 @@ if not __package__:
 TOLERANCE = 1e-3
 # the reference's settings of tfopt.solvers.auto
 REFERENCE = {"HEADING_SAMPLES": 1440, "GRID_HEADINGS": 960, "GRID_HAMILTONIANS": 63,
-             "NEWTON_STARTS": 200, "SCAN_ROUNDS": 6}
+             "NEWTON_STARTS": 200, "SCAN_ROUNDS": 6, "LEVEL_MISS": 1e-6}
 
 
 def random_case(rng: np.random.Generator, moving: bool) -> dict:

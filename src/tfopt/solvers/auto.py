@@ -50,6 +50,9 @@ COARSE_MISS = 1e-9  # ... or to this miss, relative to the distance
 # ... in at most this many Illinois iterations: a smooth root takes about ten, a sign change
 # across a jump of the miss (no root) as many as the cap allows
 COARSE_ITERATIONS = 20
+# the roots of the scan at each level of H0 are refined until their miss is this small
+# (relative to the distance), enough to link the levels and start Newton
+LEVEL_MISS = 1e-5
 
 
 def _wrap(psi):
@@ -104,11 +107,13 @@ class Brackets(NamedTuple):
     mhi: np.ndarray
 
 
-def _bracketed_roots(problem, hs, br):
+def _bracketed_roots(problem, hs, br, miss_tolerance=MISS_TOLERANCE):
     """Refine the :class:`Brackets` ``br`` (at the H0 levels ``hs``) at the scan's step.
 
     Returns the evaluations at the roots that truly meet the target (a sign change across a
-    jump of the miss, where a pass appears or vanishes, is not a root).
+    jump of the miss, where a pass appears or vanishes, is not a root). With a
+    ``miss_tolerance`` (relative to the distance) looser than the default, the refinement
+    stops once the miss is that small and accepts such roots.
     """
     if br.lo.size == 0:
         return []
@@ -121,8 +126,9 @@ def _bracketed_roots(problem, hs, br):
         last_psi[idx], last_rows[idx] = psi, rows
         return rows[:, 2]
 
+    ftol = max(COARSE_MISS, miss_tolerance) * problem.distance
     roots = _illinois_batch(miss, br.lo, br.hi, br.mlo, br.mhi, xtol=COARSE_XTOL,
-                            maxiter=COARSE_ITERATIONS, ftol=COARSE_MISS * problem.distance)
+                            maxiter=COARSE_ITERATIONS, ftol=ftol)
     # the root is where Illinois evaluated last, but where it stopped on its iteration cap
     again = np.flatnonzero(np.isfinite(roots) & (roots != last_psi))
     if again.size:
@@ -132,7 +138,7 @@ def _bracketed_roots(problem, hs, br):
     return [Evaluation.from_summary(h0[i], p, last_rows[i], br.branch[i])
             for i, p in zip(good, psi)
             if last_rows[i, 0] == STATUS_ARRIVED
-            and abs(last_rows[i, 2]) <= MISS_TOLERANCE * problem.distance]
+            and abs(last_rows[i, 2]) <= max(MISS_TOLERANCE, miss_tolerance) * problem.distance]
 
 
 @kernel(inline="always")
@@ -508,9 +514,12 @@ def hamiltonian_grid(problem, n):
 
 def _level_roots(problem, hs):
     """The roots psi0 of the miss at each level of ``hs``, with their transversality errors:
-    ``{(h0, branch): (psi0s, errors / L0)}``, and the scan's info."""
+    ``{(h0, branch): (psi0s, errors / L0)}``, and the scan's info.
+
+    The roots need only be exact enough to link the levels and to place Newton's starts
+    (:data:`LEVEL_MISS`): Newton solves them properly."""
     brackets, info = _scan(problem, hs, GRID_HEADINGS)
-    roots = _bracketed_roots(problem, hs, brackets)  # every level's roots, together
+    roots = _bracketed_roots(problem, hs, brackets, LEVEL_MISS)  # every level's roots
     found = {(h, b): ([], []) for h in hs for b in range(BRANCHES)}
     for ev in roots:
         found[ev.h0, ev.branch][0].append(ev.psi0)
