@@ -48,7 +48,7 @@ BOUND_SLACK = 1e-3
 # global scans and their refinement integrate with a step COARSE_STEP times the full one;
 # every root is then re-solved at the full step. RK4's error grows as the step's fourth
 # power: ample for finding roots (not for ranking them, hence the re-solve).
-COARSE_STEP = 8
+COARSE_STEP = 16
 # ... but a coarser step still resolves the narrowest field feature with this many steps
 COARSE_STEPS_PER_FEATURE = 2
 

@@ -439,9 +439,15 @@ def _polish_headings(problem, evs):
     branch = np.array([ev.branch for ev in evs], np.int64)
     tol = 1e-3 * MISS_TOLERANCE * problem.distance
     everyone = np.arange(branch.size)
+    # the last evaluation of each root's iteration: the root's summary, if it stopped there
+    last_psi = np.full(branch.size, np.nan)
+    last_rows = np.full((branch.size, len(SUMMARY_COLUMNS)), np.nan)
 
     def rows(psi, idx=everyone):
-        return problem.evaluate_batch(0.0, np.asarray(psi, float), 1, branch[idx])
+        psi = np.asarray(psi, float)
+        out = problem.evaluate_batch(0.0, psi, 1, branch[idx])
+        last_psi[idx], last_rows[idx] = psi, out
+        return out
 
     def miss(psi, idx=everyone):
         return rows(psi, idx)[:, 2]
@@ -492,9 +498,12 @@ def _polish_headings(problem, evs):
     k = np.flatnonzero(np.isfinite(root))
     if k.size == 0:
         return []
-    psi = _wrap(root[k])
+    again = k[root[k] != last_psi[k]]
+    if again.size:
+        rows(root[again], again)
+    psi = _wrap(root[k])  # the same extremal as at root[k]: the heading enters by cos, sin
     out = [Evaluation.from_summary(0.0, p, row, b)
-           for p, row, b in zip(psi, rows(psi, k), branch[k])]
+           for p, row, b in zip(psi, last_rows[k], branch[k])]
     return [ev for ev in out if converged(problem, ev)]
 
 
