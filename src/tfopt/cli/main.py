@@ -16,6 +16,7 @@ COMMANDS = {
     "view": "tfopt.cli.view:view_command",
     "fly": "tfopt.cli.fly:fly_command",
     "flight-table": "tfopt.cli.flight_table:flight_table_command",
+    "warmup": "tfopt.cli.warmup:warmup_command",
 }
 
 
