@@ -1,0 +1,338 @@
+"""Global corridors: a wide-stencil Dijkstra over the whole planning region.
+
+The region (the terrain's domain box, or :func:`tfopt.verify.grid.default_box` for analytic
+terrain) is covered by a square lattice of spacing
+
+    h = max(DEM cell, sqrt(region area / LATTICE_NODES)),
+
+and each node is joined to the nodes at offsets ``(i, j) h``, ``max(|i|, |j|) <= R``,
+``gcd(|i|, |j|) = 1`` (:func:`tfopt.verify.grid.stencil`; R = 4: 48 directions). An edge is a
+straight ground track flown at airspeed V (in the wind, on the tangent plane for that EOM);
+its time cost is the Simpson rule of ``L / ground speed`` along it, the real problem's cost
+J = int L dt. The field values are sampled on the half-lattice (every edge's midpoint is a
+half-lattice node) and averaged over the half-lattice cell around each sample, so terrain
+finer than the lattice enters as its mean over the lattice's resolution instead of being
+aliased.
+
+One Dijkstra from the start and one to the target (edges computed on the fly, no graph is
+stored) give, at every node v, the cost of the best path through v: d_s(v) + d_t(v). The best
+path and its *competitors* come from the plateau method of alternative routes: an edge that
+lies on both shortest-path trees belongs to a plateau, and the path through a plateau is
+locally optimal along all of it, so a long plateau away from the best path is a corridor of
+its own (another valley, the other side of a ridge), not a detour of the best path.
+:func:`corridors` returns the best path and up to ``count - 1`` such paths, cheapest first,
+each overlapping the ones before it by at most :data:`MAX_OVERLAP` of its length.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from tfopt.physics.eom import ground_speed
+from tfopt.physics.fields import cost_rate, terrain, wind
+from tfopt.physics.jit import kernel
+from tfopt.verify.grid import default_box, segment, stencil
+
+LATTICE_NODES = 40_000  # the lattice's resolution: about this many nodes over the region
+STENCIL_RADIUS = 4  # 48 directions: a straight line costs at most 0.76 % more on the lattice
+SUBSAMPLES_MAX = 4  # field samples per axis averaged into one half-lattice value
+# competing corridors: a plateau path costing at most this much more than the best one, whose
+# plateau is at least this fraction of its cost, overlapping the corridors already chosen
+# (within SEPARATION lattice spacings) by at most MAX_OVERLAP of its nodes
+ALTERNATIVE_SLACK = 0.10
+PLATEAU_FRACTION = 0.2
+SEPARATION = 3
+MAX_OVERLAP = 0.5
+
+
+@dataclass
+class Corridor:
+    """One lattice path from the start to the target."""
+
+    cost: float  # J along the lattice path (with the lattice's averaged fields)
+    path: np.ndarray  # (n, 2) points (x, y), start and target included
+    plateau: float  # the cost of its longest locally optimal stretch (the whole path: best)
+
+
+@dataclass
+class LatticeInfo:
+    spacing: float
+    shape: tuple
+    directions: int
+    wall_time: float
+
+
+def region(problem) -> tuple[float, float, float, float]:
+    """The box searched: the terrain's domain, or the grid verifier's default box when the
+    terrain is analytic (infinite domain)."""
+    b = problem.box
+    if np.all(np.isfinite(b)):
+        return tuple(float(v) for v in b)
+    return default_box(problem)
+
+
+def spacing(problem, box) -> float:
+    """The lattice spacing (see the module docstring)."""
+    area = (box[1] - box[0]) * (box[3] - box[2])
+    finest = 0.5 * problem.feature_length if math.isfinite(problem.feature_length) else 0.0
+    return max(finest, math.sqrt(area / LATTICE_NODES))
+
+
+@kernel()
+def _half_lattice(xmin, ymin, h, nx, ny, sub, t, K, fld):
+    """(L, f_x, f_y, u, v) on the lattice of spacing h / 2, each the mean of ``sub`` x ``sub``
+    samples over the half-lattice cell around the node."""
+    mx = 2 * nx - 1
+    my = 2 * ny - 1
+    out = np.zeros((5, mx, my))
+    w = 1.0 / (sub * sub)
+    for i in range(mx):
+        for j in range(my):
+            for a in range(sub):
+                x = xmin + 0.5 * h * (i + (a + 0.5) / sub - 0.5)
+                for b in range(sub):
+                    y = ymin + 0.5 * h * (j + (b + 0.5) / sub - 0.5)
+                    fx, fy = terrain(x, y, fld)[1:3]
+                    u, v = wind(x, y, fld)[:2]
+                    out[0, i, j] += w * cost_rate(x, y, t, K, fld)
+                    out[1, i, j] += w * fx
+                    out[2, i, j] += w * fy
+                    out[3, i, j] += w * u
+                    out[4, i, j] += w * v
+    return out
+
+
+@kernel(inline="always")
+def _edge_cost(i, j, oi, oj, h, V, eom, tab):
+    """Simpson cost of the lattice edge from node (i, j) along offset (oi, oj); -1 if it
+    cannot be flown."""
+    ell = h * math.sqrt(oi * oi + oj * oj)
+    d0 = h * oi / ell
+    d1 = h * oj / ell
+    total = 0.0
+    for p in range(3):
+        hi = 2 * i + p * oi
+        hj = 2 * j + p * oj
+        s = ground_speed(eom, V, d0, d1, tab[3, hi, hj], tab[4, hi, hj], tab[1, hi, hj],
+                         tab[2, hi, hj])
+        if s <= 0.0:
+            return -1.0
+        total += (4.0 if p == 1 else 1.0) * tab[0, hi, hj] / s
+    return ell / 6.0 * total
+
+
+@kernel()
+def _heap_push(hk, hv, n, key, val):
+    i = n
+    hk[i] = key
+    hv[i] = val
+    while i > 0:
+        parent = (i - 1) >> 1
+        if hk[parent] <= hk[i]:
+            break
+        hk[parent], hk[i] = hk[i], hk[parent]
+        hv[parent], hv[i] = hv[i], hv[parent]
+        i = parent
+    return n + 1
+
+
+@kernel()
+def _heap_pop(hk, hv, n):
+    key, val = hk[0], hv[0]
+    n -= 1
+    hk[0] = hk[n]
+    hv[0] = hv[n]
+    i = 0
+    while True:
+        left = 2 * i + 1
+        if left >= n:
+            break
+        c = left
+        if left + 1 < n and hk[left + 1] < hk[left]:
+            c = left + 1
+        if hk[i] <= hk[c]:
+            break
+        hk[c], hk[i] = hk[i], hk[c]
+        hv[c], hv[i] = hv[i], hv[c]
+        i = c
+    return key, val, n
+
+
+@kernel()
+def dijkstra(tab, nx, ny, offs, h, V, eom, source, forward):
+    """Costs from node ``source`` (forward) or to it (backward) over the implicit lattice.
+
+    Node a = i * ny + j. Returns ``(dist, link)``: ``link[a]`` is the predecessor of a on its
+    best path from the source (forward) or its successor on its best path to it (backward),
+    -1 at the source and at unreached nodes.
+    """
+    n = nx * ny
+    dist = np.full(n, np.inf)
+    link = np.full(n, -1, np.int64)
+    done = np.zeros(n, np.bool_)
+    cap = 1024
+    hk = np.empty(cap)
+    hv = np.empty(cap, np.int64)
+    size = 0
+    dist[source] = 0.0
+    size = _heap_push(hk, hv, size, 0.0, source)
+    no = offs.shape[0]
+    while size > 0:
+        d, a, size = _heap_pop(hk, hv, size)
+        if done[a]:
+            continue
+        done[a] = True
+        i = a // ny
+        j = a % ny
+        for k in range(no):
+            oi = offs[k, 0]
+            oj = offs[k, 1]
+            ii = i + oi
+            jj = j + oj
+            if ii < 0 or ii >= nx or jj < 0 or jj >= ny:
+                continue
+            b = ii * ny + jj
+            if done[b]:
+                continue
+            # forward: the edge a -> b; backward: the edge b -> a (from b along -offset)
+            c = (_edge_cost(i, j, oi, oj, h, V, eom, tab) if forward
+                 else _edge_cost(ii, jj, -oi, -oj, h, V, eom, tab))
+            if c < 0.0:
+                continue
+            nd = d + c
+            if nd < dist[b]:
+                dist[b] = nd
+                link[b] = a
+                if size >= cap:
+                    cap *= 2
+                    hk2 = np.empty(cap)
+                    hv2 = np.empty(cap, np.int64)
+                    hk2[:size] = hk[:size]
+                    hv2[:size] = hv[:size]
+                    hk, hv = hk2, hv2
+                size = _heap_push(hk, hv, size, nd, b)
+    return dist, link
+
+
+@kernel()
+def _plateaus(order, pred, succ, dist_s):
+    """Chains of edges on both trees: ``(chain id per node or -1, chain lengths in cost)``.
+
+    ``order`` lists the nodes by increasing cost from the start, so a node's predecessor is
+    labelled before it.
+    """
+    n = pred.shape[0]
+    chain = np.full(n, -1, np.int64)
+    length = np.zeros(n)
+    count = 0
+    for a in order:
+        u = pred[a]
+        if u < 0 or succ[u] != a:
+            continue
+        if chain[u] < 0:
+            chain[u] = count
+            count += 1
+        chain[a] = chain[u]
+        length[chain[a]] += dist_s[a] - dist_s[u]
+    return chain, length[:count]
+
+
+def _nearest_node(px, py, xmin, ymin, h, nx, ny):
+    i = min(max(int(round((px - xmin) / h)), 0), nx - 1)
+    j = min(max(int(round((py - ymin) / h)), 0), ny - 1)
+    return i * ny + j
+
+
+def _walk(start, link):
+    nodes = [start]
+    while link[nodes[-1]] >= 0:
+        nodes.append(int(link[nodes[-1]]))
+    return nodes
+
+
+def _dilated(nodes, nx, ny, radius):
+    mask = np.zeros((nx, ny), bool)
+    i, j = np.divmod(np.asarray(nodes), ny)
+    for di in range(-radius, radius + 1):
+        for dj in range(-radius, radius + 1):
+            mask[np.clip(i + di, 0, nx - 1), np.clip(j + dj, 0, ny - 1)] = True
+    return mask
+
+
+def _path_cost(problem, path):
+    cost = 0.0
+    for (xa, ya), (xb, yb) in zip(path[:-1], path[1:], strict=True):
+        c = segment(xa, ya, xb, yb, problem.t0, problem.V, problem.K, problem.eom,
+                    problem.fields)[1]
+        if c < 0.0:
+            return math.inf
+        cost += c
+    return cost
+
+
+def corridors(problem, count: int = 3, nodes: int = LATTICE_NODES):
+    """The best lattice path and up to ``count - 1`` competing corridors (see the module
+    docstring), cheapest first, and a :class:`LatticeInfo`.
+
+    The problem must be static (fixed target, no moving threats). Costs are re-evaluated
+    along each path on the real fields (Simpson per edge), for ranking.
+    """
+    from tfopt.verify.grid import check_static
+
+    check_static(problem, "the corridor search")
+    wall = time.perf_counter()
+    box = region(problem)
+    area = (box[1] - box[0]) * (box[3] - box[2])
+    finest = 0.5 * problem.feature_length if math.isfinite(problem.feature_length) else 0.0
+    h = max(finest, math.sqrt(area / nodes))
+    nx = int(math.floor((box[1] - box[0]) / h)) + 1
+    ny = int(math.floor((box[3] - box[2]) / h)) + 1
+    sub = min(SUBSAMPLES_MAX, max(1, math.ceil(0.5 * h / finest))) if finest > 0 else 1
+    tab = _half_lattice(box[0], box[2], h, nx, ny, sub, problem.t0, problem.K,
+                        problem.fields)
+    offs = stencil(STENCIL_RADIUS)
+    tx, ty = (float(v) for v in problem.target[:2])
+    s_node = _nearest_node(problem.x0, problem.y0, box[0], box[2], h, nx, ny)
+    t_node = _nearest_node(tx, ty, box[0], box[2], h, nx, ny)
+    d_s, pred = dijkstra(tab, nx, ny, offs, h, problem.V, problem.eom, s_node, True)
+    d_t, succ = dijkstra(tab, nx, ny, offs, h, problem.V, problem.eom, t_node, False)
+    if not math.isfinite(d_s[t_node]):
+        raise ValueError("the target cannot be reached on the corridor lattice")
+    via = d_s + d_t
+    best = via[t_node]
+    chain, length = _plateaus(np.argsort(d_s), pred, succ, d_s)
+
+    def points(nodes):
+        i, j = np.divmod(np.asarray(nodes), ny)
+        inner = np.column_stack([box[0] + i * h, box[2] + j * h])
+        return np.vstack([(problem.x0, problem.y0), inner, (tx, ty)])
+
+    best_nodes = _walk(t_node, pred)[::-1]
+    chosen = [Corridor(_path_cost(problem, points(best_nodes)), points(best_nodes), best)]
+    taken = _dilated(best_nodes, nx, ny, SEPARATION)
+    # one candidate per plateau: its node of least total cost
+    labelled = np.flatnonzero(chain >= 0)
+    if labelled.size and count > 1:
+        order = np.lexsort((via[labelled], chain[labelled]))
+        lab = labelled[order]
+        first = np.concatenate([[True], np.diff(chain[lab]) != 0])
+        reps = lab[first]
+        keep = ((via[reps] <= (1.0 + ALTERNATIVE_SLACK) * best)
+                & (length[chain[reps]] >= PLATEAU_FRACTION * via[reps]))
+        for v in reps[keep][np.argsort(via[reps[keep]])]:
+            if len(chosen) >= count:
+                break
+            nodes_v = _walk(int(v), pred)[::-1][:-1] + _walk(int(v), succ)
+            i, j = np.divmod(np.asarray(nodes_v), ny)
+            if taken[i, j].mean() > MAX_OVERLAP:
+                continue
+            path = points(nodes_v)
+            chosen.append(Corridor(_path_cost(problem, path), path, float(length[chain[v]])))
+            taken |= _dilated(nodes_v, nx, ny, SEPARATION)
+    chosen.sort(key=lambda c: c.cost)
+    info = LatticeInfo(float(h), (nx, ny), int(offs.shape[0]), time.perf_counter() - wall)
+    return chosen, info
