@@ -35,6 +35,8 @@ def _plan(scenario, method, rng, t0, position, fallback):
     problem = ShootingProblem.from_scenario(scenario, t0=t0, position=position)
     outcome = method(problem, rng=rng, options=scenario.solver)
     rows = None
+    if outcome.trajectory is not None:  # recorded by the method (multiple shooting)
+        return problem, outcome, outcome.trajectory, True
     if outcome.best is not None:
         status, rows = problem.trajectory(outcome.best.h0, outcome.best.psi0,
                                           outcome.best.branch)

@@ -7,6 +7,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+import numpy as np
+
 from tfopt.problem import Evaluation
 
 # an extremal meets the target when its miss is below this fraction of the start-target
@@ -22,6 +24,9 @@ class SolverOutcome:
     best: Evaluation | None
     candidates: list[Evaluation] = field(default_factory=list)
     info: dict = field(default_factory=dict)
+    # the recorded answer, rows [t, x, y, H, psi, J], when it cannot be re-integrated from
+    # best's (H0, psi0) (a multiple-shooting extremal); None: integrate best
+    trajectory: np.ndarray | None = None
 
 
 def converged(problem, ev: Evaluation, miss_tol=MISS_TOLERANCE, h_tol=HAMILTONIAN_TOLERANCE):

@@ -572,7 +572,13 @@ def _distinct(evs, tol=1e-6):
 
 
 def solve_auto(problem, rng=None, options=None):
-    """Global scan + refinement; see the module docstring."""
+    """Global scan + refinement; see the module docstring. A static route longer than
+    :data:`tfopt.solvers.corridor.LONG_ROUTE_FEATURES` feature lengths goes to
+    :func:`tfopt.solvers.corridor.solve_corridor` instead."""
+    from tfopt.solvers.corridor import is_long_route, solve_corridor
+
+    if is_long_route(problem):
+        return solve_corridor(problem, rng, options)
     if problem.hamiltonian_known:
         roots, info = _heading_roots(problem)
     else:
@@ -598,7 +604,7 @@ def solve_auto(problem, rng=None, options=None):
     if not full:
         return SolverOutcome(False, "the extremals found by the scan did not converge at the "
                              "full integration step", None, scan, info)
-    message = f"cheapest of {len(full)} extremals meeting the target"
+    message = f"scanned extremal: cheapest of {len(full)} extremals meeting the target"
     info["two_leg_bound"] = problem.cost_bound
     if problem.beaten_by_bound(full[0].cost):
         # a flyable path is cheaper: the optimum's extremal was not found (the scan missed

@@ -3,7 +3,9 @@
 A plan costlier than the problem's two-leg bound (:attr:`ShootingProblem.cost_bound`) is
 certainly not the optimum: the scan missed the optimum's extremal, or that extremal is too
 sensitive to its initial conditions to be shot (long paths that wait for a target to leave a
-threat). Then a direct transcription is started from the two-leg path, and its headings are
+threat). A static problem then goes to the global corridor search and multiple shooting
+(:mod:`tfopt.solvers.corridor`), which returns an extremal. Otherwise (or if that fails) a
+direct transcription is started from the two-leg path, and its headings are
 flown through the same equations of motion as the extremals, so the plan is a real path
 with a real cost. It is a local optimum of the direct method, and the plan's message says
 so.
@@ -18,6 +20,7 @@ import numpy as np
 from tfopt.integrate import fly_headings
 from tfopt.optimality import terminal_hamiltonian
 from tfopt.physics.fields import penalties
+from tfopt.solvers.corridor import is_static, solve_corridor
 
 # the direct transcription's meshes (each warm-started from the last); the largest miss of
 # its flown path, relative to the start-target distance, counted a success; Newton steps of
@@ -35,14 +38,23 @@ def fall_back(problem, outcome, rows):
     cost = rows[-1, 5] if rows is not None else math.inf
     if problem.bound_path is None or not problem.beaten_by_bound(cost):
         return rows, False
+    found = (f"the cheapest extremal the scan found costs {cost:.6g}" if math.isfinite(cost)
+             else "the scan found no extremal meeting the target")
+    if is_static(problem):  # the global corridor search, then multiple shooting
+        alt = solve_corridor(problem)
+        if alt.trajectory is not None and alt.trajectory[-1, 5] < cost:
+            outcome.success, outcome.best, outcome.trajectory = (alt.success, alt.best,
+                                                                 alt.trajectory)
+            outcome.message = f"{alt.message}; {found}"
+            outcome.info["corridor"] = alt.info
+            return alt.trajectory, True
     direct, d = direct_plan(problem)
     if direct is None or direct[-1, 5] >= cost:
         return rows, False
     miss = math.hypot(*(direct[-1, 1:3] - problem.target_position(direct[-1, 0])))
     outcome.success = miss <= DIRECT_MISS * problem.distance
-    found = (f"the cheapest extremal the scan found costs {cost:.6g}" if math.isfinite(cost)
-             else "the scan found no extremal meeting the target")
-    outcome.message = (f"direct transcription ({d.t.size} knots) started from a two-leg path "
+    outcome.message = (f"local direct path: direct transcription ({d.t.size} knots) "
+                       "started from a two-leg path "
                        f"costing {problem.cost_bound:.6g}, flown: J {direct[-1, 5]:.6g}, "
                        f"miss {miss:.3g}; {found} (a local optimum of the direct method, "
                        "not an extremal of the global scan)")

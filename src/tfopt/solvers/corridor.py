@@ -1,0 +1,104 @@
+"""Mission-scale routes: a global corridor search, a sparse transcription, multiple shooting.
+
+Beyond some tens of feature lengths over rough terrain the terminal conditions of the
+reduced-order system depend on (H0, psi0) more finely than a scan (or double precision) can
+resolve, and the scan of :mod:`tfopt.solvers.auto` finds no extremal. This method gets the
+global answer another way, and still returns an extremal of the paper's system:
+
+1. :func:`tfopt.solvers.lattice.corridors`: a wide-stencil Dijkstra over the whole planning
+   region gives the best lattice path and competing corridors through other valleys;
+2. :func:`tfopt.solvers.transcription.transcribe`: each is refined by a Hermite-Simpson
+   transcription with one interval per DEM cell, solved by IPOPT (the DEM exactly);
+3. :func:`tfopt.solvers.multishoot.polish`: each transcription is polished into an extremal
+   of the reduced-order system (x, y, H, psi) by multiple shooting, started from its
+   positions and headings and from H(t) given by transversality and H' = K g_t;
+4. the cheapest extremal is the answer, with the residuals of the necessary conditions along
+   it (:func:`tfopt.solvers.multishoot.necessary_conditions`) in ``info["necessary_conditions"]``.
+
+Static problems only (a fixed target, no moving threats): the lattice costs an edge without
+knowing when it is flown.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+
+from tfopt.integrate import STATUS_ARRIVED
+from tfopt.problem import Evaluation
+from tfopt.solvers import SolverOutcome
+
+CORRIDORS = 3  # the best lattice path and up to two competitors
+# a static route longer than this many feature lengths goes straight to this method (the
+# scan's extremals are too sensitive there; on the Jacksboro DEM, 100 features = 15 km)
+LONG_ROUTE_FEATURES = 100.0
+KIND = "multiple-shooting extremal seeded by the global search"
+
+
+def is_static(problem) -> bool:
+    """A fixed target and no moving threat: what the corridor search needs."""
+    return not (np.any(problem.target[2:]) or np.any(problem.fields.threats[:, 4:6]))
+
+
+def is_long_route(problem) -> bool:
+    """Whether ``problem`` is a static route longer than :data:`LONG_ROUTE_FEATURES`
+    feature lengths (the rule by which method ``auto`` skips its scan)."""
+    return (is_static(problem) and math.isfinite(problem.feature_length)
+            and problem.distance > LONG_ROUTE_FEATURES * problem.feature_length)
+
+
+def solve_corridor(problem, rng=None, options=None) -> SolverOutcome:
+    """The cheapest extremal over the competing corridors (see the module docstring).
+
+    The outcome carries the recorded extremal in ``trajectory`` (rows [t, x, y, H, psi, J]):
+    it cannot be re-integrated from (H0, psi0) alone, being too sensitive to them.
+    """
+    from tfopt.solvers.lattice import corridors
+    from tfopt.solvers.multishoot import necessary_conditions, polish
+    from tfopt.solvers.transcription import transcribe
+
+    wall = time.perf_counter()
+    found, lattice = corridors(problem, CORRIDORS)
+    info = {"lattice": {"spacing": lattice.spacing, "shape": list(lattice.shape),
+                        "directions": lattice.directions, "wall_time_s": lattice.wall_time},
+            "corridors": []}
+    best = None
+    for c in found:
+        tr = transcribe(problem, c.path)
+        entry = {"lattice_cost": c.cost, "transcription_cost": tr.cost,
+                 "intervals": tr.intervals, "ipopt_status": tr.status,
+                 "ipopt_iterations": tr.iterations, "trust_rounds": tr.rounds,
+                 "transcription_s": tr.wall_time}
+        info["corridors"].append(entry)
+        if not tr.success:
+            continue
+        rows, ms = polish(problem, tr.t, tr.x, tr.y, tr.psi)
+        entry.update({"segments": ms["segments"], "newton_iterations": ms["newton_iterations"],
+                      "shooting_residual": ms["residual"], "shooting_s": ms["wall_time_s"]})
+        if rows is None:
+            continue
+        entry["cost"] = float(rows[-1, 5])
+        if best is None or rows[-1, 5] < best[0][-1, 5]:
+            best = (rows, ms, tr)
+    info["wall_time_s"] = time.perf_counter() - wall
+    if best is None:
+        return SolverOutcome(False, f"{KIND}: no corridor gave an extremal (transcriptions: "
+                             + ", ".join(e["ipopt_status"] for e in info["corridors"]) + ")",
+                             None, [], info)
+    rows, ms, tr = best
+    nc = necessary_conditions(problem, rows, ms["junction_rows"])
+    info["necessary_conditions"] = nc
+    end = rows[-1]
+    miss = float(math.hypot(*(end[1:3] - problem.target_position(end[0]))))
+    ev = Evaluation(h0=float(rows[0, 3]), psi0=float(math.remainder(rows[0, 4], 2 * math.pi)),
+                    status=STATUS_ARRIVED, final_time=float(end[0]), miss=miss,
+                    h_error=nc["transversality"] * problem.L0, cost=float(end[5]))
+    message = (f"{KIND}: cheapest of {len(found)} corridors (lattice {lattice.spacing:.4g} "
+               f"units, {lattice.directions} directions), transcribed on {tr.intervals} "
+               f"intervals (IPOPT), multiple shooting on {ms['segments']} segments; "
+               f"necessary conditions: heading {nc['heading_rad']:.1e} rad against the full "
+               f"costate system, transversality {nc['transversality']:.1e}, miss "
+               f"{nc['miss']:.1e}")
+    return SolverOutcome(True, message, ev, [ev], info, trajectory=rows)
