@@ -34,10 +34,10 @@ from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
-from scipy.interpolate import BSpline
 
 from tfopt.physics.eom import EOM_SIMPLIFIED
 from tfopt.physics.fields import VORTEX_CORE
+from tfopt.verify.sparse import bspline_from_piecewise, piecewise_eval  # noqa: F401
 
 IPOPT_OPTIONS = {"ipopt.print_level": 0, "ipopt.sb": "yes", "print_time": False,
                  "ipopt.max_iter": 3000, "ipopt.tol": 1e-10, "record_time": True}
@@ -61,38 +61,6 @@ class CasadiResult:
 
 
 # -- the DEM ---------------------------------------------------------------------------------
-def piecewise_eval(bx, by, c, x, y):
-    """tfopt's per-cell spline (see tfopt.physics.spline) at arrays of points, in numpy."""
-    i = np.clip(np.searchsorted(bx, x, side="right") - 1, 0, bx.size - 2)
-    j = np.clip(np.searchsorted(by, y, side="right") - 1, 0, by.size - 2)
-    u = (x - bx[i]) / (bx[i + 1] - bx[i])
-    v = (y - by[j]) / (by[j + 1] - by[j])
-    up = u[:, None] ** np.arange(4)
-    vp = v[:, None] ** np.arange(4)
-    return np.einsum("ka,kab,kb->k", up, c[i, j], vp)
-
-
-def bspline_from_piecewise(bx, by, c):
-    """Knots and coefficients of the cubic tensor B-spline equal to tfopt's per-cell form.
-
-    The per-cell polynomials are C2 across the breakpoints (they came from one B-spline), so
-    they lie in the spline space with simple interior knots at the breakpoints; interpolating
-    them at the Greville abscissae recovers the coefficients. Returns ``(tx, ty, coef)`` with
-    ``coef`` of shape (len(tx) - 4, len(ty) - 4).
-    """
-    tx = np.concatenate([[bx[0]] * 3, bx, [bx[-1]] * 3])
-    ty = np.concatenate([[by[0]] * 3, by, [by[-1]] * 3])
-    # Greville abscissae, clipped: the end ones equal the end knots up to rounding
-    gx = np.clip([tx[k + 1:k + 4].mean() for k in range(tx.size - 4)], bx[0], bx[-1])
-    gy = np.clip([ty[k + 1:k + 4].mean() for k in range(ty.size - 4)], by[0], by[-1])
-    X, Y = np.meshgrid(gx, gy, indexing="ij")
-    S = piecewise_eval(bx, by, c, X.ravel(), Y.ravel()).reshape(X.shape)
-    Bx = BSpline.design_matrix(gx, tx, 3).toarray()
-    By = BSpline.design_matrix(gy, ty, 3).toarray()
-    coef = np.linalg.solve(Bx, np.linalg.solve(By, S.T).T)
-    return tx, ty, coef
-
-
 def dem_function(dem, mode, grid=None):
     """A CasADi function (x, y) -> DEM height (MX only)."""
     if mode == "exact":

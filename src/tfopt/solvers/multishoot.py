@@ -245,9 +245,10 @@ def _newton(seg, z):
     r = seg.residual(z)
     norm = float(np.max(np.abs(r))) if np.all(np.isfinite(r)) else math.inf
     it = 0
-    for it in range(1, NEWTON_ITERATIONS + 1):
+    while it < NEWTON_ITERATIONS:
         if norm <= TOLERANCE or not math.isfinite(norm):
             break
+        it += 1
         try:
             step = spsolve(seg.jacobian(z), -r)
         except RuntimeError:

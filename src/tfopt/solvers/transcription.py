@@ -33,8 +33,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from tfopt.physics.eom import EOM_SIMPLIFIED
-from tfopt.physics.fields import VORTEX_CORE
+from tfopt.physics.symbolic import point_expressions
 
 MESH_QUANTUM = 32  # intervals are rounded up to a multiple of this (shared NLPs)
 MIN_INTERVALS = 32
@@ -44,6 +43,9 @@ MAX_ROUNDS = 16  # trust-region rounds (re-assignments of points to cells)
 IPOPT_OPTIONS = {"ipopt.print_level": 0, "ipopt.sb": "yes", "print_time": False,
                  "ipopt.tol": 1e-9, "ipopt.max_iter": 500,
                  "ipopt.warm_start_init_point": "yes", "ipopt.mu_init": 0.1}
+# the rounds after the first start next to their answer: a small barrier parameter
+WARM_OPTIONS = {"ipopt.mu_init": 1e-5, "ipopt.warm_start_bound_push": 1e-9,
+                "ipopt.warm_start_mult_bound_push": 1e-9, "ipopt.warm_start_slack_bound_push": 1e-9}
 
 
 @dataclass
@@ -96,37 +98,13 @@ def _point_function(ca, eom, V, K, fld, with_dem):
     """SX function (x, y, psi, cell) -> (x', y', L) (threats at their fixed positions)."""
     x, y, psi = ca.SX.sym("x"), ca.SX.sym("y"), ca.SX.sym("psi")
     cell = ca.SX.sym("cell", 20)
-    f = fld.base[0] + (_dem_polynomial(ca, x, y, cell) if with_dem else 0)
-    for hx, hy, height, width in fld.hills:
-        f = f + height * ca.exp(-((x - hx) ** 2 + (y - hy) ** 2) / width)
-    p = 0
-    for tx, ty, height, width, _, _ in fld.threats:
-        p = p + height * ca.exp(-((x - tx) ** 2 + (y - ty) ** 2) / width)
-    c, s = ca.cos(psi), ca.sin(psi)
-    if eom == EOM_SIMPLIFIED:
-        a1, a2 = c, s
-    else:
-        grad = ca.gradient(f, ca.vertcat(x, y))
-        fx, fy = grad[0], grad[1]
-        A1 = ca.sqrt(1 + fx * fx)
-        A2 = ca.sqrt(1 + fx * fx + fy * fy)
-        a1 = c / A1 - fx * fy / (A1 * A2) * s
-        a2 = A1 / A2 * s
-    u0, v0, ux, uy, vx, vy = fld.wind_affine
-    u = u0 + ux * x + uy * y
-    v = v0 + vx * x + vy * y
-    for cx, cy, strength, width, sense in fld.vortices:
-        dx, dy = x - cx, y - cy
-        r2 = dx * dx + dy * dy
-        phi = strength * ca.exp(-r2 / width) / ca.sqrt(r2 + VORTEX_CORE ** 2 * width)
-        u = u - sense * phi * dy
-        v = v + sense * phi * dx
-    L = 1.0 - K + K * (f + p)
-    return ca.Function("point", [x, y, psi, cell], [V * a1 + u, V * a2 + v, L])
+    dem = _dem_polynomial(ca, x, y, cell) if with_dem else 0
+    out = point_expressions(ca, x, y, psi, 0.0, eom, V, K, fld, dem)
+    return ca.Function("point", [x, y, psi, cell], list(out))
 
 
-@functools.lru_cache(maxsize=8)
-def _solver(n_intervals, eom, V, K, fields_key, with_dem):
+@functools.lru_cache(maxsize=16)
+def _solver(n_intervals, eom, V, K, fields_key, with_dem, warm=False):
     """The IPOPT instance of the NLP on ``n_intervals`` intervals (see the module docstring).
 
     NLP parameters: the cells' 20 numbers per point, then ``[x0, y0, xT, yT, D, Tref,
@@ -155,7 +133,8 @@ def _solver(n_intervals, eom, V, K, fields_key, with_dem):
     J = Tref * h / 6 * ca.sum1(L[k] + 4 * L[m] + L[k1])
     nlp = {"x": ca.vertcat(X, Y, P, Ts), "p": ca.vertcat(ca.vec(cells), g), "f": J / Jref,
            "g": ca.vertcat(*cons)}
-    return ca.nlpsol("transcription", "ipopt", nlp, IPOPT_OPTIONS)
+    return ca.nlpsol("transcription", "ipopt", nlp,
+                     {**IPOPT_OPTIONS, **(WARM_OPTIONS if warm else {})})
 
 
 # the field arrays behind a cache key (FieldArrays holds unhashable arrays)
@@ -200,8 +179,8 @@ def transcribe(problem, path, n_intervals: int | None = None) -> Transcript:
     M = 2 * N + 1
     fld = problem.fields
     dem = fld.dem
-    solver = _solver(N, problem.eom, float(problem.V), float(problem.K), _fields_key(fld),
-                     dem is not None)
+    key = (N, problem.eom, float(problem.V), float(problem.K), _fields_key(fld),
+           dem is not None)
     D = max(problem.distance, 1e-12)
     Tref = D / problem.V
     Jref = max(problem.direct_cost, 1e-300)
@@ -219,7 +198,8 @@ def transcribe(problem, path, n_intervals: int | None = None) -> Transcript:
     iterations = rounds = 0
     status, success = "not solved", False
     cells = np.zeros((20, M))
-    for rounds in range(1, MAX_ROUNDS + 1):
+    while rounds < MAX_ROUNDS:
+        rounds += 1
         lo, hi = lbx.copy(), ubx.copy()
         if dem is not None:
             bx, by = dem[0], dem[1]
@@ -235,6 +215,7 @@ def transcribe(problem, path, n_intervals: int | None = None) -> Transcript:
                 "ubg": 0.0, "lbx": lo, "ubx": hi}
         if lam_g is not None:
             args.update(lam_g0=lam_g, lam_x0=lam_x)
+        solver = _solver(*key, warm=lam_g is not None)
         sol = solver(**args)
         stats = solver.stats()
         iterations += int(stats.get("iter_count", 0))

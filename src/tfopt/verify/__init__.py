@@ -18,6 +18,9 @@ extremals its scan brackets. Two verifiers share nothing with it but the physics
   moving targets and moving threats allowed) solved by SLSQP with exact derivatives. Fourth
   order: its cost converges with the mesh (:func:`direct_refine`) to many digits, and where it
   starts near the global optimum (from the grid path) it must agree with the indirect cost.
+* :func:`sparse_transcription` (:mod:`tfopt.verify.sparse`): the same collocation at scale
+  (hundreds to thousands of knots, for routes of tens of kilometres), solved by IPOPT through
+  CasADi with exact derivatives, the DEM as one B-spline.
 
 A typical check::
 
@@ -28,6 +31,7 @@ A typical check::
 
 from tfopt.verify.direct import DirectResult, direct_refine, direct_transcription
 from tfopt.verify.grid import GridResult, grid_search
+from tfopt.verify.sparse import sparse_refine, sparse_transcription
 
 __all__ = ["DirectResult", "GridResult", "direct_refine", "direct_transcription",
-           "grid_search"]
+           "grid_search", "sparse_refine", "sparse_transcription"]
