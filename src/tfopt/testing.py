@@ -60,14 +60,14 @@ def write_fractal_geotiff(path: str | Path, north_km: float, east_km: float,
     (a projected CRS in metres) with its south-west corner at ``origin_m`` (northing,
     easting); ``spectrum``: the keywords of :func:`fractal_heights`. Returns the path."""
     import rasterio
-    from rasterio.transform import from_origin
+    from affine import Affine
 
     rows = int(math.ceil(north_km * 1000.0 / cell_m))
     cols = int(math.ceil(east_km * 1000.0 / cell_m))
     z = fractal_heights(rows, cols, cell_m, seed, **spectrum)
     path = Path(path)
     north0, east0 = origin_m
-    transform = from_origin(east0, north0 + rows * cell_m, cell_m, cell_m)
+    transform = Affine(cell_m, 0.0, east0, 0.0, -cell_m, north0 + rows * cell_m)
     with atomic_path(path) as tmp:
         with rasterio.open(tmp, "w", driver="GTiff", height=rows, width=cols, count=1,
                            dtype="float32", crs=crs, transform=transform) as dst:

@@ -3,7 +3,10 @@
 The region (the terrain's domain box, or :func:`tfopt.verify.grid.default_box` for analytic
 terrain) is covered by a square lattice of spacing
 
-    h = max(DEM cell, sqrt(region area / LATTICE_NODES)),
+    h = max(finest, sqrt(region area / LATTICE_NODES)),
+
+finest being the DEM's cell (half the feature length) over a DEM and an eighth of the
+narrowest feature over analytic fields,
 
 and each node is joined to the nodes at offsets ``(i, j) h``, ``max(|i|, |j|) <= R``,
 ``gcd(|i|, |j|) = 1`` (:func:`tfopt.verify.grid.stencil`; R = 4: 48 directions). An edge is a
@@ -75,11 +78,11 @@ def region(problem) -> tuple[float, float, float, float]:
     return default_box(problem)
 
 
-def spacing(problem, box) -> float:
-    """The lattice spacing (see the module docstring)."""
-    area = (box[1] - box[0]) * (box[3] - box[2])
-    finest = 0.5 * problem.feature_length if math.isfinite(problem.feature_length) else 0.0
-    return max(finest, math.sqrt(area / LATTICE_NODES))
+def finest_spacing(problem) -> float:
+    """The finest lattice spacing worth having (see the module docstring); 0: no limit."""
+    if not math.isfinite(problem.feature_length):
+        return 0.0
+    return problem.feature_length * (0.5 if problem.fields.dem is not None else 0.125)
 
 
 @kernel()
@@ -287,7 +290,7 @@ def corridors(problem, count: int = 3, nodes: int = LATTICE_NODES):
     wall = time.perf_counter()
     box = region(problem)
     area = (box[1] - box[0]) * (box[3] - box[2])
-    finest = 0.5 * problem.feature_length if math.isfinite(problem.feature_length) else 0.0
+    finest = finest_spacing(problem)
     h = max(finest, math.sqrt(area / nodes))
     nx = int(math.floor((box[1] - box[0]) / h)) + 1
     ny = int(math.floor((box[3] - box[2]) / h)) + 1

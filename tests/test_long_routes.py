@@ -1,0 +1,163 @@
+"""Mission-scale routes: the corridor search, the sparse transcription, multiple shooting.
+
+References: Pontryagin's necessary conditions in the paper's reduced order (Menon & Kim, eqs.
+14-26, 38, 59-66; :mod:`tfopt.optimality`), checked along the answer against the full
+state-costate system; global optimality against two independent verifiers, a fine
+wide-stencil Dijkstra (whose path is flyable, so it bounds the optimum from above) and an
+IPOPT collocation with many knots started from that path (:mod:`tfopt.verify`).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+import tfopt
+from tfopt.problem import ShootingProblem
+from tfopt.solvers.auto import solve_auto
+from tfopt.solvers.lattice import corridors
+from tfopt.solvers.multishoot import necessary_conditions, polish
+from tfopt.verify import grid_search, sparse_refine, sparse_transcription
+
+from .conftest import scenario
+from .test_solutions import check_honest
+
+# the issue's tolerance between the answer and the independent reference
+REFERENCE_RTOL = 1e-3
+# a flyable lattice path can undercut the continuous optimum only by its quadrature error
+GRID_UNDERCUT = 1e-4
+# necessary conditions along a multiple-shooting extremal: the full costate system's heading
+# over a segment (RK4 at the problem's step: its own error), transversality, the miss, and the
+# jumps between segments (Newton's tolerance)
+HEADING_TOLERANCE_RAD = 1e-3
+TRANSVERSALITY_TOLERANCE = 1e-8
+MISS_TOLERANCE = 1e-8
+JUNCTION_TOLERANCE = 1e-6  # length units, H / L0 and rad
+
+JACKSBORO_28KM = {
+    "units": "m", "vehicle": {"speed": 60.0, "eom": "tangent"}, "cost": {"K": 0.005},
+    "start": {"lat": 36.50, "lon": -84.36}, "target": {"lat": 36.68, "lon": -84.14},
+    "terrain": {"dem": "mpl-sample:jacksboro_fault_dem.npz", "crs": "EPSG:4326",
+                "smoothing": 1.0, "margin": 1000.0},
+}
+
+
+def jacksboro_28km(eom):
+    return scenario(JACKSBORO_28KM, vehicle={"speed": 60.0, "eom": eom})
+
+
+@pytest.mark.parametrize("eom", ["tangent", "simplified"])
+def test_28_km_route_is_a_global_extremal(eom):
+    sc = jacksboro_28km(eom)
+    p = ShootingProblem.from_scenario(sc)
+    assert p.distance > 28_000.0
+    r = tfopt.solve(sc)
+    assert r.success, r.message
+    assert r.message.startswith("multiple-shooting extremal seeded by the global search")
+    check_honest(r)
+    # never above the best path of a fine global lattice (independent of the solver's own)
+    grid = grid_search(p, cells=240)
+    assert r.cost <= grid.cost * (1.0 + GRID_UNDERCUT)
+    # within 0.1 % of a 401-knot collocation started from that lattice path (the better of
+    # two: directly, and after a 101-knot mesh; IPOPT is a local method, and on rough
+    # terrain either can settle in a neighbouring valley's local optimum)
+    refs = [sparse_refine(p, grid.path, nodes=n)[-1] for n in ((401,), (101, 401))]
+    ref = min((d for d in refs if d.success), key=lambda d: d.cost)
+    assert abs(r.cost / ref.cost - 1.0) <= REFERENCE_RTOL
+    # and it satisfies the necessary conditions
+    nc = r.solver["plans"][0]["necessary_conditions"]
+    assert nc["heading_rad"] <= HEADING_TOLERANCE_RAD
+    assert nc["transversality"] <= TRANSVERSALITY_TOLERANCE
+    assert nc["hamiltonian_rate"] <= TRANSVERSALITY_TOLERANCE
+    assert nc["miss"] <= MISS_TOLERANCE
+    for key in ("junction_position", "junction_hamiltonian", "junction_heading_rad"):
+        assert nc[key] <= JUNCTION_TOLERANCE, key
+
+
+def test_multiple_shooting_reproduces_a_shot_extremal():
+    # the paper's hill with the tangent EOM: single shooting finds the optimum; multiple
+    # shooting (on 8 segments) from a perturbed copy of it must return the same extremal
+    sc = scenario(vehicle={"speed": 100.0, "eom": "tangent"})
+    p = ShootingProblem.from_scenario(sc)
+    best = solve_auto(p).best
+    _, rows = p.trajectory(best.h0, best.psi0, best.branch)
+    t, x, y, psi = rows[:, 0], rows[:, 1], rows[:, 2], rows[:, 4]
+    bump = 0.02 * np.sin(math.pi * (t - t[0]) / (t[-1] - t[0]))  # up to 0.02 rad off
+    ms_rows, info = polish(p, t, x + 2.0 * bump, y, psi + bump)
+    assert ms_rows is not None and info["segments"] >= 1
+    assert ms_rows[-1, 5] == pytest.approx(best.cost, rel=1e-7)
+    assert ms_rows[-1, 0] == pytest.approx(best.final_time, rel=1e-7)
+    np.testing.assert_allclose(ms_rows[0, 4], best.psi0, atol=1e-6)
+
+
+def test_necessary_conditions_reject_a_path_that_is_not_an_extremal():
+    # the same extremal with its headings turned by 0.01 rad: the heading no longer follows
+    # the costates (eq. 18), which the full-system check must see
+    sc = scenario(vehicle={"speed": 100.0, "eom": "tangent"})
+    p = ShootingProblem.from_scenario(sc)
+    best = solve_auto(p).best
+    _, rows = p.trajectory(best.h0, best.psi0, best.branch)
+    good = necessary_conditions(p, rows)
+    assert good["heading_rad"] <= 1e-6 and good["miss"] <= 1e-6
+    turned = rows.copy()
+    turned[:, 4] += 0.01
+    assert necessary_conditions(p, turned)["heading_rad"] >= 0.005
+
+
+def test_corridors_are_the_two_ways_round_a_hill():
+    # the paper's hill between start and target (simplified EOM): two mirror-image optimal
+    # paths, either side of it (Menon & Kim, Fig. 3). The corridor search must offer both,
+    # and each, transcribed and shot, must be one of the two optima the scan finds
+    from tfopt.solvers.transcription import transcribe
+
+    p = ShootingProblem.from_scenario(scenario())
+    found, _ = corridors(p, count=3)
+    sides = [np.sign(np.mean(c.path[1:-1, 0]) - 500.0) for c in found[:2]]
+    assert set(sides) == {-1.0, 1.0}
+    optimum = solve_auto(p).best.cost
+    for c in found[:2]:
+        tr = transcribe(p, c.path)
+        assert tr.success, tr.status
+        rows, _ = polish(p, tr.t, tr.x, tr.y, tr.psi)
+        assert rows[-1, 5] == pytest.approx(optimum, rel=1e-7)
+        assert np.sign(np.mean(rows[:, 1]) - 500.0) == np.sign(np.mean(c.path[1:-1, 0]) - 500.0)
+
+
+@pytest.mark.parametrize("eom", ["simplified", "tangent"])
+def test_sparse_verifier_on_flat_terrain_is_the_straight_line(eom):
+    # closed form: J = (1 - K + K base) D / V on flat ground without wind
+    K, base = 0.3, 150.0
+    sc = scenario(vehicle={"speed": 100.0, "eom": eom}, cost={"K": K},
+                  start={"x": 0.0, "y": 0.0}, target={"x": 2300.0, "y": 1300.0},
+                  terrain={"base": base, "hills": []})
+    p = ShootingProblem.from_scenario(sc)
+    exact = math.hypot(2300.0, 1300.0) / 100.0 * (1.0 - K + K * base)
+    d = sparse_transcription(p, nodes=41)
+    assert d.success, d.message
+    assert d.cost == pytest.approx(exact, rel=1e-9)
+    np.testing.assert_allclose(d.psi, math.atan2(1300.0, 2300.0), atol=1e-7)
+
+
+def test_fractal_dem_is_reproducible_and_has_its_spectrum(tmp_path):
+    from tfopt.dem import load
+    from tfopt.testing import CELL_M, fractal_heights, write_fractal_geotiff
+
+    a = fractal_heights(256, 256, seed=3)
+    assert np.array_equal(a, fractal_heights(256, 256, seed=3))
+    assert not np.array_equal(a, fractal_heights(256, 256, seed=4))
+    # the radially averaged power spectrum falls as k^-beta (beta = 3.5) over the band the
+    # roll-off leaves alone (wavelengths 60 m .. 1 km)
+    z = fractal_heights(512, 512, seed=3, longest_m=1e9)
+    power = np.abs(np.fft.fft2(z - z.mean())) ** 2
+    k = np.hypot(*np.meshgrid(np.fft.fftfreq(512, CELL_M), np.fft.fftfreq(512, CELL_M)))
+    band = (k > 1e-3) & (k < 1.0 / 60.0)
+    slope = np.polyfit(np.log(k[band]), np.log(power[band]), 1)[0]
+    assert slope == pytest.approx(-3.5, abs=0.15)
+    # a GeoTIFF in UTM, read back through tfopt's DEM loader with 30 m cells
+    path = write_fractal_geotiff(tmp_path / "f.tif", 3.0, 2.0, seed=3)
+    grid = load(path, units="m")
+    assert grid.georeferenced and "UTM" in grid.crs
+    assert grid.cell == pytest.approx(CELL_M)
+    assert grid.z.shape == (100, 67)
