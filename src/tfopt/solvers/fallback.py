@@ -40,7 +40,7 @@ def fall_back(problem, outcome, rows):
         return rows, False
     found = (f"the cheapest extremal the scan found costs {cost:.6g}" if math.isfinite(cost)
              else "the scan found no extremal meeting the target")
-    if is_static(problem):  # the global corridor search, then multiple shooting
+    if is_static(problem) and "corridors" not in outcome.info:  # (not tried yet)
         alt = solve_corridor(problem)
         if alt.trajectory is not None and alt.trajectory[-1, 5] < cost:
             outcome.success, outcome.best, outcome.trajectory = (alt.success, alt.best,

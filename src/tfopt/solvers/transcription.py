@@ -11,13 +11,14 @@ with ``F = V a(psi; f_x, f_y) + w`` (:mod:`tfopt.physics.eom`), the start fixed,
 on the (fixed) target, and J = sum h / 6 (L_k + 4 L_m + L_{k+1}) minimised.
 
 The DEM enters exactly: tfopt's spline is one bicubic polynomial per cell
-(:mod:`tfopt.physics.spline`), and each collocation point gets the coefficients of the cell
-it lies in as NLP parameters, so the NLP is plain SX algebra (exact second derivatives, no
-interpolation node). A polynomial is exact only on its cell, so each IPOPT solve keeps every
-point within :data:`TRUST_CELLS` cells of its cell (a trust region); the points are then
-re-assigned to the cells they reached and the NLP is solved again, warm-started, until no
-point changes cell: the answer then uses the spline itself everywhere. Hills, base height,
-static threats and the wind are written into the SX graph as constants.
+(:mod:`tfopt.physics.spline`), and each collocation point gets as NLP parameters the
+polynomials of a window of 3 x 3 cells around it, the one it lies in chosen by comparisons of
+its position with the window's breakpoints. The NLP is then plain SX algebra (exact second
+derivatives, no interpolation node), exact over the window. Each IPOPT solve keeps every
+point inside its window (a trust region); where a point ends on its window's edge, the
+windows are re-centred on the cells reached and the NLP is solved again, warm-started, until
+no point is held by its window: the answer is then the NLP's optimum on the spline itself.
+Hills, base height, static threats and the wind are written into the SX graph as constants.
 
 One NLP (and its IPOPT instance) is built per mesh size and field structure and cached; the
 mesh size is rounded up to a multiple of :data:`MESH_QUANTUM` so that routes of similar
@@ -38,7 +39,8 @@ from tfopt.physics.symbolic import point_expressions
 MESH_QUANTUM = 32  # intervals are rounded up to a multiple of this (shared NLPs)
 MIN_INTERVALS = 32
 MAX_INTERVALS = 4096
-TRUST_CELLS = 1.0  # a point may leave its cell by this many cells per IPOPT solve
+WINDOW = 3  # cells a side of each point's window of polynomials (odd)
+WINDOW_NUMBERS = 2 * (WINDOW + 1) + 16 * WINDOW * WINDOW  # NLP parameters per point
 MAX_ROUNDS = 16  # trust-region rounds (re-assignments of points to cells)
 IPOPT_OPTIONS = {"ipopt.print_level": 0, "ipopt.sb": "yes", "print_time": False,
                  "ipopt.tol": 1e-9, "ipopt.max_iter": 500,
@@ -81,34 +83,62 @@ def intervals_for(problem, length: float) -> int:
 
 
 # -- the physics in CasADi symbolics -----------------------------------------------------
-def _dem_polynomial(ca, x, y, cell):
-    """tfopt's per-cell bicubic at (x, y); ``cell`` = [x_i, y_j, hx, hy, c (16, row a)]."""
-    u = (x - cell[0]) / cell[2]
-    v = (y - cell[1]) / cell[3]
+def _select(ca, z, edges):
+    """Indicators (0/1 expressions) of which interval of ``edges`` (WINDOW + 1 increasing
+    breakpoints) holds z; the end intervals extend beyond the window (the trust region keeps
+    z inside it). Their derivatives vanish: the spline's pieces are differentiated alone."""
+    above = [z >= edges[k] for k in range(1, WINDOW)]
+    ind = [1 - above[0]]
+    ind += [above[k - 1] - above[k] for k in range(1, WINDOW - 1)]
+    ind.append(above[-1])
+    return ind
+
+
+def _dem_window(ca, x, y, win):
+    """tfopt's spline at (x, y) from a point's window ``win``: the WINDOW + 1 breakpoints in
+    x, then in y, then the WINDOW^2 cells' 16 coefficients (row a of u^a v^b first)."""
+    ex = [win[k] for k in range(WINDOW + 1)]
+    ey = [win[WINDOW + 1 + k] for k in range(WINDOW + 1)]
+    ix, iy = _select(ca, x, ex), _select(ca, y, ey)
+    x_lo = sum(ix[a] * ex[a] for a in range(WINDOW))
+    x_w = sum(ix[a] * (ex[a + 1] - ex[a]) for a in range(WINDOW))
+    y_lo = sum(iy[b] * ey[b] for b in range(WINDOW))
+    y_w = sum(iy[b] * (ey[b + 1] - ey[b]) for b in range(WINDOW))
+    base = 2 * (WINDOW + 1)
+    coef = [0] * 16
+    for a in range(WINDOW):
+        for b in range(WINDOW):
+            w = ix[a] * iy[b]
+            cell = base + 16 * (a * WINDOW + b)
+            for q in range(16):
+                coef[q] = coef[q] + w * win[cell + q]
+    u = (x - x_lo) / x_w
+    v = (y - y_lo) / y_w
     f = 0
     for a in range(3, -1, -1):  # Horner in u of Horner in v
-        q = cell[4 + 4 * a + 3]
+        q = coef[4 * a + 3]
         for b in range(2, -1, -1):
-            q = q * v + cell[4 + 4 * a + b]
+            q = q * v + coef[4 * a + b]
         f = f * u + q
     return f
 
 
 def _point_function(ca, eom, V, K, fld, with_dem):
-    """SX function (x, y, psi, cell) -> (x', y', L) (threats at their fixed positions)."""
+    """SX function (x, y, psi, window) -> (x', y', L) (threats at their fixed positions)."""
     x, y, psi = ca.SX.sym("x"), ca.SX.sym("y"), ca.SX.sym("psi")
-    cell = ca.SX.sym("cell", 20)
-    dem = _dem_polynomial(ca, x, y, cell) if with_dem else 0
+    win = ca.SX.sym("window", WINDOW_NUMBERS)
+    dem = _dem_window(ca, x, y, win) if with_dem else 0
     out = point_expressions(ca, x, y, psi, 0.0, eom, V, K, fld, dem)
-    return ca.Function("point", [x, y, psi, cell], list(out))
+    return ca.Function("point", [x, y, psi, win], list(out))
 
 
 @functools.lru_cache(maxsize=16)
 def _solver(n_intervals, eom, V, K, fields_key, with_dem, warm=False):
     """The IPOPT instance of the NLP on ``n_intervals`` intervals (see the module docstring).
 
-    NLP parameters: the cells' 20 numbers per point, then ``[x0, y0, xT, yT, D, Tref,
-    Jref]``. Unknowns: X, Y (positions relative to the start, over D), P (headings), T / Tref.
+    NLP parameters: the windows' WINDOW_NUMBERS numbers per point, then ``[x0, y0, xT, yT,
+    D, Tref, Jref]``. Unknowns: X, Y (positions relative to the start, over D), P
+    (headings), T / Tref.
     """
     import casadi as ca
 
@@ -118,7 +148,7 @@ def _solver(n_intervals, eom, V, K, fields_key, with_dem, warm=False):
     point = _point_function(ca, eom, V, K, fld, with_dem)
     X, Y, P = ca.MX.sym("X", M), ca.MX.sym("Y", M), ca.MX.sym("P", M)
     Ts = ca.MX.sym("T")
-    cells = ca.MX.sym("cells", 20, M)
+    cells = ca.MX.sym("windows", WINDOW_NUMBERS, M)
     g = ca.MX.sym("globals", 7)
     x0, y0, xT, yT, D, Tref, Jref = (g[i] for i in range(7))
     F1, F2, L = point.map(M)(x0 + D * X.T, y0 + D * Y.T, P.T, cells)
@@ -149,14 +179,18 @@ def _fields_key(fld):
     return key
 
 
-def _cells(dem, x, y):
-    """Indices of the DEM cells holding the points, and their 20 NLP numbers each."""
+def _windows(dem, x, y):
+    """The windows centred on the cells holding the points (shifted inward at the DEM's
+    edges): their lower-left cell indices, their extents and their NLP numbers."""
     bx, by, c = dem
-    i = np.clip(np.searchsorted(bx, x, side="right") - 1, 0, bx.size - 2)
-    j = np.clip(np.searchsorted(by, y, side="right") - 1, 0, by.size - 2)
-    numbers = np.vstack([bx[i], by[j], bx[i + 1] - bx[i], by[j + 1] - by[j],
-                         c[i, j].reshape(-1, 16).T])
-    return i, j, numbers
+    i = np.clip(np.searchsorted(bx, x, side="right") - 1 - WINDOW // 2, 0, bx.size - 1 - WINDOW)
+    j = np.clip(np.searchsorted(by, y, side="right") - 1 - WINDOW // 2, 0, by.size - 1 - WINDOW)
+    steps = np.arange(WINDOW + 1)
+    ex, ey = bx[i[:, None] + steps], by[j[:, None] + steps]
+    a = np.arange(WINDOW)
+    cells = c[(i[:, None, None] + a[:, None]), (j[:, None, None] + a[None, :])]
+    numbers = np.hstack([ex, ey, cells.reshape(x.size, -1)]).T
+    return i, j, (ex[:, 0], ex[:, -1], ey[:, 0], ey[:, -1]), numbers
 
 
 def _guess(problem, path, M):
@@ -166,6 +200,13 @@ def _guess(problem, path, M):
     s = np.linspace(0.0, 1.0, M)
     xs, ys, psi, _, T = _initial_guess(problem, path, s, s[:1])
     return xs, ys, np.unwrap(psi), T
+
+
+def _held(w, lo, hi, domain_lo, domain_hi, slack=1e-9):
+    """Unknowns at a window's bound that is not the domain's."""
+    at_lo = (w - lo <= slack * np.maximum(1.0, np.abs(lo))) & (lo > domain_lo)
+    at_hi = (hi - w <= slack * np.maximum(1.0, np.abs(hi))) & (hi < domain_hi)
+    return at_lo | at_hi
 
 
 def transcribe(problem, path, n_intervals: int | None = None) -> Transcript:
@@ -197,21 +238,19 @@ def transcribe(problem, path, n_intervals: int | None = None) -> Transcript:
     lam_g = lam_x = None
     iterations = rounds = 0
     status, success = "not solved", False
-    cells = np.zeros((20, M))
+    windows = np.zeros((WINDOW_NUMBERS, M))
     while rounds < MAX_ROUNDS:
         rounds += 1
         lo, hi = lbx.copy(), ubx.copy()
         if dem is not None:
-            bx, by = dem[0], dem[1]
-            i, j, cells = _cells(dem, problem.x0 + D * w[:M], problem.y0 + D * w[M:2 * M])
-            hx, hy = bx[i + 1] - bx[i], by[j + 1] - by[j]
-            lo[:M] = np.maximum(lo[:M], (bx[i] - TRUST_CELLS * hx - problem.x0) / D)
-            hi[:M] = np.minimum(hi[:M], (bx[i + 1] + TRUST_CELLS * hx - problem.x0) / D)
-            lo[M:2 * M] = np.maximum(lo[M:2 * M], (by[j] - TRUST_CELLS * hy - problem.y0) / D)
-            hi[M:2 * M] = np.minimum(hi[M:2 * M],
-                                     (by[j + 1] + TRUST_CELLS * hy - problem.y0) / D)
+            _, _, (x0w, x1w, y0w, y1w), windows = _windows(
+                dem, problem.x0 + D * w[:M], problem.y0 + D * w[M:2 * M])
+            lo[:M] = np.maximum(lo[:M], (x0w - problem.x0) / D)
+            hi[:M] = np.minimum(hi[:M], (x1w - problem.x0) / D)
+            lo[M:2 * M] = np.maximum(lo[M:2 * M], (y0w - problem.y0) / D)
+            hi[M:2 * M] = np.minimum(hi[M:2 * M], (y1w - problem.y0) / D)
             w = np.clip(w, lo, hi)
-        args = {"x0": w, "p": np.concatenate([cells.ravel(order="F"), g]), "lbg": 0.0,
+        args = {"x0": w, "p": np.concatenate([windows.ravel(order="F"), g]), "lbg": 0.0,
                 "ubg": 0.0, "lbx": lo, "ubx": hi}
         if lam_g is not None:
             args.update(lam_g0=lam_g, lam_x0=lam_x)
@@ -226,8 +265,9 @@ def transcribe(problem, path, n_intervals: int | None = None) -> Transcript:
         cost = float(sol["f"]) * Jref
         if dem is None or not success:
             break
-        i2, j2, _ = _cells(dem, problem.x0 + D * w[:M], problem.y0 + D * w[M:2 * M])
-        if np.array_equal(i, i2) and np.array_equal(j, j2):
+        # a point on its window's edge (and not on the domain's) is held there: re-centre
+        held = _held(w[:2 * M], lo[:2 * M], hi[:2 * M], lbx[:2 * M], ubx[:2 * M])
+        if not held.any():
             break
     T = w[-1] * Tref
     return Transcript(cost=cost, duration=float(T),

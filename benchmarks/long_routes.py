@@ -1,0 +1,167 @@
+"""Solve time and cost against route length: 1 to 100 km over rough terrain.
+
+Routes fly north along the middle of a synthetic fractal DEM (:mod:`tfopt.testing`: spectral
+synthesis, k^-3.5 power spectrum, 100 m relief, 30 m cells, fixed seed, written once to
+``$TMPDIR/tfopt-bench-dem/`` as a GeoTIFF in UTM zone 16N, never committed), 110 km x 10 km;
+tangent-plane EOM, V = 60 m/s, K = 0.005, a 3 km margin. A second series flies the diagonal
+of the Jacksboro DEM that matplotlib ships (the issue's reproduction, 1.4 to 28 km).
+
+For each route: the kind of answer ``tfopt.solve`` returns (scanned extremal, multiple-shooting
+extremal seeded by the global search, local direct path), its J, the first solve's time
+(NLPs built, the DEM's spline fitted: "cold") and the median of ``--repeats`` further solves
+("warm"), the stages of a corridor solve, and the largest heading residual against the full
+costate system. Writes a markdown table (``--output``, default ``benchmarks/long_routes.md``)
+and a PNG plot of time and cost per km against length (``--plot``).
+
+    python -m benchmarks.long_routes [--repeats 3] [--lengths 1 3 10 30 100] [--no-jacksboro]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import statistics
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+DEM_DIR = Path(tempfile.gettempdir()) / "tfopt-bench-dem"
+SEED = 20261215
+LENGTHS_KM = (1.0, 3.0, 10.0, 30.0, 100.0)
+JACKSBORO_FRACTIONS = (0.05, 0.2, 0.4, 0.7, 1.0)  # of the diagonal 36.50,-84.36 -> 36.68,-84.14
+TARGETS_S = {30.0: 1.0, 100.0: 5.0}  # the issue's warm targets
+
+
+def kind_of(message: str) -> str:
+    for kind in ("scanned extremal", "multiple-shooting extremal seeded by the global search",
+                 "local direct path"):
+        if message.startswith(kind):
+            return kind
+    return "failed" if not message else message.split(":")[0]
+
+
+def jacksboro(frac: float):
+    import tfopt
+
+    lat = 36.50 + frac * 0.18
+    lon = -84.36 + frac * 0.22
+    return tfopt.scenario_from_dict({
+        "units": "m", "vehicle": {"speed": 60.0, "eom": "tangent"}, "cost": {"K": 0.005},
+        "start": {"lat": 36.50, "lon": -84.36}, "target": {"lat": lat, "lon": lon},
+        "terrain": {"dem": "mpl-sample:jacksboro_fault_dem.npz", "crs": "EPSG:4326",
+                    "smoothing": 1.0, "margin": 1000.0}})
+
+
+def measure(sc, repeats):
+    import tfopt
+    from tfopt.problem import ShootingProblem
+
+    distance_km = ShootingProblem.from_scenario(sc).distance / 1000.0
+    t = time.perf_counter()
+    r = tfopt.solve(sc)
+    cold = time.perf_counter() - t
+    warm = []
+    for _ in range(repeats):
+        t = time.perf_counter()
+        r = tfopt.solve(sc)
+        warm.append(time.perf_counter() - t)
+    info = r.solver["plans"][0]
+    stages = ""
+    if "corridors" in info or "corridor" in info:
+        c = info.get("corridor", info)
+        parts = [f"lattice {c['lattice']['wall_time_s']:.2f} s "
+                 f"({c['lattice']['shape'][0]}x{c['lattice']['shape'][1]})"]
+        for e in c["corridors"]:
+            parts.append(f"IPOPT {e['transcription_s']:.2f} s ({e['intervals']} int, "
+                         f"{e['ipopt_iterations']} it, {e['trust_rounds']} rounds)"
+                         + (f" + shooting {e['shooting_s']:.2f} s ({e['segments']} seg)"
+                            if "shooting_s" in e else ""))
+        stages = "; ".join(parts)
+        heading = c.get("necessary_conditions", {}).get("heading_rad", float("nan"))
+    else:
+        heading = float("nan")
+    return {"km": distance_km, "kind": kind_of(r.message), "J": r.cost, "success": r.success,
+            "cold_s": cold, "warm_s": statistics.median(warm) if warm else float("nan"),
+            "stages": stages, "heading_rad": heading}
+
+
+def table(title, rows):
+    out = [f"### {title}", "",
+           "| route (km) | answer | J | J / km | cold (s) | warm (s) | heading residual (rad) "
+           "| stages (warm) |", "|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        out.append(f"| {r['km']:.1f} | {r['kind']}{'' if r['success'] else ' (FAILED)'} | "
+                   f"{r['J']:.6g} | {r['J'] / r['km']:.4g} | {r['cold_s']:.2f} | "
+                   f"{r['warm_s']:.2f} | {r['heading_rad']:.1e} | {r['stages']} |")
+    return out
+
+
+def plot(series, path):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(10, 4))
+    for name, rows in series.items():
+        km = [r["km"] for r in rows]
+        ax1.loglog(km, [r["warm_s"] for r in rows], "o-", label=f"{name}, warm")
+        ax1.loglog(km, [r["cold_s"] for r in rows], "x--", label=f"{name}, cold")
+        ax2.semilogx(km, [r["J"] / r["km"] for r in rows], "o-", label=name)
+    for km, s in TARGETS_S.items():
+        ax1.plot([km], [s], "k*", ms=10)
+    ax1.plot([], [], "k*", label="target (warm)")
+    ax1.set_xlabel("route length (km)")
+    ax1.set_ylabel("solve time (s)")
+    ax1.legend(fontsize=7)
+    ax1.grid(True, which="both", alpha=0.3)
+    ax2.set_xlabel("route length (km)")
+    ax2.set_ylabel("J per km")
+    ax2.legend(fontsize=7)
+    ax2.grid(True, which="both", alpha=0.3)
+    fig.suptitle("tfopt solve: time and cost against route length")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--lengths", type=float, nargs="*", default=list(LENGTHS_KM))
+    ap.add_argument("--no-jacksboro", action="store_true")
+    ap.add_argument("--output", default="benchmarks/long_routes.md")
+    ap.add_argument("--plot", default="benchmarks/long_routes.png")
+    args = ap.parse_args(argv)
+    from tfopt.io import write_text_atomic
+    from tfopt.testing import long_route_scenario, write_fractal_geotiff
+
+    DEM_DIR.mkdir(parents=True, exist_ok=True)
+    dem = DEM_DIR / f"fractal_110x10km_seed{SEED}.tif"
+    if not dem.exists():
+        write_fractal_geotiff(dem, 110.0, 10.0, seed=SEED)
+    series = {"fractal DEM": []}
+    for km in args.lengths:
+        print(f"fractal {km:g} km ...", file=sys.stderr, flush=True)
+        series["fractal DEM"].append(measure(long_route_scenario(dem, km), args.repeats))
+    if not args.no_jacksboro:
+        series["Jacksboro"] = []
+        for f in JACKSBORO_FRACTIONS:
+            print(f"Jacksboro {f:g} of the diagonal ...", file=sys.stderr, flush=True)
+            series["Jacksboro"].append(measure(jacksboro(f), args.repeats))
+    load = os.getloadavg()[0]
+    lines = ["# Long routes: solve time and cost against route length", "",
+             f"{time.strftime('%Y-%m-%d %H:%M')}, {os.cpu_count()} cores, load average at the "
+             f"end {load:.1f}; `python -m benchmarks.long_routes --repeats {args.repeats}`. "
+             "Warm targets: 30 km <= 1 s, 100 km <= 5 s.", ""]
+    lines += table("Synthetic fractal DEM (30 m cells, tangent EOM)", series["fractal DEM"])
+    if "Jacksboro" in series:
+        lines += [""] + table("Jacksboro DEM diagonal (75 m cells after reprojection)",
+                              series["Jacksboro"])
+    write_text_atomic(args.output, "\n".join(lines) + "\n")
+    plot(series, args.plot)
+    print("\n".join(lines))
+
+
+if __name__ == "__main__":
+    main()
