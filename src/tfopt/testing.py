@@ -77,10 +77,11 @@ def write_fractal_geotiff(path: str | Path, north_km: float, east_km: float,
 
 def long_route_scenario(dem_path: str | Path, length_km: float, eom: str = "tangent",
                         margin_m: float = 3000.0, speed: float = 60.0, K: float = 0.005,
-                        origin_m: tuple[float, float] = ORIGIN_M):
+                        smoothing: float = 1.0, origin_m: tuple[float, float] = ORIGIN_M):
     """A scenario flying ``length_km`` north along the middle of a DEM written by
     :func:`write_fractal_geotiff` (at ``origin_m``, at least ``length_km`` + 2 margins
-    long), starting one margin in from its southern edge."""
+    long), starting one margin in from its southern edge; ``smoothing`` (cells) as in the
+    Jacksboro example."""
     import rasterio
 
     from tfopt.scenario import scenario_from_dict
@@ -93,4 +94,4 @@ def long_route_scenario(dem_path: str | Path, length_km: float, eom: str = "tang
         "vehicle": {"speed": speed, "eom": eom}, "cost": {"K": K},
         "start": {"x": north0, "y": east_mid},
         "target": {"x": north0 + 1000.0 * length_km, "y": east_mid},
-        "terrain": {"dem": str(dem_path), "margin": margin_m}})
+        "terrain": {"dem": str(dem_path), "margin": margin_m, "smoothing": smoothing}})

@@ -42,12 +42,18 @@ MAX_INTERVALS = 4096
 WINDOW = 3  # cells a side of each point's window of polynomials (odd)
 WINDOW_NUMBERS = 2 * (WINDOW + 1) + 16 * WINDOW * WINDOW  # NLP parameters per point
 MAX_ROUNDS = 16  # trust-region rounds (re-assignments of points to cells)
+# every round but the first starts next to its answer, and the first starts on a lattice path
+# inside the trust region: a small barrier parameter serves both (measured: the same answer
+# in 35 IPOPT iterations instead of 37 with mu_init = 0.1 on a 10 km fractal route)
 IPOPT_OPTIONS = {"ipopt.print_level": 0, "ipopt.sb": "yes", "print_time": False,
-                 "ipopt.tol": 1e-9, "ipopt.max_iter": 500,
-                 "ipopt.warm_start_init_point": "yes", "ipopt.mu_init": 0.1}
-# the rounds after the first start next to their answer: a small barrier parameter
-WARM_OPTIONS = {"ipopt.mu_init": 1e-5, "ipopt.warm_start_bound_push": 1e-9,
-                "ipopt.warm_start_mult_bound_push": 1e-9, "ipopt.warm_start_slack_bound_push": 1e-9}
+                 "ipopt.tol": 1e-9, "ipopt.max_iter": 500, "ipopt.mu_init": 1e-5,
+                 "ipopt.warm_start_init_point": "yes", "ipopt.warm_start_bound_push": 1e-9,
+                 "ipopt.warm_start_mult_bound_push": 1e-9,
+                 "ipopt.warm_start_slack_bound_push": 1e-9}
+# the NLP is expanded into SX: its derivatives then evaluate 6-14 times faster than through
+# the mapped MX graph (a 10 km route: 0.64 s instead of 1.7 s a solve), for a longer first
+# build (9 s instead of 2 s at 384 intervals; about 30 s at 1056)
+EXPAND = True
 
 
 @dataclass
@@ -132,8 +138,8 @@ def _point_function(ca, eom, V, K, fld, with_dem):
     return ca.Function("point", [x, y, psi, win], list(out))
 
 
-@functools.lru_cache(maxsize=16)
-def _solver(n_intervals, eom, V, K, fields_key, with_dem, warm=False):
+@functools.lru_cache(maxsize=8)
+def _solver(n_intervals, eom, V, K, fields_key, with_dem):
     """The IPOPT instance of the NLP on ``n_intervals`` intervals (see the module docstring).
 
     NLP parameters: the windows' WINDOW_NUMBERS numbers per point, then ``[x0, y0, xT, yT,
@@ -163,8 +169,7 @@ def _solver(n_intervals, eom, V, K, fields_key, with_dem, warm=False):
     J = Tref * h / 6 * ca.sum1(L[k] + 4 * L[m] + L[k1])
     nlp = {"x": ca.vertcat(X, Y, P, Ts), "p": ca.vertcat(ca.vec(cells), g), "f": J / Jref,
            "g": ca.vertcat(*cons)}
-    return ca.nlpsol("transcription", "ipopt", nlp,
-                     {**IPOPT_OPTIONS, **(WARM_OPTIONS if warm else {})})
+    return ca.nlpsol("transcription", "ipopt", nlp, {**IPOPT_OPTIONS, "expand": EXPAND})
 
 
 # the field arrays behind a cache key (FieldArrays holds unhashable arrays)
@@ -254,7 +259,7 @@ def transcribe(problem, path, n_intervals: int | None = None) -> Transcript:
                 "ubg": 0.0, "lbx": lo, "ubx": hi}
         if lam_g is not None:
             args.update(lam_g0=lam_g, lam_x0=lam_x)
-        solver = _solver(*key, warm=lam_g is not None)
+        solver = _solver(*key)
         sol = solver(**args)
         stats = solver.stats()
         iterations += int(stats.get("iter_count", 0))
