@@ -2,9 +2,11 @@
 
 Routes fly north along the middle of a synthetic fractal DEM (:mod:`tfopt.testing`: spectral
 synthesis, k^-3.5 power spectrum, 100 m relief, 30 m cells, fixed seed, written once to
-``$TMPDIR/tfopt-bench-dem/`` as a GeoTIFF in UTM zone 16N, never committed), 110 km x 10 km;
-tangent-plane EOM, V = 60 m/s, K = 0.005, a 3 km margin. A second series flies the diagonal
-of the Jacksboro DEM that matplotlib ships (the issue's reproduction, 1.4 to 28 km).
+``$TMPDIR/tfopt-bench-dem/`` as a GeoTIFF in UTM zone 16N, never committed), 120 km x 24 km,
+smoothed by one cell as the Jacksboro example; tangent-plane EOM, V = 60 m/s, K = 0.005, a
+6 km margin (with 3 km the 100 km optimum runs along the planning region's edge). A second
+series flies the diagonal of the Jacksboro DEM that matplotlib ships (the issue's
+reproduction, 1.4 to 28 km).
 
 For each route: the kind of answer ``tfopt.solve`` returns (scanned extremal, multiple-shooting
 extremal seeded by the global search, local direct path), its J, the first solve's time
@@ -31,6 +33,8 @@ SEED = 20261215
 LENGTHS_KM = (1.0, 3.0, 10.0, 30.0, 100.0)
 JACKSBORO_FRACTIONS = (0.05, 0.2, 0.4, 0.7, 1.0)  # of the diagonal 36.50,-84.36 -> 36.68,-84.14
 TARGETS_S = {30.0: 1.0, 100.0: 5.0}  # the warm targets
+DEM_KM = (120.0, 24.0)  # north x east
+MARGIN_M = 6000.0
 
 
 def kind_of(message: str) -> str:
@@ -137,13 +141,14 @@ def main(argv=None):
     from tfopt.testing import long_route_scenario, write_fractal_geotiff
 
     DEM_DIR.mkdir(parents=True, exist_ok=True)
-    dem = DEM_DIR / f"fractal_110x10km_seed{SEED}.tif"
+    dem = DEM_DIR / f"fractal_{DEM_KM[0]:g}x{DEM_KM[1]:g}km_seed{SEED}.tif"
     if not dem.exists():
-        write_fractal_geotiff(dem, 110.0, 10.0, seed=SEED)
+        write_fractal_geotiff(dem, *DEM_KM, seed=SEED)
     series = {"fractal DEM": []}
     for km in args.lengths:
         print(f"fractal {km:g} km ...", file=sys.stderr, flush=True)
-        series["fractal DEM"].append(measure(long_route_scenario(dem, km), args.repeats))
+        series["fractal DEM"].append(measure(long_route_scenario(dem, km, margin_m=MARGIN_M),
+                                             args.repeats))
     if not args.no_jacksboro:
         series["Jacksboro"] = []
         for f in JACKSBORO_FRACTIONS:

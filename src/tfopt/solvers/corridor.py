@@ -49,6 +49,15 @@ def is_long_route(problem) -> bool:
             and problem.distance > LONG_ROUTE_FEATURES * problem.feature_length)
 
 
+def _on_edge(problem, tr, cells=0.01) -> bool:
+    """Whether a transcription touches the planning region's edge (within ``cells`` of a
+    DEM cell, or of a metre over analytic terrain)."""
+    tol = cells * 0.5 * problem.feature_length if math.isfinite(problem.feature_length) else 1.0
+    b = problem.box
+    return bool(np.any(tr.x <= b[0] + tol) or np.any(tr.x >= b[1] - tol)
+                or np.any(tr.y <= b[2] + tol) or np.any(tr.y >= b[3] - tol))
+
+
 def solve_corridor(problem, rng=None, options=None) -> SolverOutcome:
     """The cheapest extremal over the competing corridors (see the module docstring).
 
@@ -70,7 +79,7 @@ def solve_corridor(problem, rng=None, options=None) -> SolverOutcome:
         entry = {"lattice_cost": c.cost, "transcription_cost": tr.cost,
                  "intervals": tr.intervals, "ipopt_status": tr.status,
                  "ipopt_iterations": tr.iterations, "trust_rounds": tr.rounds,
-                 "transcription_s": tr.wall_time}
+                 "transcription_s": tr.wall_time, "on_region_edge": _on_edge(problem, tr)}
         info["corridors"].append(entry)
         if not tr.success:
             continue
@@ -84,9 +93,12 @@ def solve_corridor(problem, rng=None, options=None) -> SolverOutcome:
             best = (rows, ms, tr)
     info["wall_time_s"] = time.perf_counter() - wall
     if best is None:
+        edge = any(e.get("on_region_edge") for e in info["corridors"])
+        why = ("; the transcribed path runs along the planning region's edge, where the "
+               "optimum is not an extremal: enlarge terrain.margin" if edge else "")
         return SolverOutcome(False, f"{KIND}: no corridor gave an extremal (transcriptions: "
-                             + ", ".join(e["ipopt_status"] for e in info["corridors"]) + ")",
-                             None, [], info)
+                             + ", ".join(e["ipopt_status"] for e in info["corridors"]) + ")"
+                             + why, None, [], info)
     rows, ms, tr = best
     nc = necessary_conditions(problem, rows, ms["junction_rows"])
     info["necessary_conditions"] = nc
