@@ -5,6 +5,7 @@ import math
 import numpy as np
 import pytest
 import rasterio
+from pyproj import CRS
 from rasterio.transform import Affine
 
 import tfopt
@@ -14,7 +15,7 @@ from tfopt.problem import ShootingProblem
 from tfopt.solvers.auto import solve_auto
 from tfopt.verify import direct_transcription, grid_search
 
-from .test_solutions import check_honest
+from .helpers import EXAMPLES, check_honest
 
 GLOBAL_RTOL = 1e-3  # the acceptance: within 0.1% of the global optimum
 ROUND_TRIP_M = 1.0
@@ -80,11 +81,11 @@ def test_srtm_tile_and_geotiff_agree(tmp_path):
     np.testing.assert_array_equal(a.north, b.north)
     np.testing.assert_array_equal(np.isnan(a.z), np.isnan(b.z))
     np.testing.assert_allclose(a.z, b.z, equal_nan=True)
-    assert a.geographic_source and "UTM" in a.crs.upper() or "zone 16" in a.crs.lower()
+    assert a.reprojected and "UTM zone 16" in CRS.from_wkt(a.crs).name
 
 
 def test_geographic_dem_is_utm_and_latlon_round_trips():
-    sc = tfopt.load_scenario("examples/jacksboro.toml")
+    sc = tfopt.load_scenario(EXAMPLES / "jacksboro.toml")
     grid = dem.load(dem.resolve_path(sc.terrain.dem, "."), sc.terrain.smoothing,
                     sc.terrain.crs, sc.units)
     from pyproj import Transformer
@@ -109,7 +110,7 @@ JACKSBORO = None
 
 
 def jacksboro(**changes):
-    d = tfopt.load_scenario("examples/jacksboro.toml").model_dump(exclude_none=True)
+    d = tfopt.load_scenario(EXAMPLES / "jacksboro.toml").model_dump(exclude_none=True)
     for k, v in changes.items():
         d[k] = {**d[k], **v} if isinstance(d.get(k), dict) and isinstance(v, dict) else v
     return tfopt.scenario_from_dict(d)

@@ -8,10 +8,11 @@ import time
 import numpy as np
 
 from tfopt import model
+from tfopt.flight.summary import flyability
 from tfopt.integrate import STATUS_MESSAGES, arrival
 from tfopt.physics.fields import heights
 from tfopt.problem import ShootingProblem
-from tfopt.result import TRAJECTORY_KEYS, Plan, Result
+from tfopt.result import STATUS_DIRECT, STATUS_EXTREMAL, TRAJECTORY_KEYS, Plan, Result
 from tfopt.solvers import get_method
 from tfopt.solvers.fallback import fall_back
 
@@ -25,6 +26,9 @@ def _trajectory_dict(scenario, fields, rows):
     grid = model.dem_grid(scenario)
     if grid is not None and grid.georeferenced:
         out["lat"], out["lon"] = grid.latlon(rows[:, 1], rows[:, 2])
+        # heading_deg is from the frame's (grid) north; this one from true north
+        true = out["heading_deg"] + grid.convergence_deg(rows[:, 1], rows[:, 2])
+        out["heading_true_deg"] = np.mod(true + 180.0, 360.0) - 180.0
     return out
 
 
@@ -35,8 +39,8 @@ def _plan(scenario, method, rng, t0, position, fallback):
     problem = ShootingProblem.from_scenario(scenario, t0=t0, position=position)
     outcome = method(problem, rng=rng, options=scenario.solver)
     rows = None
-    if outcome.trajectory is not None:  # recorded by the method (multiple shooting)
-        return problem, outcome, outcome.trajectory, True
+    if outcome.trajectory is not None:  # an extremal the method recorded (multiple shooting)
+        return problem, outcome, outcome.trajectory, False
     if outcome.best is not None:
         status, rows = problem.trajectory(outcome.best.h0, outcome.best.psi0,
                                           outcome.best.branch)
@@ -48,6 +52,39 @@ def _plan(scenario, method, rng, t0, position, fallback):
         rows, direct = fall_back(problem, outcome, rows)
         return problem, outcome, rows, direct
     return problem, outcome, rows, False
+
+
+def _bank_limit(scenario, problem, outcome, rows, heading_deg):
+    """The plan's track re-solved under the bank limit (:mod:`tfopt.flight.bank`), from the
+    aircraft's heading when known; returns ``(rows, banked)`` (rows ``[t, x, y, H, psi, J]``
+    with H NaN: not an extremal), or the plan's own rows when the limit is not needed."""
+    from types import SimpleNamespace
+
+    from tfopt.flight.bank import bank_limited
+    from tfopt.flight.kinematics import bank_deg, heading_rate
+
+    limit = scenario.vehicle.max_bank_deg
+    traj = _trajectory_dict(scenario, problem.fields, rows)
+    needed = float(np.abs(bank_deg(problem.V, heading_rate(traj["t"], traj["heading_deg"]),
+                                   scenario.units)).max())
+    if needed <= limit and heading_deg is None:
+        return rows, {"limit_deg": limit, "active": False, "needed_deg": needed,
+                      "cost_increase": 0.0}
+    plan = SimpleNamespace(trajectory=traj, cost=float(rows[-1, 5]))
+    b = bank_limited(scenario, plan, limit, initial_heading_deg=heading_deg)
+    info = {"limit_deg": limit, "active": bool(b.active), "needed_deg": needed,
+            "cost_increase": float(b.limit_cost), "initial_heading_deg": heading_deg,
+            "nodes": b.nodes, "wall_time_s": b.wall_time_s, "message": b.message}
+    if not b.success:
+        outcome.success = False
+        outcome.message += f"; the bank-limited track failed: {b.message}"
+        return None, info
+    tr = b.trajectory
+    outcome.message += (f"; flown under the {limit:g} deg bank limit (direct transcription, not "
+                        f"an extremal): J {b.cost:.6g}, {b.limit_cost:+.3g} for the limit")
+    banked = np.column_stack([tr["t"], tr["x"], tr["y"], np.full(len(tr["t"]), np.nan),
+                              np.radians(tr["heading_deg"]), tr["running_cost"]])
+    return banked, info
 
 
 def _fly_until(problem, best, rows, direct, t_end):
@@ -95,12 +132,19 @@ def solve(scenario, method: str = "auto", seed: int = 0) -> Result:
     evaluations = 0
     popups = sorted({th.appears_at for th in scenario.threats if th.appears_at > 0.0})
     t0, position = 0.0, (scenario.start.x, scenario.start.y)
-    plans, flown, infos = [], [], []
+    heading = scenario.start.heading_deg  # the aircraft's, when known
+    plans, flown, infos, banks, directs = [], [], [], [], []
     while True:
         problem, outcome, rows, direct = _plan(scenario, solver, rng, t0, position,
                                                fallback=method == "auto")
+        if rows is not None and scenario.vehicle.max_bank_deg is not None:
+            limited, bank_info = _bank_limit(scenario, problem, outcome, rows, heading)
+            banks.append(bank_info)
+            direct = direct or limited is not rows
+            rows = limited
         evaluations += problem.evaluations
         infos.append(outcome.info)
+        directs.append(bool(direct))
         known = [i for i, th in enumerate(scenario.threats) if th.appears_at <= t0]
         best = outcome.best
         if rows is None:
@@ -126,9 +170,11 @@ def solve(scenario, method: str = "auto", seed: int = 0) -> Result:
             flown.append(rows)
             break
         tp = next_popups[0]
-        part = _fly_until(problem, best, rows, direct, tp)
+        # a recorded extremal is cut, not shot again from (H0, psi0): too sensitive to them
+        part = _fly_until(problem, best, rows, direct or outcome.trajectory is not None, tp)
         flown.append(part)
         t0, position = tp, (part[-1, 1], part[-1, 2])
+        heading = math.degrees(part[-1, 4])  # known at a re-plan: the bank limit starts from it
 
     wall = time.perf_counter() - start_clock
     success = all(p.success for p in plans)
@@ -157,8 +203,13 @@ def solve(scenario, method: str = "auto", seed: int = 0) -> Result:
     all_rows = np.vstack(pieces)
     traj = _trajectory_dict(scenario, problem.fields, all_rows[:, :6])  # the terrain is fixed
     traj["plan"] = all_rows[:, 6]
+    columns, flight = flyability(scenario, traj)
+    traj.update(columns)
+    if banks:
+        flight["bank_limit"] = banks
     return Result(success=success, message=message, cost=float(all_rows[-1, 5]),
                   final_time=float(all_rows[-1, 0]), miss_distance=plans[-1].miss_distance,
                   initial_hamiltonian=plans[0].initial_hamiltonian,
                   initial_heading_deg=plans[0].initial_heading_deg, trajectory=traj,
-                  plans=plans, solver=solver_info, scenario=scenario.model_dump(mode="json"))
+                  plans=plans, solver=solver_info, scenario=scenario.model_dump(mode="json"),
+                  flight=flight, status=STATUS_DIRECT if any(directs) else STATUS_EXTREMAL)

@@ -14,6 +14,20 @@ from tfopt.io import write_text_atomic
 TRAJECTORY_KEYS = ("t", "x", "y", "z", "heading_deg", "hamiltonian", "running_cost")
 
 
+# Result.status: what kind of answer the flight is
+STATUS_EXTREMAL, STATUS_DIRECT, STATUS_FAILED = 0, 1, 2
+STATUS_MESSAGES = {
+    STATUS_EXTREMAL: "every plan is an extremal of the paper's system meeting the target",
+    STATUS_DIRECT: "a plan is a direct path meeting the target, not an extremal (the "
+                   "fallback's transcription or a bank-limited track)",
+    STATUS_FAILED: "no flyable path meeting the target was found",
+}
+
+
+class ResultFormatError(ValueError):
+    """A file that is not a tfopt result; the message says which part is wrong."""
+
+
 @dataclass
 class Outcome:
     """What one plan, or the whole flight, achieved: shared by :class:`Plan` and
@@ -57,10 +71,17 @@ class Result(Outcome):
     plans: list[Plan]
     solver: dict
     scenario: dict = field(repr=False)
+    flight: dict = field(default_factory=dict)  # what the track asks: tfopt.flight.summary
+    status: int = STATUS_EXTREMAL  # see STATUS_MESSAGES
+
+    def __post_init__(self):
+        if not self.success:
+            self.status = STATUS_FAILED
 
     def to_dict(self) -> dict:
         return {
             "success": self.success,
+            "status": self.status,
             "message": self.message,
             "cost": json_float(self.cost),
             "final_time": json_float(self.final_time),
@@ -68,9 +89,10 @@ class Result(Outcome):
             "initial": {"hamiltonian": json_float(self.initial_hamiltonian),
                         "heading_deg": json_float(self.initial_heading_deg)},
             "trajectory": {k: _floats(v) for k, v in self.trajectory.items()},
-            "plans": [_clean(p.to_dict()) for p in self.plans],
-            "solver": _clean(self.solver),
+            "plans": [json_safe(p.to_dict()) for p in self.plans],
+            "solver": json_safe(self.solver),
             "scenario": self.scenario,
+            "flight": json_safe(self.flight),
         }
 
     def to_json(self, path: str | Path | None = None) -> str:
@@ -82,18 +104,42 @@ class Result(Outcome):
 
     @classmethod
     def from_json(cls, path: str | Path) -> Result:
-        d = json.loads(Path(path).read_text(encoding="utf-8"))
+        """A result written by :meth:`to_json`; raises :class:`ResultFormatError` (a
+        ValueError) saying which part is missing or malformed (OSError if unreadable)."""
+        text = Path(path).read_text(encoding="utf-8")
+        try:
+            d = json.loads(text)
+        except ValueError as err:
+            raise ResultFormatError(f"not JSON: {err}") from None
+        try:
+            return cls._from_dict(d)
+        except (KeyError, TypeError, AttributeError, ValueError, IndexError) as err:
+            what = f"missing key {err}" if isinstance(err, KeyError) else str(err)
+            raise ResultFormatError(what) from None
+
+    @classmethod
+    def _from_dict(cls, d: dict) -> Result:
         plans = [Plan(**{**p, "trajectory": _arrays(p["trajectory"])}) for p in d["plans"]]
+        for key in ("success", "message", "solver", "scenario", "flight"):
+            want = {"success": bool, "message": str}.get(key, dict)
+            if key in d and not isinstance(d[key], want):
+                raise TypeError(f"{key}: not a {want.__name__}")
+        trajectory = _arrays(d["trajectory"])
+        if len({len(v) for v in trajectory.values()}) > 1:
+            raise ValueError("trajectory: columns of different lengths")
+        if not isinstance(d["scenario"].get("vehicle"), dict):
+            raise TypeError("scenario.vehicle: not a table")
         return cls(success=d["success"], message=d["message"], cost=_nan(d["cost"]),
                    final_time=_nan(d["final_time"]), miss_distance=_nan(d["miss_distance"]),
                    initial_hamiltonian=_nan(d["initial"]["hamiltonian"]),
                    initial_heading_deg=_nan(d["initial"]["heading_deg"]),
-                   trajectory=_arrays(d["trajectory"]), plans=plans, solver=d["solver"],
-                   scenario=d["scenario"])
+                   trajectory=trajectory, plans=plans, solver=d["solver"],
+                   scenario=d["scenario"], flight=d.get("flight", {}),
+                   status=int(d.get("status", STATUS_EXTREMAL)))
 
     def plot(self, path=None, **kwargs):
-        """Draw the result (see :func:`tfopt.plotting.plot_result`)."""
-        from tfopt.plotting import plot_result
+        """Draw the result (see :func:`tfopt.outputs.plotting.plot_result`)."""
+        from tfopt.outputs.plotting import plot_result
 
         return plot_result(self, path, **kwargs)
 
@@ -104,16 +150,16 @@ class Result(Outcome):
                 f"{self.initial_heading_deg:.4f} deg, H0 = {self.initial_hamiltonian:.6g}")
 
 
-def _clean(obj):
+def json_safe(obj):
     """JSON-safe copy: non-finite floats become null, numpy scalars plain numbers."""
     if isinstance(obj, dict):
-        return {k: _clean(v) for k, v in obj.items()}
+        return {k: json_safe(v) for k, v in obj.items()}
     if isinstance(obj, list | tuple):
-        return [_clean(v) for v in obj]
+        return [json_safe(v) for v in obj]
     if isinstance(obj, float | np.floating):
         return json_float(obj)
-    if isinstance(obj, np.integer):
-        return int(obj)
+    if isinstance(obj, np.integer | np.bool_):
+        return obj.item()
     return obj
 
 
@@ -134,5 +180,12 @@ def _floats(a):
 
 
 def _arrays(d):
-    return {k: np.array([math.nan if v is None else v for v in vals], dtype=float)
-            for k, vals in d.items()}
+    out = {}
+    for k, vals in d.items():
+        if not isinstance(vals, list):
+            raise TypeError(f"trajectory.{k}: not a list of numbers")
+        a = np.array([math.nan if v is None else v for v in vals], dtype=float)
+        if a.ndim != 1:
+            raise ValueError(f"trajectory.{k}: not a list of numbers")
+        out[k] = a
+    return out

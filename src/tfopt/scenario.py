@@ -9,17 +9,28 @@ east; lengths in ``units``; speeds in units/s; time in s.
 from __future__ import annotations
 
 import math
+import re
 import tomllib
 from pathlib import Path
 from typing import Annotated, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    ValidationError,
+    field_validator,
+    model_validator,
+)
 
-from tfopt.solvers import METHOD_NAMES
+from tfopt.methods import METHOD_NAMES
 
-Finite = Annotated[float, Field(allow_inf_nan=False)]
-Positive = Annotated[float, Field(gt=0.0, allow_inf_nan=False)]
-NonNegative = Annotated[float, Field(ge=0.0, allow_inf_nan=False)]
+# strict: a number must be written as one (K = "0.005" is refused); ints are taken as floats
+Finite = Annotated[float, Field(allow_inf_nan=False, strict=True)]
+Positive = Annotated[float, Field(gt=0.0, allow_inf_nan=False, strict=True)]
+NonNegative = Annotated[float, Field(ge=0.0, allow_inf_nan=False, strict=True)]
+Latitude = Annotated[float, Field(ge=-90.0, le=90.0, allow_inf_nan=False, strict=True)]
+Longitude = Annotated[float, Field(ge=-180.0, le=180.0, allow_inf_nan=False, strict=True)]
 
 
 class ScenarioError(ValueError):
@@ -42,8 +53,8 @@ class Point(_Strict):
 
     x: Finite | None = None
     y: Finite | None = None
-    lat: Annotated[float, Field(ge=-90.0, le=90.0, allow_inf_nan=False)] | None = None
-    lon: Annotated[float, Field(ge=-180.0, le=180.0, allow_inf_nan=False)] | None = None
+    lat: Latitude | None = None
+    lon: Longitude | None = None
 
     @model_validator(mode="after")
     def _one_position(self):
@@ -57,13 +68,50 @@ class Point(_Strict):
         return self
 
 
+Angle = Annotated[float, Field(gt=0.0, lt=90.0, allow_inf_nan=False)]
+
+
 class Vehicle(_Strict):
+    """Airspeed, equations of motion and the optional flight limits (lengths in ``units``).
+
+    ``clearance``: the height above the ground to fly at; ``min_clearance``: never less,
+    above the raw DEM cells; ``max_climb_deg`` / ``max_dive_deg``: flight-path angle limits;
+    ``load_factor``: ``[n_min, n_max]``; ``max_bank_deg``: the bank limit. Without them the
+    plan is the paper's (a ground track) and exports use their defaults.
+    """
+
     speed: Positive
     eom: Literal["tangent", "simplified"] = "tangent"
+    clearance: NonNegative | None = None
+    min_clearance: NonNegative | None = None
+    max_climb_deg: Angle | None = None
+    max_dive_deg: Angle | None = None
+    load_factor: tuple[Finite, Finite] | None = None
+    max_bank_deg: Angle | None = None
+
+    @model_validator(mode="after")
+    def _limits(self):
+        problems = []
+        if self.load_factor is not None and not self.load_factor[0] < 1.0 < self.load_factor[1]:
+            problems.append(f"load_factor: [{self.load_factor[0]:g}, "
+                            f"{self.load_factor[1]:g}] needs n_min < 1 < n_max")
+        if (self.min_clearance is not None and self.clearance is not None
+                and self.min_clearance > self.clearance):
+            problems.append(f"min_clearance: {self.min_clearance:g} exceeds the "
+                            f"clearance {self.clearance:g}")
+        if problems:
+            raise ValueError("; ".join(problems))
+        return self
+
+    @property
+    def vertical_limits_given(self) -> bool:
+        return any(v is not None for v in (self.clearance, self.min_clearance,
+                                           self.max_climb_deg, self.max_dive_deg,
+                                           self.load_factor))
 
 
 class Cost(_Strict):
-    K: Annotated[float, Field(ge=0.0, le=1.0, allow_inf_nan=False)]
+    K: Annotated[float, Field(ge=0.0, le=1.0, allow_inf_nan=False, strict=True)]
 
 
 class Moving(Point):
@@ -87,6 +135,13 @@ class Target(Moving):
     pass
 
 
+class Start(Point):
+    """The start; ``heading_deg`` (optional) is the aircraft's current heading there, which a
+    bank-limited plan (``vehicle.max_bank_deg``) starts from."""
+
+    heading_deg: Finite | None = None
+
+
 class Hill(Point):
     height: Finite
     width: Positive
@@ -97,8 +152,17 @@ class Terrain(_Strict):
     hills: list[Hill] = []
     dem: str | None = None  # path relative to the scenario file, or "mpl-sample:NAME"
     smoothing: NonNegative = 0.0  # Gaussian filter sigma, in cells
-    crs: str | None = None  # the DEM's CRS when the file has none (e.g. "EPSG:4326")
+    # the DEM's CRS for a file without one (e.g. "EPSG:4326"); a file's own CRS always wins
+    crs: str | None = None
     margin: Positive | None = None  # planning region beyond start and target (units)
+
+    @field_validator("dem", "crs")
+    @classmethod
+    def _not_blank(cls, v: str | None, info) -> str | None:
+        if v is not None and not v.strip():
+            what = "the DEM file's path" if info.field_name == "dem" else "a CRS, e.g. EPSG:4326"
+            raise ValueError(f"is empty: give {what} or leave the key out")
+        return v
 
 
 class Threat(Moving):
@@ -124,7 +188,7 @@ class Solver(_Strict):
     """Optional solver settings; the defaults suit the paper's cases."""
 
     method: Literal[METHOD_NAMES] = "auto"
-    seed: int = 0
+    seed: Annotated[int, Field(strict=True)] = 0
     # paper's GA + conjugate-gradient: weights of C = c1 dist + c2 J + c3 err (eq. 74),
     # dist and err normalised by the start-target distance and by L at the start
     c1: NonNegative = 1.0
@@ -137,7 +201,7 @@ class Scenario(_Strict):
     units: Literal["ft", "m"]
     vehicle: Vehicle
     cost: Cost
-    start: Point
+    start: Start
     target: Target
     terrain: Terrain = Terrain()
     threats: list[Threat] = []
@@ -172,19 +236,24 @@ def _format_errors(err: ValidationError) -> list[tuple[str, str]]:
     for e in err.errors():
         loc = ".".join(str(p) for p in e["loc"])
         if e["type"] == "value_error" and loc:
-            # a point's own check: "x: ..." names its key within the point
+            # a table's own check: "x: ..." names its key within the table
             what = str(e.get("ctx", {}).get("error", e["msg"]))
-            key, sep, rest = what.partition(": ")
-            if sep and key in ("x", "y", "x, y"):
-                out.append((f"{loc}.{key}", rest))
-            else:
-                out.append((loc, what))
+            for part in what.split("; "):
+                key, sep, rest = part.partition(": ")
+                if sep and re.fullmatch(r"[a-z_]+(, [a-z_]+)*", key):
+                    out.append((f"{loc}.{key}", rest))
+                else:
+                    out.append((loc, part))
             continue
         msg = e["msg"]
         if e["type"] == "extra_forbidden":
             msg = "unknown key (check its spelling)"
         elif e["type"] == "missing":
             msg = "missing required key"
+        elif e["type"] in ("float_type", "int_type"):  # the strict numbers
+            what = "a whole number" if e["type"] == "int_type" else "a number"
+            hint = " (write numbers without quotes)" if isinstance(e["input"], str) else ""
+            msg = f"expected {what}, not {e['input']!r}{hint}"
         elif e["type"] == "value_error":
             # our cross-field checks: each names its own key
             for part in str(e.get("ctx", {}).get("error", msg)).split("; "):
@@ -214,6 +283,14 @@ def _points(data: dict):
                     yield ".".join(path) + f".{i}", p
 
 
+def _dem_problem(terrain: Terrain, err) -> tuple[str, str]:
+    """A :class:`tfopt.dem.DemError` as ``(key, problem)``: the file named first, unless the
+    declared CRS is at fault."""
+    if err.key == "terrain.crs":
+        return err.key, str(err)
+    return err.key, f"{terrain.dem}: {err}"
+
+
 def _georeference(sc: Scenario, data: dict, base_dir: Path, source: str) -> dict:
     """Load the DEM, resolve its path and every lat/lon position; the updated raw dict."""
     from tfopt import dem
@@ -224,7 +301,7 @@ def _georeference(sc: Scenario, data: dict, base_dir: Path, source: str) -> dict
     try:
         grid = dem.load(path, t.smoothing, t.crs, sc.units)
     except dem.DemError as err:
-        raise ScenarioError(source, [("terrain.dem", f"{t.dem}: {err}")]) from None
+        raise ScenarioError(source, [_dem_problem(t, err)]) from None
     data["terrain"]["dem"] = str(path.resolve())
     problems = []
     for key, p in _points(data):
@@ -277,9 +354,9 @@ def scenario_from_dict(data: dict, source: str = "<scenario>", base_dir=None) ->
     from tfopt import dem, model
 
     try:
-        model.dem_terrain(sc)  # the planning region: no nodata, enough cells (cached)
+        model.dem_terrain(sc)  # the planning region: data around the route, enough cells
     except dem.DemError as err:
-        raise ScenarioError(source, [("terrain.dem", f"{sc.terrain.dem}: {err}")]) from None
+        raise ScenarioError(source, [_dem_problem(sc.terrain, err)]) from None
     return sc
 
 

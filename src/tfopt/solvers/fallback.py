@@ -31,9 +31,10 @@ DIRECT_CORRECTIONS = 8
 
 
 def fall_back(problem, outcome, rows):
-    """``(rows, direct)``: the direct plan instead of the recorded extremal ``rows`` (None if
-    there is none) when the two-leg bound beats the extremal and the direct plan beats both;
-    otherwise ``rows`` unchanged. ``outcome`` (a :class:`SolverOutcome`) is updated to say
+    """``(rows, direct)``: when the two-leg bound beats the recorded extremal ``rows`` (None
+    if there is none), the corridor method's extremal (static problems; also put in
+    ``outcome.trajectory``) or the direct plan, whichever is found and beats both; otherwise
+    ``rows`` unchanged. ``outcome`` (a :class:`SolverOutcome`) is updated to say
     which."""
     cost = rows[-1, 5] if rows is not None else math.inf
     if problem.bound_path is None or not problem.beaten_by_bound(cost):
@@ -47,7 +48,7 @@ def fall_back(problem, outcome, rows):
                                                                  alt.trajectory)
             outcome.message = f"{alt.message}; {found}"
             outcome.info["corridor"] = alt.info
-            return alt.trajectory, True
+            return alt.trajectory, False  # an extremal (recorded in the outcome)
     direct, d = direct_plan(problem)
     if direct is None or direct[-1, 5] >= cost:
         return rows, False

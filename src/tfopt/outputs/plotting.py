@@ -12,7 +12,9 @@ import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.colors import LightSource
 
-from tfopt.io import atomic_path
+from tfopt.io import save_png
+
+MAX_THREAT_LABELS = 12  # beyond this many threats labels overlap: one legend entry instead
 
 
 def _scenario(result):
@@ -100,9 +102,10 @@ def draw_map(ax, result, n=160):
         cx, cy = th.position(max(th.appears_at, 0.0))
         style = dict(color="red", fill=False, lw=1.2, ls="--" if th.appears_at > 0 else "-")
         ax.add_patch(plt.Circle((cy, cx), r, **style))
-        label = f"threat {i + 1}" + (f" (pops up t={th.appears_at:g} s)" if th.appears_at > 0
-                                     else "")
-        ax.annotate(label, (cy, cx), color="darkred", fontsize=7, ha="center")
+        if len(sc.threats) <= MAX_THREAT_LABELS:
+            label = f"threat {i + 1}" + (f" (pops up t={th.appears_at:g} s)"
+                                         if th.appears_at > 0 else "")
+            ax.annotate(label, (cy, cx), color="darkred", fontsize=7, ha="center")
         if th.speed > 0:
             tx, ty = th.position(np.linspace(0.0, tf, 5))
             ax.plot(ty, tx, color="red", lw=1, alpha=0.8)
@@ -115,6 +118,9 @@ def draw_map(ax, result, n=160):
             if k < len(traj["t"]):
                 ax.plot(traj["y"][k], traj["x"][k], "*", color="magenta", ms=12,
                         label=f"re-plan at t={th.appears_at:g} s")
+    if len(sc.threats) > MAX_THREAT_LABELS:  # one legend line instead of a label each
+        ax.plot([], [], color="red", lw=1.2, label=f"{len(sc.threats)} threats (radius "
+                "sqrt(width); dashed: pop-ups)")
     if sc.target.speed > 0:
         tx, ty = sc.target.position(np.linspace(0.0, tf, 50))
         ax.plot(ty, tx, color="purple", lw=2, label="target track")
@@ -133,7 +139,6 @@ def draw_map(ax, result, n=160):
         sca = ax.scatter(traj["y"], traj["x"], c=traj["t"], cmap="plasma", s=4, zorder=5)
         ax.figure.colorbar(sca, ax=ax, label="time (s)", fraction=0.035, pad=0.02)
     map_axes(ax, sc.units, (x0, x1, y0, y1))
-    ax.ticklabel_format(useOffset=False, style="plain")
     ax.legend(loc="best", fontsize=7)
     ax.set_title(result_title(result, sc), fontsize=9)
 
@@ -145,6 +150,7 @@ def map_axes(ax, units, box, offset=(0.0, 0.0), labelsize=7):
     ax.set_xlim(y0 - offset[1], y1 - offset[1])
     ax.set_ylim(x0 - offset[0], x1 - offset[0])
     ax.set_aspect("equal")
+    ax.ticklabel_format(useOffset=False, style="plain")  # UTM metres, not 1e6 + offsets
     ax.set_xlabel(f"y, east ({units})")
     ax.set_ylabel(f"x, north ({units})")
     ax.tick_params(labelsize=labelsize)
@@ -157,17 +163,34 @@ def result_title(result, sc) -> str:
 
 
 def draw_profile(ax, result):
-    """Terrain height under the path and the threat penalty along it, against time."""
+    """Heights along the path against time: the planner's (smoothed) terrain, and with a
+    vertical profile the raw ground, the band between ``min_clearance`` and ``clearance``
+    above it, and the profile flown; the threat penalty on its own axis."""
     sc = _scenario(result)
     traj = result.trajectory
     t = traj["t"]
     if not len(t):
         return
+    u = sc.units
+    ax.plot(t, traj["z"], color="saddlebrown", lw=1, label=f"terrain, as planned ({u})")
+    if "altitude" in traj and "agl" in traj:
+        ground = traj["altitude"] - traj["agl"]
+        f = result.flight
+        ax.plot(t, ground, color="k", lw=0.8, label="raw DEM ground")
+        if "clearance" in f and "min_clearance" in f:
+            ax.fill_between(t, ground + f["min_clearance"], ground + f["clearance"],
+                            color="tab:green", alpha=0.25, lw=0,
+                            label=f"clearance band {f['min_clearance']:g}-{f['clearance']:g}")
+        ax.plot(t, traj["altitude"], color="tab:blue", lw=1.5, label="profile flown")
+    ax.set_ylabel(f"height ({u})")
     p = threat_exposure(sc, traj["x"], traj["y"], t)
-    ax.plot(t, traj["z"], color="saddlebrown", label=f"terrain under path ({sc.units})")
-    ax.plot(t, p, color="red", label="threat penalty")
+    if np.any(p > 0):
+        twin = ax.twinx()
+        twin.plot(t, p, color="red", lw=1, label="threat penalty")
+        twin.set_ylabel("threat penalty", color="red")
+        twin.tick_params(axis="y", colors="red", labelsize=7)
     ax.set_xlabel("time (s)")
-    ax.legend(fontsize=7)
+    ax.legend(fontsize=7, loc="upper left")
     ax.grid(alpha=0.3)
 
 
@@ -179,7 +202,6 @@ def plot_result(result, path=None, dpi=130):
     draw_profile(ax_prof, result)
     fig.tight_layout()
     if path is not None:
-        with atomic_path(path) as tmp:
-            fig.savefig(tmp, dpi=dpi, format="png")
-        plt.close(fig)
+        save_png(fig, path, dpi)
     return fig
+
