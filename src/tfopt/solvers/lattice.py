@@ -43,11 +43,12 @@ from tfopt.verify.grid import default_box, segment, stencil
 LATTICE_NODES = 40_000  # the lattice's resolution: about this many nodes over the region
 STENCIL_RADIUS = 4  # 48 directions: a straight line costs at most 0.76 % more on the lattice
 SUBSAMPLES_MAX = 4  # field samples per axis averaged into one half-lattice value
-# competing corridors: a plateau path costing at most this much more than the best one (well
-# above the lattice's own error, 0.76 % in direction plus the averaging of the fields), whose
-# plateau is at least this fraction of its cost, overlapping the corridors already chosen
-# (within SEPARATION lattice spacings) by at most MAX_OVERLAP of its nodes
-ALTERNATIVE_SLACK = 0.05
+# competing corridors: a plateau path costing at most this much more than the best one (the
+# lattice paths' costs on the real fields came within 0.16-0.5 % of the extremals refined
+# from them: Jacksboro 28 km, fractal 30 km; each refinement costs seconds), whose plateau
+# is at least PLATEAU_FRACTION of its cost, overlapping the corridors already chosen (within
+# SEPARATION lattice spacings) by at most MAX_OVERLAP of its nodes
+ALTERNATIVE_SLACK = 0.02
 PLATEAU_FRACTION = 0.2
 SEPARATION = 3
 MAX_OVERLAP = 0.5
