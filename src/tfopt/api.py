@@ -39,6 +39,8 @@ def _plan(scenario, method, rng, t0, position, fallback):
     problem = ShootingProblem.from_scenario(scenario, t0=t0, position=position)
     outcome = method(problem, rng=rng, options=scenario.solver)
     rows = None
+    if outcome.trajectory is not None:  # an extremal the method recorded (multiple shooting)
+        return problem, outcome, outcome.trajectory, False
     if outcome.best is not None:
         status, rows = problem.trajectory(outcome.best.h0, outcome.best.psi0,
                                           outcome.best.branch)
@@ -168,7 +170,8 @@ def solve(scenario, method: str = "auto", seed: int = 0) -> Result:
             flown.append(rows)
             break
         tp = next_popups[0]
-        part = _fly_until(problem, best, rows, direct, tp)
+        # a recorded extremal is cut, not shot again from (H0, psi0): too sensitive to them
+        part = _fly_until(problem, best, rows, direct or outcome.trajectory is not None, tp)
         flown.append(part)
         t0, position = tp, (part[-1, 1], part[-1, 2])
         heading = math.degrees(part[-1, 4])  # known at a re-plan: the bank limit starts from it

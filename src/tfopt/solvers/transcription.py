@@ -1,0 +1,283 @@
+"""A sparse direct transcription of one static planning problem, solved by IPOPT (CasADi).
+
+Separated Hermite-Simpson collocation on a uniform mesh of N intervals (knots and interval
+midpoints interleaved, 2N + 1 points): unknowns the positions and headings at every point
+and the free flight time T; on every interval
+
+    z_m = (z_k + z_{k+1}) / 2 + h / 8 (F_k - F_{k+1}),
+    z_{k+1} - z_k = h / 6 (F_k + 4 F_m + F_{k+1}),
+
+with ``F = V a(psi; f_x, f_y) + w`` (:mod:`tfopt.physics.eom`), the start fixed, the last knot
+on the (fixed) target, and J = sum h / 6 (L_k + 4 L_m + L_{k+1}) minimised.
+
+The DEM enters exactly: tfopt's spline is one bicubic polynomial per cell
+(:mod:`tfopt.physics.spline`), and each collocation point gets as NLP parameters the
+polynomials of a window of 3 x 3 cells around it, the one it lies in chosen by comparisons of
+its position with the window's breakpoints. The NLP is then plain SX algebra (exact second
+derivatives, no interpolation node), exact over the window. Each IPOPT solve keeps every
+point inside its window (a trust region); where a point ends on its window's edge, the
+windows are re-centred on the cells reached and the NLP is solved again, warm-started, until
+no point is held by its window: the answer is then the NLP's optimum on the spline itself.
+Hills, base height, static threats and the wind are written into the SX graph as constants.
+
+One NLP (and its IPOPT instance) is built per mesh size and field structure and cached; the
+mesh size is rounded up to a multiple of :data:`MESH_QUANTUM` so that routes of similar
+length share it.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from tfopt.physics.symbolic import point_expressions
+
+MESH_QUANTUM = 32  # intervals are rounded up to a multiple of this (shared NLPs)
+MIN_INTERVALS = 32
+MAX_INTERVALS = 4096
+WINDOW = 3  # cells a side of each point's window of polynomials (odd)
+WINDOW_NUMBERS = 2 * (WINDOW + 1) + 16 * WINDOW * WINDOW  # NLP parameters per point
+MAX_ROUNDS = 16  # trust-region rounds (re-assignments of points to cells)
+# every round but the first starts next to its answer, and the first starts on a lattice path
+# inside the trust region: a small barrier parameter serves both (measured: the same answer
+# in 35 IPOPT iterations instead of 37 with mu_init = 0.1 on a 10 km fractal route)
+IPOPT_OPTIONS = {"ipopt.print_level": 0, "ipopt.sb": "yes", "print_time": False,
+                 "ipopt.tol": 1e-9, "ipopt.max_iter": 500, "ipopt.mu_init": 1e-5,
+                 "ipopt.warm_start_init_point": "yes", "ipopt.warm_start_bound_push": 1e-9,
+                 "ipopt.warm_start_mult_bound_push": 1e-9,
+                 "ipopt.warm_start_slack_bound_push": 1e-9}
+# the NLP is expanded into SX: its derivatives then evaluate 6-14 times faster than through
+# the mapped MX graph (a 10 km route: 0.64 s instead of 1.7 s a solve), for a longer first
+# build (9 s instead of 2 s at 384 intervals; about 30 s at 1056)
+EXPAND = True
+
+
+@dataclass
+class Transcript:
+    """A collocation solution at its 2N + 1 points (knots at even indices)."""
+
+    cost: float
+    duration: float
+    t: np.ndarray  # absolute times of the points
+    x: np.ndarray
+    y: np.ndarray
+    psi: np.ndarray
+    intervals: int
+    success: bool
+    status: str
+    iterations: int  # IPOPT iterations, all rounds
+    rounds: int  # trust-region rounds
+    wall_time: float
+
+    @property
+    def path(self) -> np.ndarray:
+        return np.column_stack([self.x, self.y])
+
+
+def intervals_for(problem, length: float) -> int:
+    """Mesh intervals for a path of ``length``: one per DEM cell (half a feature length),
+    rounded up to :data:`MESH_QUANTUM`."""
+    cell = 0.5 * problem.feature_length if math.isfinite(problem.feature_length) else (
+        problem.distance / MIN_INTERVALS)
+    n = math.ceil(length / cell)
+    n = MESH_QUANTUM * math.ceil(n / MESH_QUANTUM)
+    return int(min(max(n, MIN_INTERVALS), MAX_INTERVALS))
+
+
+# -- the physics in CasADi symbolics -----------------------------------------------------
+def _select(ca, z, edges):
+    """Indicators (0/1 expressions) of which interval of ``edges`` (WINDOW + 1 increasing
+    breakpoints) holds z; the end intervals extend beyond the window (the trust region keeps
+    z inside it). Their derivatives vanish: the spline's pieces are differentiated alone."""
+    above = [z >= edges[k] for k in range(1, WINDOW)]
+    ind = [1 - above[0]]
+    ind += [above[k - 1] - above[k] for k in range(1, WINDOW - 1)]
+    ind.append(above[-1])
+    return ind
+
+
+def _dem_window(ca, x, y, win):
+    """tfopt's spline at (x, y) from a point's window ``win``: the WINDOW + 1 breakpoints in
+    x, then in y, then the WINDOW^2 cells' 16 coefficients (row a of u^a v^b first)."""
+    ex = [win[k] for k in range(WINDOW + 1)]
+    ey = [win[WINDOW + 1 + k] for k in range(WINDOW + 1)]
+    ix, iy = _select(ca, x, ex), _select(ca, y, ey)
+    x_lo = sum(ix[a] * ex[a] for a in range(WINDOW))
+    x_w = sum(ix[a] * (ex[a + 1] - ex[a]) for a in range(WINDOW))
+    y_lo = sum(iy[b] * ey[b] for b in range(WINDOW))
+    y_w = sum(iy[b] * (ey[b + 1] - ey[b]) for b in range(WINDOW))
+    base = 2 * (WINDOW + 1)
+    coef = [0] * 16
+    for a in range(WINDOW):
+        for b in range(WINDOW):
+            w = ix[a] * iy[b]
+            cell = base + 16 * (a * WINDOW + b)
+            for q in range(16):
+                coef[q] = coef[q] + w * win[cell + q]
+    u = (x - x_lo) / x_w
+    v = (y - y_lo) / y_w
+    f = 0
+    for a in range(3, -1, -1):  # Horner in u of Horner in v
+        q = coef[4 * a + 3]
+        for b in range(2, -1, -1):
+            q = q * v + coef[4 * a + b]
+        f = f * u + q
+    return f
+
+
+def _point_function(ca, eom, V, K, fld, with_dem):
+    """SX function (x, y, psi, window) -> (x', y', L) (threats at their fixed positions)."""
+    x, y, psi = ca.SX.sym("x"), ca.SX.sym("y"), ca.SX.sym("psi")
+    win = ca.SX.sym("window", WINDOW_NUMBERS)
+    dem = _dem_window(ca, x, y, win) if with_dem else 0
+    out = point_expressions(ca, x, y, psi, 0.0, eom, V, K, fld, dem)
+    return ca.Function("point", [x, y, psi, win], list(out))
+
+
+@functools.lru_cache(maxsize=8)
+def _solver(n_intervals, eom, V, K, fields_key, with_dem):
+    """The IPOPT instance of the NLP on ``n_intervals`` intervals (see the module docstring).
+
+    NLP parameters: the windows' WINDOW_NUMBERS numbers per point, then ``[x0, y0, xT, yT,
+    D, Tref, Jref]``. Unknowns: X, Y (positions relative to the start, over D), P
+    (headings), T / Tref.
+    """
+    import casadi as ca
+
+    fld = _FIELDS[fields_key]
+    N = n_intervals
+    M = 2 * N + 1
+    point = _point_function(ca, eom, V, K, fld, with_dem)
+    X, Y, P = ca.MX.sym("X", M), ca.MX.sym("Y", M), ca.MX.sym("P", M)
+    Ts = ca.MX.sym("T")
+    cells = ca.MX.sym("windows", WINDOW_NUMBERS, M)
+    g = ca.MX.sym("globals", 7)
+    x0, y0, xT, yT, D, Tref, Jref = (g[i] for i in range(7))
+    F1, F2, L = point.map(M)(x0 + D * X.T, y0 + D * Y.T, P.T, cells)
+    F1, F2, L = F1.T * Tref / D, F2.T * Tref / D, L.T
+    h = Ts / N
+    k, m, k1 = slice(0, 2 * N - 1, 2), slice(1, 2 * N, 2), slice(2, 2 * N + 1, 2)
+    cons = []
+    for Z, F in ((X, F1), (Y, F2)):
+        cons.append(Z[m] - 0.5 * (Z[k] + Z[k1]) - h / 8 * (F[k] - F[k1]))
+        cons.append(Z[k1] - Z[k] - h / 6 * (F[k] + 4 * F[m] + F[k1]))
+    cons.append(ca.vertcat(X[0], Y[0], X[-1] - (xT - x0) / D, Y[-1] - (yT - y0) / D))
+    J = Tref * h / 6 * ca.sum1(L[k] + 4 * L[m] + L[k1])
+    nlp = {"x": ca.vertcat(X, Y, P, Ts), "p": ca.vertcat(ca.vec(cells), g), "f": J / Jref,
+           "g": ca.vertcat(*cons)}
+    return ca.nlpsol("transcription", "ipopt", nlp, {**IPOPT_OPTIONS, "expand": EXPAND})
+
+
+# the field arrays behind a cache key (FieldArrays holds unhashable arrays)
+_FIELDS: dict = {}
+
+
+def _fields_key(fld):
+    parts = (fld.base, fld.hills, fld.threats, fld.wind_affine, fld.vortices)
+    key = b"".join(np.ascontiguousarray(a).tobytes() + bytes(str(a.shape), "ascii")
+                   for a in parts)
+    _FIELDS.setdefault(key, fld._replace(dem=None))
+    return key
+
+
+def _windows(dem, x, y):
+    """The windows centred on the cells holding the points (shifted inward at the DEM's
+    edges): their lower-left cell indices, their extents and their NLP numbers."""
+    bx, by, c = dem
+    i = np.clip(np.searchsorted(bx, x, side="right") - 1 - WINDOW // 2, 0, bx.size - 1 - WINDOW)
+    j = np.clip(np.searchsorted(by, y, side="right") - 1 - WINDOW // 2, 0, by.size - 1 - WINDOW)
+    steps = np.arange(WINDOW + 1)
+    ex, ey = bx[i[:, None] + steps], by[j[:, None] + steps]
+    a = np.arange(WINDOW)
+    cells = c[(i[:, None, None] + a[:, None]), (j[:, None, None] + a[None, :])]
+    numbers = np.hstack([ex, ey, cells.reshape(x.size, -1)]).T
+    return i, j, (ex[:, 0], ex[:, -1], ey[:, 0], ey[:, -1]), numbers
+
+
+def _guess(problem, path, M):
+    """Positions, headings and duration along ``path`` at M points evenly spaced in time."""
+    from tfopt.verify.direct import _initial_guess
+
+    s = np.linspace(0.0, 1.0, M)
+    xs, ys, psi, _, T = _initial_guess(problem, path, s, s[:1])
+    return xs, ys, np.unwrap(psi), T
+
+
+def _held(w, lo, hi, domain_lo, domain_hi, slack=1e-9):
+    """Unknowns at a window's bound that is not the domain's."""
+    at_lo = (w - lo <= slack * np.maximum(1.0, np.abs(lo))) & (lo > domain_lo)
+    at_hi = (hi - w <= slack * np.maximum(1.0, np.abs(hi))) & (hi < domain_hi)
+    return at_lo | at_hi
+
+
+def transcribe(problem, path, n_intervals: int | None = None) -> Transcript:
+    """Solve the collocation NLP of the static ``problem`` started from ``path`` ((n, 2)
+    points, start to target); ``n_intervals`` defaults to :func:`intervals_for`."""
+    wall = time.perf_counter()
+    path = np.asarray(path, float)
+    if n_intervals is None:
+        n_intervals = intervals_for(problem, float(np.sum(np.hypot(*np.diff(path, axis=0).T))))
+    N = int(n_intervals)
+    M = 2 * N + 1
+    fld = problem.fields
+    dem = fld.dem
+    key = (N, problem.eom, float(problem.V), float(problem.K), _fields_key(fld),
+           dem is not None)
+    D = max(problem.distance, 1e-12)
+    Tref = D / problem.V
+    Jref = max(problem.direct_cost, 1e-300)
+    tx, ty = (float(v) for v in problem.target[:2])
+    g = np.array([problem.x0, problem.y0, tx, ty, D, Tref, Jref])
+    xs, ys, psi, T = _guess(problem, path, M)
+    w = np.concatenate([(xs - problem.x0) / D, (ys - problem.y0) / D, psi, [T / Tref]])
+    lbx = np.full(w.size, -np.inf)
+    ubx = np.full(w.size, np.inf)
+    b = problem.box
+    lbx[:M], ubx[:M] = (b[0] - problem.x0) / D, (b[1] - problem.x0) / D
+    lbx[M:2 * M], ubx[M:2 * M] = (b[2] - problem.y0) / D, (b[3] - problem.y0) / D
+    lbx[-1] = 1e-3
+    lam_g = lam_x = None
+    iterations = rounds = 0
+    status, success = "not solved", False
+    windows = np.zeros((WINDOW_NUMBERS, M))
+    while rounds < MAX_ROUNDS:
+        rounds += 1
+        lo, hi = lbx.copy(), ubx.copy()
+        if dem is not None:
+            _, _, (x0w, x1w, y0w, y1w), windows = _windows(
+                dem, problem.x0 + D * w[:M], problem.y0 + D * w[M:2 * M])
+            lo[:M] = np.maximum(lo[:M], (x0w - problem.x0) / D)
+            hi[:M] = np.minimum(hi[:M], (x1w - problem.x0) / D)
+            lo[M:2 * M] = np.maximum(lo[M:2 * M], (y0w - problem.y0) / D)
+            hi[M:2 * M] = np.minimum(hi[M:2 * M], (y1w - problem.y0) / D)
+            w = np.clip(w, lo, hi)
+        args = {"x0": w, "p": np.concatenate([windows.ravel(order="F"), g]), "lbg": 0.0,
+                "ubg": 0.0, "lbx": lo, "ubx": hi}
+        if lam_g is not None:
+            args.update(lam_g0=lam_g, lam_x0=lam_x)
+        solver = _solver(*key)
+        sol = solver(**args)
+        stats = solver.stats()
+        iterations += int(stats.get("iter_count", 0))
+        status = str(stats.get("return_status", "?"))
+        success = bool(stats.get("success", False))
+        w = np.asarray(sol["x"]).ravel()
+        lam_g, lam_x = np.asarray(sol["lam_g"]).ravel(), np.asarray(sol["lam_x"]).ravel()
+        cost = float(sol["f"]) * Jref
+        if dem is None or not success:
+            break
+        # a point on its window's edge (and not on the domain's) is held there: re-centre
+        held = _held(w[:2 * M], lo[:2 * M], hi[:2 * M], lbx[:2 * M], ubx[:2 * M])
+        if not held.any():
+            break
+    T = w[-1] * Tref
+    return Transcript(cost=cost, duration=float(T),
+                      t=problem.t0 + T * np.linspace(0.0, 1.0, M),
+                      x=problem.x0 + D * w[:M], y=problem.y0 + D * w[M:2 * M],
+                      psi=w[2 * M:3 * M].copy(), intervals=N, success=success, status=status,
+                      iterations=iterations, rounds=rounds,
+                      wall_time=time.perf_counter() - wall)
