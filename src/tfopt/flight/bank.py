@@ -55,6 +55,7 @@ import functools
 import math
 import time
 from dataclasses import dataclass, field
+from types import SimpleNamespace
 from typing import NamedTuple
 
 import casadi as ca
@@ -62,8 +63,9 @@ import numpy as np
 
 from tfopt import model
 from tfopt.flight import kinematics
+from tfopt.physics import symbolic
 from tfopt.physics.eom import EOM_SIMPLIFIED
-from tfopt.physics.fields import VORTEX_CORE, FieldArrays, heights, make_fields
+from tfopt.physics.fields import FieldArrays, heights, make_fields
 
 DEFAULT_NODES = 121  # knots at least; the accuracy note above was measured with it
 INTERVALS_PER_FEATURE = 8  # ... and more on long paths: intervals per narrowest field feature
@@ -123,7 +125,7 @@ class BankLimited:
                 float(np.interp(t, tr["t"], tr["heading_deg"])))
 
 
-# -- the fields in CasADi symbolics (the formulas of tfopt.physics.fields) --------------------
+# -- the fields as CasADi parameters (the formulas: tfopt.physics.symbolic) ---------------------
 class Counts(NamedTuple):
     """How many hills, threats and vortices a field has: the shape of its parameters."""
 
@@ -149,40 +151,23 @@ def field_parameters(V: float, K: float, fld: FieldArrays) -> np.ndarray:
 
 def _split(p, counts: Counts):
     """The symbolic parameter vector cut as :func:`field_parameters` packs it."""
+    def rows(start, n, width):  # lists of scalars, as the table rows unpack
+        return [[p[start + width * i + k] for k in range(width)] for i in range(n)]
+
     pos = 3 + 4 * counts.hills
-    hills = [p[3 + 4 * i:7 + 4 * i] for i in range(counts.hills)]
-    threats = [p[pos + 6 * i:pos + 6 + 6 * i] for i in range(counts.threats)]
+    hills = rows(3, counts.hills, 4)
+    threats = rows(pos, counts.threats, 6)
     pos += 6 * counts.threats
     wind = p[pos:pos + 6]
-    vortices = [p[pos + 6 + 5 * i:pos + 11 + 5 * i] for i in range(counts.vortices)]
+    vortices = rows(pos + 6, counts.vortices, 5)
     return p[0], p[1], p[2], hills, threats, wind, vortices
 
 
-def _terrain(x, y, base, hills):
-    f = base
-    for h in hills:  # [x, y, height, width]
-        f = f + h[2] * ca.exp(-((x - h[0]) ** 2 + (y - h[1]) ** 2) / h[3])
-    return f
-
-
-def _threat_penalty(x, y, t, threats):
-    p = 0.0
-    for th in threats:  # [x0, y0, height, width, vx, vy]
-        dx, dy = x - th[0] - th[4] * t, y - th[1] - th[5] * t
-        p = p + th[2] * ca.exp(-(dx * dx + dy * dy) / th[3])
-    return p
-
-
-def _wind(x, y, wa, vortices):
-    u = wa[0] + wa[2] * x + wa[3] * y
-    v = wa[1] + wa[4] * x + wa[5] * y
-    for vo in vortices:  # [x, y, strength, width, sense]; the core as in fields.wind
-        dx, dy = x - vo[0], y - vo[1]
-        r2 = dx * dx + dy * dy
-        phi = vo[2] * ca.exp(-r2 / vo[3]) / ca.sqrt(r2 + VORTEX_CORE ** 2 * vo[3])
-        u = u - vo[4] * phi * dy
-        v = v + vo[4] * phi * dx
-    return u, v
+def _fields(base, hills, threats, wind, vortices) -> SimpleNamespace:
+    """The symbolic parameters laid out as :class:`FieldArrays` rows, for
+    :mod:`tfopt.physics.symbolic` (the one CasADi copy of the fields' formulas)."""
+    return SimpleNamespace(base=[base], hills=hills, threats=threats,
+                           wind_affine=[wind[i] for i in range(6)], vortices=vortices)
 
 
 def point_function(eom: int, counts: Counts) -> ca.Function:
@@ -195,7 +180,8 @@ def point_function(eom: int, counts: Counts) -> ca.Function:
     x, y, psi, t = (ca.SX.sym(n) for n in ("x", "y", "psi", "t"))
     p, dem = ca.SX.sym("p", counts.size), ca.SX.sym("dem", 3)
     V, K, base, hills, threats, wind, vortices = _split(p, counts)
-    analytic = _terrain(x, y, base, hills)
+    fld = _fields(base, hills, threats, wind, vortices)
+    analytic = symbolic.terrain_height(ca, x, y, fld)
     f = analytic + dem[0]
     c, s = ca.cos(psi), ca.sin(psi)
     if eom == EOM_SIMPLIFIED:
@@ -207,8 +193,8 @@ def point_function(eom: int, counts: Counts) -> ca.Function:
         A2 = ca.sqrt(1 + fx * fx + fy * fy)
         a1 = c / A1 - fx * fy / (A1 * A2) * s
         a2 = A1 / A2 * s
-    u, v = _wind(x, y, wind, vortices)
-    L = 1.0 - K + K * (f + _threat_penalty(x, y, t, threats))
+    u, v = symbolic.wind(ca, x, y, fld)
+    L = 1.0 - K + K * (f + symbolic.threat_penalty(ca, x, y, t, fld))
     return ca.Function("point", [x, y, psi, t, p, dem], [V * a1 + u, V * a2 + v, L])
 
 
