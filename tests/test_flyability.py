@@ -162,3 +162,10 @@ def test_geographic_exports_name_the_heights_datum(tmp_path, jacksboro):
     desc = ET.parse(tmp_path / "j.kml").getroot().find(
         ".//{http://www.opengis.net/kml/2.2}description").text
     assert "heights above not stated by the DEM file" in desc
+
+
+def test_the_result_says_what_its_heights_are_measured_from(jacksboro):
+    terrain = jacksboro.solver["terrain"]
+    assert terrain["vertical_datum"] is None  # the sample .npz does not state one
+    assert "metre" in terrain["height_unit"] or "m" in terrain["height_unit"].split()
+    assert terrain["reprojected"].startswith("geographic")

@@ -188,6 +188,11 @@ def solve(scenario, method: str = "auto", seed: int = 0) -> Result:
                                 for p in plans if not p.success)))
     solver_info = {"method": method, "seed": seed, "evaluations": evaluations,
                    "wall_time_s": wall, "plans": infos}
+    grid = model.dem_grid(scenario)
+    if grid is not None:  # what the heights (z, altitude) are measured from, and in what
+        solver_info["terrain"] = {"vertical_datum": grid.vertical_datum,
+                                  "height_unit": grid.height_unit,
+                                  "reprojected": grid.reprojected}
     if not flown:
         return Result(False, message, math.nan, math.nan, math.nan, math.nan, math.nan,
                       {k: np.zeros(0) for k in TRAJECTORY_KEYS},
