@@ -94,12 +94,7 @@ def _fly_until(problem, best, rows, direct, t_end):
         at = np.array([np.interp(t_end, rows[:, 0], rows[:, c]) for c in range(6)])
         at[4] = np.interp(t_end, rows[:, 0], np.unwrap(rows[:, 4]))
         return np.vstack([keep, at])
-    saved = problem.t_max
-    problem.t_max = t_end
-    try:
-        _, rows = problem.trajectory(best.h0, best.psi0, best.branch)
-    finally:
-        problem.t_max = saved
+    _, rows = problem.trajectory(best.h0, best.psi0, best.branch, t_max=t_end)
     return rows
 
 

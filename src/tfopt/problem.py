@@ -186,11 +186,12 @@ class ShootingProblem:
         return cost > self.cost_bound * (1.0 + BOUND_SLACK)
 
     # -- integration ----------------------------------------------------------------------
-    def _args(self, step=1):
+    def _args(self, step=1, t_max=None):
         dt = self.dt * step
         if step > 1:
             dt = min(dt, max(self.dt, self.feature_length / (self.V * COARSE_STEPS_PER_FEATURE)))
-        limits = np.array([self.t_max, self.j_max, self.cost_to_go_rate])
+        limits = np.array([self.t_max if t_max is None else t_max, self.j_max,
+                           self.cost_to_go_rate])
         return (dt, limits, self.V, self.K, self.eom, self.fields, self.target, self.box)
 
     def evaluate_batch(self, h0, psi0, step=1, branch=None) -> np.ndarray:
@@ -224,13 +225,14 @@ class ShootingProblem:
         ev = self.evaluate(h0, psi0, step, branch)
         return np.array([ev.miss / self.distance, ev.h_error / self.L0])
 
-    def trajectory(self, h0: float, psi0: float, branch=0):
-        """The recorded extremal up to its pass ``branch``: ``(status, rows [t, x, y, H, psi,
-        J])``."""
-        nmax = int(math.ceil((self.t_max - self.t0) / self.dt)) + 4
+    def trajectory(self, h0: float, psi0: float, branch=0, t_max: float | None = None):
+        """The recorded extremal up to its pass ``branch`` (or up to time ``t_max``, e.g. a
+        pop-up's, when given): ``(status, rows [t, x, y, H, psi, J])``."""
+        t_max = self.t_max if t_max is None else min(t_max, self.t_max)
+        nmax = int(math.ceil((t_max - self.t0) / self.dt)) + 4
         traj = np.empty((nmax + 1, 6))
         s0 = np.array([self.x0, self.y0, h0, psi0, 0.0])
-        status, nrow, _ = shoot(s0, self.t0, *self._args(), traj, np.empty((BRANCHES, 6)),
-                                int(branch))
+        status, nrow, _ = shoot(s0, self.t0, *self._args(t_max=t_max), traj,
+                                np.empty((BRANCHES, 6)), int(branch))
         self.evaluations += 1
         return int(status), traj[:nrow].copy()
