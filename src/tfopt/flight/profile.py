@@ -30,6 +30,8 @@ import numpy as np
 
 from tfopt.flight.kinematics import gravity
 
+DEFAULT_CLEARANCE_M = 30.0  # the set clearance when neither scenario nor caller gives one
+DEFAULT_MIN_CLEARANCE_FRACTION = 0.5  # of the clearance, when no min_clearance is given
 ROUND_OFF = 1e-9  # relative margin above the floor
 # HiGHS primal feasibility (default 1e-7): rows of second differences carry 1/dt^2 ~ 25,
 # so the default let hdd exceed the load-factor limit by 1.6e-6 m/s^2; 1e-10 keeps it < 1e-8
@@ -71,6 +73,27 @@ class Limits:
         """Whether any limit couples neighbouring stations (then the LP is needed)."""
         return (self.max_climb_deg is not None or self.max_dive_deg is not None
                 or self.load_factor is not None)
+
+
+def limits_for(vehicle, units: str, clearance: float | None = None,
+               min_clearance: float | None = None) -> Limits:
+    """The vertical limits of a scenario's ``vehicle`` (scenario units), ``clearance`` and
+    ``min_clearance`` overriding its own; defaults :data:`DEFAULT_CLEARANCE_M` and
+    :data:`DEFAULT_MIN_CLEARANCE_FRACTION` of the clearance. The one place these defaults
+    are applied (the solve's profile, every export, the flight's AGL flag)."""
+    m = 0.3048 if units == "ft" else 1.0
+    if clearance is None:
+        clearance = (vehicle.clearance if vehicle.clearance is not None
+                     else DEFAULT_CLEARANCE_M / m)
+    if min_clearance is None:
+        min_clearance = (DEFAULT_MIN_CLEARANCE_FRACTION * clearance
+                         if vehicle.min_clearance is None
+                         else min(vehicle.min_clearance, clearance))
+    if min_clearance > clearance:
+        raise ProfileError(f"min_clearance {min_clearance:g}: exceeds the clearance "
+                           f"{clearance:g} ({units})")
+    return Limits(clearance, min_clearance, vehicle.max_climb_deg, vehicle.max_dive_deg,
+                  vehicle.load_factor)
 
 
 @dataclass(frozen=True, eq=False)

@@ -43,6 +43,7 @@ import numpy as np
 from tfopt.flight import guidance as gd
 from tfopt.flight import kinematics
 from tfopt.flight.kinematics import M_PER_FT as FT_M
+from tfopt.flight.profile import DEFAULT_MIN_CLEARANCE_FRACTION
 from tfopt.io import save_png, write_text_atomic
 from tfopt.result import json_safe
 
@@ -254,9 +255,10 @@ class FlightPlan:
         if grid is not None and grid.georeferenced:
             def latlon(xm, ym):
                 return grid.latlon(np.asarray(xm) / unit_m, np.asarray(ym) / unit_m)
-        if min_clearance_m is None:
+        if min_clearance_m is None:  # the scenario's, else the profile's default fraction
             given = sc.vehicle.min_clearance
-            min_clearance_m = 0.5 * clearance_m if given is None else given * unit_m
+            min_clearance_m = (DEFAULT_MIN_CLEARANCE_FRACTION * clearance_m if given is None
+                               else given * unit_m)
         return cls(t=np.asarray(traj["t"], dtype=float), x_north=x * unit_m,
                    y_east=y * unit_m, altitude=altitude, speed=sc.vehicle.speed * unit_m,
                    terrain=_raw_terrain(raw_ground(sc), box, unit_m), latlon=latlon,

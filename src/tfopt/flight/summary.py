@@ -11,22 +11,9 @@ from __future__ import annotations
 import numpy as np
 
 from tfopt.flight import kinematics
-from tfopt.flight.profile import Limits, vertical_profile
+from tfopt.flight.profile import limits_for, vertical_profile
 
-DEFAULT_CLEARANCE_M = 30.0
-BANK_RTOL = 1e-6
-DEFAULT_MIN_CLEARANCE_FRACTION = 0.5
-
-
-def limits_of(vehicle, units: str) -> Limits:
-    """The scenario vehicle's vertical limits, with the defaults of :mod:`tfopt.outputs.export`
-    (30 m, half of the clearance) for what it leaves out."""
-    m = 0.3048 if units == "ft" else 1.0
-    clearance = vehicle.clearance if vehicle.clearance is not None else DEFAULT_CLEARANCE_M / m
-    min_clearance = (vehicle.min_clearance if vehicle.min_clearance is not None
-                     else DEFAULT_MIN_CLEARANCE_FRACTION * clearance)
-    return Limits(clearance, min(min_clearance, clearance), vehicle.max_climb_deg,
-                  vehicle.max_dive_deg, vehicle.load_factor)
+BANK_RTOL = 1e-6  # the recomputed bank's finite-difference error, relative
 
 
 def flyability(scenario, traj: dict) -> tuple[dict, dict]:
@@ -45,7 +32,7 @@ def flyability(scenario, traj: dict) -> tuple[dict, dict]:
         return columns, summary
     from tfopt.ground import raw_ground
 
-    lim = limits_of(v, scenario.units)
+    lim = limits_for(v, scenario.units)
     profile = vertical_profile(raw_ground(scenario), traj["t"], traj["x"], traj["y"], v.speed,
                                lim)
     k = profile.index

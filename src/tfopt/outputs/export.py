@@ -51,8 +51,6 @@ from tfopt.result import TRAJECTORY_KEYS, json_float
 M_PER_FT = 0.3048
 DEFAULT_TOLERANCE_M = 10.0
 DEFAULT_VERTICAL_TOLERANCE_M = 10.0
-DEFAULT_CLEARANCE_M = 30.0
-DEFAULT_MIN_CLEARANCE_FRACTION = 0.5  # of the clearance, when no min_clearance is given
 DEFAULT_START_TIME = "2000-01-01T00:00:00Z"
 
 # MAVLink numbers (mavlink.io common.xml) and QGroundControl's plan-file altitude modes
@@ -113,7 +111,8 @@ def _lat_lon(traj, fmt: str) -> tuple[np.ndarray, np.ndarray]:
     return lat, lon
 
 
-def _length(value, name: str, default: float, result, minimum_inclusive: bool) -> float:
+def _length(value, name: str, default: float | None, result,
+            minimum_inclusive: bool) -> float | None:
     """A length option in scenario units (None: ``default``, scenario units), checked."""
     if value is None:
         return default
@@ -159,14 +158,15 @@ def _vertical_datum(result) -> str:
     return grid.vertical_datum or "not stated by the DEM file (taken as mean sea level)"
 
 
-def _check_scenario(result, fmt: str) -> None:
-    """The result's scenario is valid (the formats read its units, vehicle and terrain)."""
+def _scenario(result, fmt: str):
+    """The result's scenario, validated once (the formats read its units, vehicle and
+    terrain); ExportError when it is not valid or its DEM is gone."""
     from tfopt.scenario import ScenarioError, scenario_from_dict
 
     if not isinstance(result.scenario, dict):
         raise ExportError(f"cannot export {fmt}: the result has no scenario")
     try:
-        scenario_from_dict(result.scenario, "the result's scenario")
+        return scenario_from_dict(result.scenario, "the result's scenario")
     except ScenarioError as err:
         raise ExportError(f"cannot export {fmt}: the clearance cannot be checked without "
                           f"the scenario's terrain: {err}") from None
@@ -190,7 +190,11 @@ class Mission:
     clearance: float
     min_clearance: float
     ground_model: object
-    source: str
+
+    @property
+    def source(self) -> str:
+        """What the clearance is checked against (see :attr:`tfopt.ground.RawGround.source`)."""
+        return self.ground_model.source
 
     @property
     def agl(self) -> np.ndarray:
@@ -207,44 +211,35 @@ class Mission:
             raise ExportError(f"unsafe, not written: {err}") from None
 
 
-def _vehicle_value(result, key):
-    v = result.scenario.get("vehicle", {}).get(key)
-    return None if v is None else (tuple(v) if isinstance(v, list) else v)
+def _limits(result, sc, fmt, clearance, min_clearance):
+    """The vertical limits: the options (checked) over the scenario's vehicle and the one set
+    of defaults (:func:`tfopt.flight.profile.limits_for`)."""
+    from tfopt.flight.profile import ProfileError, limits_for
 
-
-def _clearances(result, clearance, min_clearance) -> tuple[float, float]:
-    m = _m_per_unit(result)
-    vc, vmin = _vehicle_value(result, "clearance"), _vehicle_value(result, "min_clearance")
-    default_c = vc if vc is not None else DEFAULT_CLEARANCE_M / m
-    clearance = _length(clearance, "clearance", default_c, result, True)
-    default_min = DEFAULT_MIN_CLEARANCE_FRACTION * clearance if vmin is None \
-        else min(vmin, clearance)
-    min_clearance = _length(min_clearance, "min_clearance", default_min, result, True)
-    if min_clearance > clearance:
-        raise ExportError(f"min_clearance {min_clearance:g}: exceeds the clearance "
-                          f"{clearance:g} ({_units(result)})")
-    return clearance, min_clearance
+    clearance = _length(clearance, "clearance", None, result, True)
+    min_clearance = _length(min_clearance, "min_clearance", None, result, True)
+    try:
+        return limits_for(sc.vehicle, sc.units, clearance, min_clearance)
+    except ProfileError as err:
+        raise ExportError(f"cannot export {fmt}: {err}") from None
 
 
 def mission(result, fmt: str, clearance=None, min_clearance=None) -> Mission:
     """The result's checked 3-D path for format ``fmt`` (see the module docstring)."""
-    from tfopt.flight.profile import Limits, ProfileError, interpolate, vertical_profile
+    from tfopt.flight.profile import ProfileError, interpolate, vertical_profile
     from tfopt.ground import GroundError, raw_ground
-    from tfopt.scenario import ScenarioError
 
     traj = _trajectory(result, fmt)
-    clearance, min_clearance = _clearances(result, clearance, min_clearance)
+    sc = _scenario(result, fmt)
+    limits = _limits(result, sc, fmt, clearance, min_clearance)
     try:
-        ground = raw_ground(result.scenario)
-    except (ScenarioError, OSError) as err:
+        ground = raw_ground(sc)
+    except OSError as err:
         raise ExportError(f"cannot export {fmt}: the clearance cannot be checked without "
                           f"the scenario's terrain: {err}") from None
     try:
-        limits = Limits(clearance, min_clearance, _vehicle_value(result, "max_climb_deg"),
-                        _vehicle_value(result, "max_dive_deg"),
-                        _vehicle_value(result, "load_factor"))
-        profile = vertical_profile(ground, traj["t"], traj["x"], traj["y"],
-                                   float(result.scenario["vehicle"]["speed"]), limits)
+        profile = vertical_profile(ground, traj["t"], traj["x"], traj["y"], sc.vehicle.speed,
+                                   limits)
     except (ProfileError, GroundError) as err:
         raise ExportError(f"cannot export {fmt}: {err}") from None
     index, where = profile.index, profile.where
@@ -261,8 +256,8 @@ def mission(result, fmt: str, clearance=None, min_clearance=None) -> Mission:
             columns[key] = np.mod(columns[key] + 180.0, 360.0) - 180.0
     sample = np.full(len(profile.t), -1)
     sample[index] = np.arange(len(index))  # a repeated sample keeps its last index
-    return Mission(columns, sample, profile.altitude, profile.ground, clearance,
-                   min_clearance, ground, ground.source)
+    return Mission(columns, sample, profile.altitude, profile.ground, limits.clearance,
+                   limits.min_clearance, ground)
 
 
 def _checked(result, fmt, clearance, min_clearance) -> tuple[Mission, float]:
@@ -559,7 +554,6 @@ def export(result, fmt: str, path, **options) -> str:
                           f"{', '.join(takes) or 'none'})")
     if (parent := missing_directory(path)) is not None:
         raise ExportError(f"{path}: directory {parent} does not exist")
-    _check_scenario(result, fmt)
     text = FORMATS[fmt](result, **options)
     write_text_atomic(path, text)
     if fmt == "plan":
