@@ -13,7 +13,7 @@ uniform mesh of ``nodes`` knots:
 * cost ``J = sum h / 6 (L_k + 4 L_m + L_{k+1})``, ``L = (1 - K) + K (f + p(x, y, t))``;
 * start fixed, ``z_N = target(t0 + T)`` (moving targets allowed), inside the DEM's box.
 
-The physics is written again here in CasADi symbolics, from the arrays of
+The physics is :mod:`tfopt.physics.symbolic`, the CasADi form of the arrays of
 :class:`tfopt.physics.fields.FieldArrays` (hills, moving threats, affine wind, vortices with
 the same core regularisation ``VORTEX_CORE``), so the peer and tfopt solve the same problem.
 A DEM is evaluated *exactly as tfopt does*: its per-cell bicubic polynomials are converted
@@ -35,8 +35,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from tfopt.physics.eom import EOM_SIMPLIFIED
-from tfopt.physics.fields import VORTEX_CORE
+from tfopt.physics import symbolic
 from tfopt.verify.sparse import bspline_from_piecewise, piecewise_eval  # noqa: F401
 
 IPOPT_OPTIONS = {"ipopt.print_level": 0, "ipopt.sb": "yes", "print_time": False,
@@ -75,56 +74,15 @@ def dem_function(dem, mode, grid=None):
     raise ValueError(f"unknown dem mode {mode!r}; choose 'exact' or 'interpolant'")
 
 
-# -- the physics in CasADi symbolics ---------------------------------------------------------
-def _terrain(x, y, fld, dem_fn):
-    f = fld.base[0]
-    for hx, hy, height, width in fld.hills:
-        f = f + height * ca.exp(-((x - hx) ** 2 + (y - hy) ** 2) / width)
-    if dem_fn is not None:
-        f = f + dem_fn(ca.vertcat(x, y))
-    return f
-
-
-def _threats(x, y, t, fld):
-    p = 0.0
-    for x0, y0, height, width, vx, vy in fld.threats:
-        p = p + height * ca.exp(-((x - x0 - vx * t) ** 2 + (y - y0 - vy * t) ** 2) / width)
-    return p
-
-
-def _wind(x, y, fld):
-    u0, v0, ux, uy, vx, vy = fld.wind_affine
-    u = u0 + ux * x + uy * y
-    v = v0 + vx * x + vy * y
-    for cx, cy, strength, width, sense in fld.vortices:
-        dx, dy = x - cx, y - cy
-        r2 = dx * dx + dy * dy
-        phi = strength * ca.exp(-r2 / width) / ca.sqrt(r2 + VORTEX_CORE**2 * width)
-        u = u - sense * phi * dy
-        v = v + sense * phi * dx
-    return u, v
-
-
+# -- the physics: tfopt.physics.symbolic, the one CasADi copy of the fields and EOMs ---------
 def point_function(problem, dem_fn=None):
     """``(x, y, psi, t) -> (x', y', L)``: the EOM and the running cost at one point."""
     sym = ca.MX if dem_fn is not None else ca.SX
     x, y, psi, t = (sym.sym(n) for n in ("x", "y", "psi", "t"))
-    fld = problem.fields
-    f = _terrain(x, y, fld, dem_fn)
-    c, s = ca.cos(psi), ca.sin(psi)
-    if problem.eom == EOM_SIMPLIFIED:
-        a1, a2 = c, s
-    else:
-        grad = ca.jacobian(f, ca.vertcat(x, y))
-        p, q = grad[0], grad[1]
-        A1 = ca.sqrt(1 + p * p)
-        A2 = ca.sqrt(1 + p * p + q * q)
-        a1 = c / A1 - p * q / (A1 * A2) * s
-        a2 = A1 / A2 * s
-    u, v = _wind(x, y, fld)
-    L = 1.0 - problem.K + problem.K * (f + _threats(x, y, t, fld))
-    return ca.Function("point", [x, y, psi, t],
-                       [problem.V * a1 + u, problem.V * a2 + v, L])
+    dem_height = dem_fn(ca.vertcat(x, y)) if dem_fn is not None else 0
+    xdot, ydot, L = symbolic.point_expressions(ca, x, y, psi, t, problem.eom, problem.V,
+                                               problem.K, problem.fields, dem_height)
+    return ca.Function("point", [x, y, psi, t], [xdot, ydot, L])
 
 
 # -- initial guess ---------------------------------------------------------------------------
