@@ -34,6 +34,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from tfopt.collocation import initial_guess, scaled_start_and_bounds
 from tfopt.physics.symbolic import point_expressions
 
 MESH_QUANTUM = 32  # intervals are rounded up to a multiple of this (shared NLPs)
@@ -200,10 +201,8 @@ def _windows(dem, x, y):
 
 def _guess(problem, path, M):
     """Positions, headings and duration along ``path`` at M points evenly spaced in time."""
-    from tfopt.verify.direct import _initial_guess
-
     s = np.linspace(0.0, 1.0, M)
-    xs, ys, psi, _, T = _initial_guess(problem, path, s, s[:1])
+    xs, ys, psi, _, T = initial_guess(problem, path, s, s[:1])
     return xs, ys, np.unwrap(psi), T
 
 
@@ -233,13 +232,7 @@ def transcribe(problem, path, n_intervals: int | None = None) -> Transcript:
     tx, ty = (float(v) for v in problem.target[:2])
     g = np.array([problem.x0, problem.y0, tx, ty, D, Tref, Jref])
     xs, ys, psi, T = _guess(problem, path, M)
-    w = np.concatenate([(xs - problem.x0) / D, (ys - problem.y0) / D, psi, [T / Tref]])
-    lbx = np.full(w.size, -np.inf)
-    ubx = np.full(w.size, np.inf)
-    b = problem.box
-    lbx[:M], ubx[:M] = (b[0] - problem.x0) / D, (b[1] - problem.x0) / D
-    lbx[M:2 * M], ubx[M:2 * M] = (b[2] - problem.y0) / D, (b[3] - problem.y0) / D
-    lbx[-1] = 1e-3
+    w, lbx, ubx = scaled_start_and_bounds(problem, xs, ys, psi, T)
     lam_g = lam_x = None
     iterations = rounds = 0
     status, success = "not solved", False

@@ -25,6 +25,7 @@ import time
 
 import numpy as np
 
+from tfopt.collocation import initial_guess, scaled_start_and_bounds, straight_path
 from tfopt.physics.symbolic import point_expressions
 from tfopt.verify.direct import DirectResult
 
@@ -78,8 +79,6 @@ def dem_bspline(ca, dem):
 def _guess(problem, initial, M):
     """Positions, headings and duration at M points evenly spaced in time along a path, or
     from a previous :class:`DirectResult` / transcription (resampled in time)."""
-    from tfopt.verify.direct import _initial_guess, straight_path
-
     s = np.linspace(0.0, 1.0, M)
     if initial is not None and hasattr(initial, "psi") and hasattr(initial, "t"):
         tt = (np.asarray(initial.t) - initial.t[0]) / (initial.t[-1] - initial.t[0])
@@ -95,7 +94,7 @@ def _guess(problem, initial, M):
                 dur)
     path = straight_path(problem) if initial is None else np.asarray(
         initial.path if hasattr(initial, "path") else initial, float)
-    xs, ys, psi, _, T = _initial_guess(problem, path, s, s[:1])
+    xs, ys, psi, _, T = initial_guess(problem, path, s, s[:1])
     return xs, ys, np.unwrap(psi), T
 
 
@@ -145,13 +144,7 @@ def sparse_transcription(problem, initial_path=None, nodes: int = 401) -> Direct
     solver = ca.nlpsol("verify", "ipopt", {"x": w, "f": J / Jref, "g": ca.vertcat(*cons)},
                        {**IPOPT_OPTIONS, "expand": dem_fn is None})
     gx, gy, gpsi, gT = _guess(problem, initial_path, M)
-    w0 = np.concatenate([(gx - problem.x0) / D, (gy - problem.y0) / D, gpsi, [gT / Tref]])
-    lbx = np.full(w0.size, -np.inf)
-    ubx = np.full(w0.size, np.inf)
-    b = problem.box
-    lbx[:M], ubx[:M] = (b[0] - problem.x0) / D, (b[1] - problem.x0) / D
-    lbx[M:2 * M], ubx[M:2 * M] = (b[2] - problem.y0) / D, (b[3] - problem.y0) / D
-    lbx[-1] = 1e-3
+    w0, lbx, ubx = scaled_start_and_bounds(problem, gx, gy, gpsi, gT)
     sol = solver(x0=np.clip(w0, lbx, ubx), lbx=lbx, ubx=ubx, lbg=0.0, ubg=0.0)
     stats = solver.stats()
     v = np.asarray(sol["x"]).ravel()
