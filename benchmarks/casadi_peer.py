@@ -7,14 +7,14 @@ uniform mesh of ``nodes`` knots:
 * unknowns: positions and headings at the knots and at the interval midpoints, and the free
   flight time ``T`` (positions scaled by the start-target distance D, time by D / V);
 * dynamics ``(x', y') = V M(f_x, f_y) (cos psi, sin psi) + w(x, y)`` (``M`` the tangent-plane
-  matrix of :mod:`tfopt.physics.eom`, the identity for the simplified EOM);
+  matrix of :mod:`tfopt.core.eom`, the identity for the simplified EOM);
 * ``z_m = (z_k + z_{k+1}) / 2 + h / 8 (F_k - F_{k+1})``,
   ``z_{k+1} - z_k = h / 6 (F_k + 4 F_m + F_{k+1})``;
 * cost ``J = sum h / 6 (L_k + 4 L_m + L_{k+1})``, ``L = (1 - K) + K (f + p(x, y, t))``;
 * start fixed, ``z_N = target(t0 + T)`` (moving targets allowed), inside the DEM's box.
 
-The physics is :mod:`tfopt.physics.symbolic`, the CasADi form of the arrays of
-:class:`tfopt.physics.fields.FieldArrays` (hills, moving threats, affine wind, vortices with
+The physics is :mod:`tfopt.core.symbolic`, the CasADi form of the arrays of
+:class:`tfopt.core.fields.FieldArrays` (hills, moving threats, affine wind, vortices with
 the same core regularisation ``VORTEX_CORE``), so the peer and tfopt solve the same problem.
 A DEM is evaluated *exactly as tfopt does*: its per-cell bicubic polynomials are converted
 back to the tensor-product cubic B-spline they came from (interpolation at the Greville
@@ -35,7 +35,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from tfopt.physics import symbolic
+from tfopt.core import symbolic
 from tfopt.verify.sparse import bspline_from_piecewise, piecewise_eval  # noqa: F401
 
 IPOPT_OPTIONS = {"ipopt.print_level": 0, "ipopt.sb": "yes", "print_time": False,
@@ -68,13 +68,13 @@ def dem_function(dem, mode, grid=None):
                                    list(coef.ravel(order="F")), [3, 3], 1, {})
     if mode == "interpolant":
         if grid is None:
-            raise ValueError("dem='interpolant' needs the DEM grid (tfopt.dem.DemGrid)")
+            raise ValueError("dem='interpolant' needs the DEM grid (tfopt.scenario.dem.DemGrid)")
         return ca.interpolant("dem", "bspline", [grid.north, grid.east],
                               np.asarray(grid.z).ravel(order="F"))
     raise ValueError(f"unknown dem mode {mode!r}; choose 'exact' or 'interpolant'")
 
 
-# -- the physics: tfopt.physics.symbolic, the one CasADi copy of the fields and EOMs ---------
+# -- the physics: tfopt.core.symbolic, the one CasADi copy of the fields and EOMs ---------
 def point_function(problem, dem_fn=None):
     """``(x, y, psi, t) -> (x', y', L)``: the EOM and the running cost at one point."""
     sym = ca.MX if dem_fn is not None else ca.SX

@@ -22,7 +22,7 @@ import numpy as np
 import skfmm
 from scipy.interpolate import RegularGridInterpolator
 
-from tfopt.physics.eom import EOM_SIMPLIFIED
+from tfopt.core.eom import EOM_SIMPLIFIED
 from tfopt.verify.grid import default_box
 
 SOURCE_CELLS = 2.0

@@ -20,8 +20,8 @@ import numpy as np
 
 import tfopt
 from tfopt.flight.profile import Limits, vertical_profile
-from tfopt.ground import raw_ground
 from tfopt.outputs.waypoints import select
+from tfopt.scenario.ground import raw_ground
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 REPEATS = 5
@@ -32,7 +32,7 @@ LIMITS = Limits(clearance=60.0, min_clearance=30.0, max_climb_deg=15.0, max_dive
 
 def main():
     sc = tfopt.load_scenario(EXAMPLES / "jacksboro.toml")
-    from tfopt import dem
+    from tfopt.scenario import dem
 
     t = sc.terrain
     grid = dem.load(t.dem, t.smoothing, t.crs, sc.units)

@@ -226,8 +226,8 @@ def fmt_rel(r):
 def bench_case(case, n_warm, n_paper, n_peer, log):
     """All rows of one scenario."""
     from benchmarks import casadi_peer, fmm_peer
-    from tfopt import model
     from tfopt.problem import ShootingProblem
+    from tfopt.scenario import model
     from tfopt.verify import grid_search
     from tfopt.verify.grid import default_box as grid_default_box
 
@@ -408,7 +408,7 @@ def scale_child(toml, n_warm):
     """In a fresh process: import, load the DEM scenario, first solve, warm solves, peak RSS."""
     t = time.perf_counter()
     import tfopt
-    from tfopt import model
+    from tfopt.scenario import model
 
     import_s = time.perf_counter() - t
     t = time.perf_counter()

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 import tfopt
-from tfopt.physics.eom import EOM_CODES, airspeed
-from tfopt.physics.fields import terrain, wind
+from tfopt.core.eom import EOM_CODES, airspeed
+from tfopt.core.fields import terrain, wind
 
 REPO = Path(__file__).resolve().parents[1]
 EXAMPLES = REPO / "examples"
@@ -31,7 +31,7 @@ def check_honest(result):
     assert miss <= MISS_RTOL * D
     assert miss == pytest.approx(result.miss_distance, abs=1e-9 * D)
     # the airspeed implied by the path (finite differences) and the wind
-    from tfopt import model
+    from tfopt.scenario import model
 
     fld = model.field_arrays(sc)
     seg = np.diff(t) > 0
@@ -47,7 +47,7 @@ def check_honest(result):
     assert tm.size > 0
     # the reported cost is the integral of L along the reported path, each threat counted
     # from the time it appears
-    from tfopt.physics.fields import threat_penalty
+    from tfopt.core.fields import threat_penalty
 
     every = model.field_arrays(sc, known_at=math.inf)
     f = np.array([terrain(a, b, every)[0] for a, b in zip(x, y)])

@@ -16,7 +16,7 @@
   reachable set's boundary).
 * The paper's hill (tests/conftest.py PAPER_HILL): a limit the plan never reaches leaves the
   unconstrained extremal's J; a tighter limit admits a subset of the paths, so J cannot fall.
-* tfopt's compiled kernels (tfopt.physics) recompute the EOM and J from the returned samples,
+* tfopt's compiled kernels (tfopt.core) recompute the EOM and J from the returned samples,
   independently of the CasADi formulas; the bank is recomputed from the heading samples.
 """
 
@@ -28,12 +28,12 @@ import pytest
 from scipy.optimize import brentq
 
 import tfopt
-from tfopt import model
+from tfopt.core.eom import EOM_SIMPLIFIED, EOM_TANGENT, velocity
+from tfopt.core.fields import cost_rate, make_fields, terrain, wind
 from tfopt.flight.bank import Counts, bank_limited, field_parameters, point_function
 from tfopt.flight.kinematics import gravity
-from tfopt.physics.eom import EOM_SIMPLIFIED, EOM_TANGENT, velocity
-from tfopt.physics.fields import cost_rate, make_fields, terrain, wind
 from tfopt.problem import ShootingProblem
+from tfopt.scenario import model
 from tfopt.solvers.auto import solve_auto
 
 from .conftest import PAPER_HILL, scenario

@@ -9,9 +9,9 @@ from pyproj import CRS
 from rasterio.transform import Affine
 
 import tfopt
-from tfopt import dem
-from tfopt.integrate import STATUS_OUTSIDE
+from tfopt.core.layout import STATUS_OUTSIDE
 from tfopt.problem import ShootingProblem
+from tfopt.scenario import dem
 from tfopt.solvers.auto import solve_auto
 from tfopt.verify import direct_transcription, grid_search
 

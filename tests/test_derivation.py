@@ -2,7 +2,7 @@
 
 ``derivation/reduced_order.py`` derives the costates, the heading equation (by differentiating
 the costate expressions in time and equating with lambda' = -H_x) and the terminal Hamiltonian
-with sympy; :mod:`tfopt.optimality` gets psi' by differentiating lambda . F_psi = 0 instead.
+with sympy; :mod:`tfopt.core.optimality` gets psi' by differentiating lambda . F_psi = 0 instead.
 Here both are evaluated at random points of a busy scenario (hills, moving threats, uniform
 wind and a vortex) and must agree to ``RTOL``.
 """
@@ -15,9 +15,9 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from tfopt.optimality import costates, reduced_rhs, terminal_hamiltonian
-from tfopt.physics.eom import EOM_CODES
-from tfopt.physics.fields import make_fields, terrain, threat_penalty, wind
+from tfopt.core.eom import EOM_CODES
+from tfopt.core.fields import make_fields, terrain, threat_penalty, wind
+from tfopt.core.optimality import costates, reduced_rhs, terminal_hamiltonian
 
 RTOL = 1e-9  # relative agreement of symbolic and compiled values
 N_POINTS = 50

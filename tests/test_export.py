@@ -82,7 +82,7 @@ def polyline_dist(x, y, wx, wy):
 
 
 def hill_ground(result, x, y):
-    """The analytic hill's height (independent of tfopt.ground)."""
+    """The analytic hill's height (independent of tfopt.scenario.ground)."""
     h = result.scenario["terrain"]["hills"][0]
     return h["height"] * np.exp(-((x - h["x"]) ** 2 + (y - h["y"]) ** 2) / h["width"])
 
@@ -330,8 +330,8 @@ def test_douglas_peucker_3d_guarantee_on_a_wiggly_path():
 
 
 def test_an_unsafe_leg_is_refused():
-    from tfopt.ground import RawGround
     from tfopt.outputs.waypoints import UnsafeLegError, check_legs, select
+    from tfopt.scenario.ground import RawGround
 
     ground = RawGround(0.0, np.array([[0.0, 50.0, 100.0, 100.0]]), None, "m")  # a 100 m hill
     x, y = np.zeros(101), np.linspace(0.0, 100.0, 101)

@@ -1,9 +1,10 @@
 """Mission files over real terrain keep their clearance above the raw DEM on every leg.
 
-The check here is independent of :mod:`tfopt.ground`: the Jacksboro sample DEM read straight
-from matplotlib's ``.npz`` (row 0 north, cell centres half a cell in from ``xmin``/``ymin``,
-as its ``ymin > ymax`` says), interpolated bilinearly in longitude and latitude by scipy, and
-each leg sampled densely in longitude and latitude with its altitude linear along it.
+The check here is independent of :mod:`tfopt.scenario.ground`: the Jacksboro sample DEM read
+straight from matplotlib's ``.npz`` (row 0 north, cell centres half a cell in from
+``xmin``/``ymin``, as its ``ymin > ymax`` says), interpolated bilinearly in longitude and
+latitude by scipy, and each leg sampled densely in longitude and latitude with its altitude
+linear along it.
 """
 
 import json
@@ -13,9 +14,9 @@ import pytest
 from scipy.interpolate import RegularGridInterpolator
 
 import tfopt
-from tfopt import dem
 from tfopt.outputs.export import export, mission
 from tfopt.outputs.waypoints import douglas_peucker_3d
+from tfopt.scenario import dem
 
 from .helpers import EXAMPLES
 

@@ -23,9 +23,9 @@ from rasterio.warp import Resampling, calculate_default_transform, reproject
 from scipy.interpolate import RegularGridInterpolator
 
 import tfopt
-from tfopt import dem, model
-from tfopt.integrate import STATUS_OUTSIDE
+from tfopt.core.layout import STATUS_OUTSIDE
 from tfopt.problem import ShootingProblem
+from tfopt.scenario import dem, model
 
 M_PER_US_FT = 1200.0 / 3937.0  # US survey foot (EPSG unit 9003)
 # two points of the Jacksboro area and the example's start

@@ -1,11 +1,12 @@
-"""The raw ground (tfopt.ground): the file's own cells, and bounds that hold between samples."""
+"""The raw ground (tfopt.scenario.ground): the file's own cells, and bounds that hold between
+samples."""
 
 import numpy as np
 import pytest
 
 import tfopt
-from tfopt import dem
-from tfopt.ground import GroundError, raw_ground
+from tfopt.scenario import dem
+from tfopt.scenario.ground import GroundError, raw_ground
 
 from .helpers import EXAMPLES
 
@@ -16,7 +17,7 @@ def jacksboro():
 
 
 def test_heights_at_cell_centres_are_the_files_samples(jacksboro):
-    from tfopt.dem import load
+    from tfopt.scenario.dem import load
 
     d = np.load(dem.resolve_path("mpl-sample:jacksboro_fault_dem.npz", EXAMPLES))
     z = np.asarray(d["elevation"], float)

@@ -41,7 +41,7 @@ def uses(names: set[str], prefix: str) -> bool:
 
 
 def test_the_scan_sees_the_package():
-    assert "tfopt.cli.main" in MODULES and "tfopt.physics.fields" in MODULES
+    assert "tfopt.cli.main" in MODULES and "tfopt.core.fields" in MODULES
     assert uses(imports(MODULES["tfopt.cli.common"]), "click")  # the scan can find one
 
 
@@ -54,15 +54,15 @@ def test_only_the_command_line_uses_click_and_nothing_uses_the_command_line(name
     assert not uses(found, "tfopt.cli"), f"{name} imports the command line"
 
 
-@pytest.mark.parametrize("name", sorted(n for n in MODULES if n.startswith("tfopt.physics")))
+@pytest.mark.parametrize("name", sorted(n for n in MODULES if n.startswith("tfopt.core")))
 def test_the_physics_imports_nothing_else_from_tfopt(name):
     found = {n for n in imports(MODULES[name]) if n.startswith("tfopt")}
-    assert all(n.startswith("tfopt.physics") for n in found), found
+    assert all(n.startswith("tfopt.core") for n in found), found
 
 
 @pytest.mark.parametrize("name", sorted(n for n in MODULES
                                         if n.startswith(("tfopt.outputs", "tfopt.flight",
-                                                         "tfopt.ground"))))
+                                                         "tfopt.scenario.ground"))))
 def test_outputs_and_flight_do_not_reach_into_the_solvers(name):
     found = imports(MODULES[name])
     assert not uses(found, "tfopt.solvers") and not uses(found, "tfopt.api"), name

@@ -1,7 +1,7 @@
 """Mission-scale routes: the corridor search, the sparse transcription, multiple shooting.
 
 References: Pontryagin's necessary conditions in the paper's reduced order (Menon & Kim, eqs.
-14-26, 38, 59-66; :mod:`tfopt.optimality`), checked along the answer against the full
+14-26, 38, 59-66; :mod:`tfopt.core.optimality`), checked along the answer against the full
 state-costate system; global optimality against two independent verifiers, a fine
 wide-stencil Dijkstra (whose path is flyable, so it bounds the optimum from above) and an
 IPOPT collocation with many knots started from that path (:mod:`tfopt.verify`).
@@ -141,7 +141,7 @@ def test_sparse_verifier_on_flat_terrain_is_the_straight_line(eom):
 
 
 def test_fractal_dem_is_reproducible_and_has_its_spectrum(tmp_path):
-    from tfopt.dem import load
+    from tfopt.scenario.dem import load
     from tfopt.testing import CELL_M, fractal_heights, write_fractal_geotiff
 
     a = fractal_heights(256, 256, seed=3)

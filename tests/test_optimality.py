@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from tfopt.optimality import costates, full_rhs, optimal_heading, terminal_hamiltonian
-from tfopt.physics.fields import cost_rate, wind
+from tfopt.core.fields import cost_rate, wind
+from tfopt.core.optimality import costates, full_rhs, optimal_heading, terminal_hamiltonian
 from tfopt.problem import ShootingProblem
 
 from .conftest import scenario

@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 from scipy.interpolate import RectBivariateSpline
 
-from tfopt.physics.eom import EOM_SIMPLIFIED, EOM_TANGENT, airspeed, velocity
-from tfopt.physics.fields import VORTEX_CORE, make_fields, terrain, threat_penalty, wind
-from tfopt.physics.pieces import piecewise_from_spline
-from tfopt.physics.spline import bicubic_eval
+from tfopt.core.eom import EOM_SIMPLIFIED, EOM_TANGENT, airspeed, velocity
+from tfopt.core.fields import VORTEX_CORE, make_fields, terrain, threat_penalty, wind
+from tfopt.core.pieces import piecewise_from_spline
+from tfopt.core.spline import bicubic_eval
 
 FD_STEP = 1e-4
 FD_RTOL = 1e-6  # central differences with h = 1e-4 on fields of scale ~ 100

@@ -14,7 +14,7 @@ import pytest
 
 from tfopt.flight.kinematics import G_M_S2
 from tfopt.flight.profile import Limits, ProfileError, vertical_profile
-from tfopt.ground import RawDem, RawGround
+from tfopt.scenario.ground import RawDem, RawGround
 
 V = 50.0
 RIDGE_M = 100.0

@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 import tfopt
-from tfopt.integrate import STATUS_ARRIVED
-from tfopt.physics.eom import EOM_CODES
-from tfopt.physics.fields import make_fields
+from tfopt.core.eom import EOM_CODES
+from tfopt.core.fields import make_fields
+from tfopt.core.layout import STATUS_ARRIVED
 from tfopt.problem import ShootingProblem
 from tfopt.solvers.auto import solve_auto
 

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from tfopt.physics.fields import terrain
+from tfopt.core.fields import terrain
 from tfopt.problem import ShootingProblem
 from tfopt.scenario import scenario_from_dict
 from tfopt.solvers.auto import solve_auto

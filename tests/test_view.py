@@ -26,7 +26,7 @@ import pytest
 from PIL import Image
 
 import tfopt
-from tfopt import model
+from tfopt.core.fields import make_fields, penalties
 from tfopt.outputs.view import (
     FLIGHT_COLOUR,
     MAX_FRAMES,
@@ -38,7 +38,7 @@ from tfopt.outputs.view import (
     view_html,
     write_view,
 )
-from tfopt.physics.fields import make_fields, penalties
+from tfopt.scenario import model
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 HILL = dict(x=500.0, y=1000.0, height=300.0, width=1.0e5)  # examples/hill.toml

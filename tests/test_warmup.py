@@ -10,8 +10,7 @@ from pathlib import Path
 import pytest
 
 import tfopt
-from tfopt import integrate, optimality
-from tfopt.physics import eom, fields
+from tfopt.core import eom, fields, optimality, paths, shooting
 from tfopt.solvers import auto
 from tfopt.warmup import warmup
 
@@ -20,7 +19,7 @@ EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 
 def _signatures():
     out = {}
-    for mod in (integrate, optimality, fields, eom, auto):
+    for mod in (shooting, paths, optimality, fields, eom, auto):
         for name in dir(mod):
             f = getattr(mod, name)
             if hasattr(f, "signatures") and hasattr(f, "py_func"):

@@ -7,12 +7,13 @@ import time
 
 import numpy as np
 
-from tfopt import model
+from tfopt.core.fields import heights
+from tfopt.core.layout import STATUS_MESSAGES
+from tfopt.core.shooting import arrival
 from tfopt.flight.summary import flyability
-from tfopt.integrate import STATUS_MESSAGES, arrival
-from tfopt.physics.fields import heights
 from tfopt.problem import ShootingProblem
 from tfopt.result import STATUS_DIRECT, STATUS_EXTREMAL, TRAJECTORY_KEYS, Plan, Result
+from tfopt.scenario import model
 from tfopt.solvers import get_method
 from tfopt.solvers.fallback import fall_back
 

@@ -8,8 +8,8 @@ import math
 
 import numpy as np
 
-from tfopt.physics.eom import EOM_SIMPLIFIED, ground_speed
-from tfopt.physics.fields import terrain, wind
+from tfopt.core.eom import EOM_SIMPLIFIED, ground_speed
+from tfopt.core.fields import terrain, wind
 
 
 def heading_for_track(problem, x, y, gx, gy):

@@ -20,16 +20,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from tfopt import model
-from tfopt.integrate import (
-    BRANCHES,
-    STATUS_ARRIVED,
-    shoot,
-    shoot_batch,
-    straight_path,
-    two_leg_bound,
-)
-from tfopt.physics.fields import FieldArrays, cost_rate
+from tfopt.core.fields import FieldArrays, cost_rate
+from tfopt.core.layout import BRANCHES, STATUS_ARRIVED
+from tfopt.core.paths import straight_path, two_leg_bound
+from tfopt.core.shooting import shoot, shoot_batch
+from tfopt.scenario import model
 
 # integration resolution: steps over the direct path, and steps per feature crossing
 STEPS_PER_PATH = 400
@@ -72,7 +67,7 @@ class Evaluation:
 
     @classmethod
     def from_summary(cls, h0, psi0, row, branch=0) -> Evaluation:
-        """From a batch summary row (:data:`tfopt.integrate.SUMMARY_COLUMNS`)."""
+        """From a batch summary row (:data:`tfopt.core.layout.SUMMARY_COLUMNS`)."""
         return cls(float(h0), float(psi0), int(row[0]), float(row[1]), float(row[2]),
                    float(row[3]), float(row[4]), int(branch))
 
@@ -153,7 +148,7 @@ class ShootingProblem:
     def _two_leg(self):
         """The cheapest path start -> waypoint -> target among waypoints spread along and
         across the line to the (still-air) intercept point, inside the terrain's domain
-        (:func:`tfopt.integrate.two_leg_bound`): ``(cost, path)``, or ``(inf, None)``."""
+        (:func:`tfopt.core.paths.two_leg_bound`): ``(cost, path)``, or ``(inf, None)``."""
         seg = self.still_air_intercept()[1]
         across = np.array([-seg[1], seg[0]])
         u, v = np.meshgrid(BOUND_ALONG, BOUND_ACROSS)
@@ -195,7 +190,7 @@ class ShootingProblem:
         return (dt, limits, self.V, self.K, self.eom, self.fields, self.target, self.box)
 
     def evaluate_batch(self, h0, psi0, step=1, branch=None) -> np.ndarray:
-        """Summaries (columns :data:`tfopt.integrate.SUMMARY_COLUMNS`) of many extremals,
+        """Summaries (columns :data:`tfopt.core.layout.SUMMARY_COLUMNS`) of many extremals,
         integrated at ``step`` times the full step.
 
         With ``branch=None`` every extremal is followed to its end and the result has shape

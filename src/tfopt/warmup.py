@@ -1,7 +1,7 @@
 """Compile, once per installation, every kernel a solve needs, so that no solve waits for it.
 
 tfopt's kernels are compiled by numba on first use and cached on disk
-(:mod:`tfopt.physics.jit`). Each kind of terrain is a separate compilation of the whole
+(:mod:`tfopt.core.jit`). Each kind of terrain is a separate compilation of the whole
 integrator: analytic fields (hills, threats, wind) and a gridded DEM's spline, tens of
 seconds in all. :func:`warmup` solves two small scenarios in memory, one of each kind, with a
 moving target, moving threats and a pop-up threat, so that both the one-unknown and the
@@ -53,7 +53,7 @@ def _dem_scenario(path: Path) -> dict:
 
 def _fields_for_maps(problem) -> None:
     """The kernels the maps and the fallback evaluate the fields with."""
-    from tfopt.physics.fields import heights, penalties, winds
+    from tfopt.core.fields import heights, penalties, winds
 
     x = np.full(4, problem.x0)
     y = np.full(4, problem.y0)

@@ -9,7 +9,7 @@ rate ``r`` the control, bounded by the bank limit ``phi_max`` of a coordinated l
     x' = V a1 + u(x, y),   y' = V a2 + v(x, y),   psi' = r,   |r| <= g tan(phi_max) / V,
 
 with ``a = (cos psi, sin psi)`` for the simplified EOM and ``a = M(f_x, f_y) (cos psi, sin
-psi)`` for the tangent-plane one (:mod:`tfopt.physics.eom`; there ``psi`` is the heading in
+psi)`` for the tangent-plane one (:mod:`tfopt.core.eom`; there ``psi`` is the heading in
 the tangent plane and ``r`` its rate, as :mod:`tfopt.flight.kinematics` reads the bank).
 It minimises the same ``J = integral (1 - K) + K g(x, y, t) dt`` (g = terrain + threat
 penalty) over a free final time, from the plan's first sample (its time ``t0`` and position;
@@ -24,7 +24,7 @@ control the heading is exactly quadratic on each interval, so bounding the contr
 knots (simple bounds, met exactly) bounds the turn rate at every instant, and every
 difference quotient of the heading samples with it. Positions follow the Hermite-Simpson
 scheme, the cost its Simpson rule. The fields are written again in CasADi symbolics from the
-same :class:`~tfopt.physics.fields.FieldArrays` (hills, moving threats, affine wind,
+same :class:`~tfopt.core.fields.FieldArrays` (hills, moving threats, affine wind,
 vortices with the same core); a DEM goes through ``casadi.interpolant('bspline')`` over the
 samples of tfopt's own spline (read back from its pieces), the same not-a-knot
 interpolating spline as tfopt's ``RectBivariateSpline(s=0)`` (J recomputed with tfopt's
@@ -61,11 +61,11 @@ from typing import NamedTuple
 import casadi as ca
 import numpy as np
 
-from tfopt import model
+from tfopt.core import symbolic
+from tfopt.core.eom import EOM_SIMPLIFIED
+from tfopt.core.fields import FieldArrays, heights, make_fields
 from tfopt.flight import kinematics
-from tfopt.physics import symbolic
-from tfopt.physics.eom import EOM_SIMPLIFIED
-from tfopt.physics.fields import FieldArrays, heights, make_fields
+from tfopt.scenario import model
 
 DEFAULT_NODES = 121  # knots at least; the accuracy note above was measured with it
 INTERVALS_PER_FEATURE = 8  # ... and more on long paths: intervals per narrowest field feature
@@ -125,7 +125,7 @@ class BankLimited:
                 float(np.interp(t, tr["t"], tr["heading_deg"])))
 
 
-# -- the fields as CasADi parameters (the formulas: tfopt.physics.symbolic) ---------------------
+# -- the fields as CasADi parameters (the formulas: tfopt.core.symbolic) ---------------------
 class Counts(NamedTuple):
     """How many hills, threats and vortices a field has: the shape of its parameters."""
 
@@ -165,7 +165,7 @@ def _split(p, counts: Counts):
 
 def _fields(base, hills, threats, wind, vortices) -> SimpleNamespace:
     """The symbolic parameters laid out as :class:`FieldArrays` rows, for
-    :mod:`tfopt.physics.symbolic` (the one CasADi copy of the fields' formulas)."""
+    :mod:`tfopt.core.symbolic` (the one CasADi copy of the fields' formulas)."""
     return SimpleNamespace(base=[base], hills=hills, threats=threats,
                            wind_affine=[wind[i] for i in range(6)], vortices=vortices)
 
@@ -186,7 +186,7 @@ def point_function(eom: int, counts: Counts) -> ca.Function:
     c, s = ca.cos(psi), ca.sin(psi)
     if eom == EOM_SIMPLIFIED:
         a1, a2 = c, s
-    else:  # M of tfopt.physics.eom (the tangent plane's axes projected on the level plane)
+    else:  # M of tfopt.core.eom (the tangent plane's axes projected on the level plane)
         grad = ca.jacobian(analytic, ca.vertcat(x, y))
         fx, fy = grad[0] + dem[1], grad[1] + dem[2]
         A1 = ca.sqrt(1 + fx * fx)
@@ -308,7 +308,7 @@ def _setup(scenario, result, traj, max_bank_deg) -> _Setup:
 
 def default_nodes(scenario, duration_s: float) -> int:
     """:data:`DEFAULT_NODES`, or more on a path longer than :data:`INTERVALS_PER_FEATURE`
-    intervals per narrowest field feature (:func:`tfopt.model.feature_length`) allow."""
+    intervals per narrowest field feature (:func:`tfopt.scenario.model.feature_length`) allow."""
     feature = model.feature_length(scenario)
     intervals = INTERVALS_PER_FEATURE * scenario.vehicle.speed * duration_s / feature
     return max(DEFAULT_NODES, int(math.ceil(intervals)) + 1)

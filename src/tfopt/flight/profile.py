@@ -1,8 +1,8 @@
 """The vertical profile along a planned ground track, and the attitude the track needs.
 
 The paper's plan is a ground track; the vehicle flies it at a set ``clearance`` above the
-ground, never below ``min_clearance`` above the **raw** ground (:mod:`tfopt.ground`), within
-its climb and dive angles and its load factor. Over stations ``i`` along the track (times
+ground, never below ``min_clearance`` above the **raw** ground (:mod:`tfopt.scenario.ground`),
+within its climb and dive angles and its load factor. Over stations ``i`` along the track (times
 ``t_i`` from the plan, so the ground speed is the plan's) the altitude ``h`` solves the linear
 program
 
@@ -161,7 +161,7 @@ def interpolate(column, where) -> np.ndarray:
 def vertical_profile(ground, t, x, y, speed: float, limits: Limits,
                      spacing: float | None = None) -> Profile:
     """The altitude profile along the track ``(t, x, y)`` over ``ground`` (a
-    :class:`~tfopt.ground.RawGround`) for airspeed ``speed``; see the module docstring."""
+    :class:`~tfopt.scenario.ground.RawGround`) for airspeed ``speed``; see the module docstring."""
     if spacing is None:
         spacing = ground.step()
     length = float(np.hypot(np.diff(x), np.diff(y)).sum())

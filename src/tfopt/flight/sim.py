@@ -229,14 +229,13 @@ class FlightPlan:
         ``clearance_m``. ``min_clearance_m`` (default: the scenario's ``min_clearance``, else
         half of ``clearance_m``) is the AGL below which the flight is flagged; the bank limit
         is the scenario's ``max_bank_deg`` if it has one. The terrain is the raw ground
-        (:func:`tfopt.ground.raw_ground`: the raw DEM cells and the analytic hills), held at
-        its values on the planning region's edge beyond it; the wind the scenario's field;
-        the cost the scenario's running cost over the planner's terrain (threats counted from
-        their appearance), in the result's cost units.
+        (:func:`tfopt.scenario.ground.raw_ground`: the raw DEM cells and the analytic
+        hills), held at its values on the planning region's edge beyond it; the wind the
+        scenario's field; the cost the scenario's running cost over the planner's terrain
+        (threats counted from their appearance), in the result's cost units.
         """
-        from tfopt import model
-        from tfopt.ground import raw_ground
-        from tfopt.scenario import scenario_from_dict
+        from tfopt.scenario import model, scenario_from_dict
+        from tfopt.scenario.ground import raw_ground
 
         sc = scenario_from_dict(result.scenario)
         unit_m = FT_M if sc.units == "ft" else 1.0
@@ -275,7 +274,7 @@ def _in_box(box, x, y):
 
 def _planner_terrain(fld, box, x, y):
     """The planner's (smoothed) terrain at scenario-unit points."""
-    from tfopt.physics.fields import heights
+    from tfopt.core.fields import heights
 
     return heights(*_in_box(box, x, y), fld)
 
@@ -288,8 +287,9 @@ def _raw_terrain(ground, box, unit_m):
 
 
 def _scenario_wind(fld, unit_m):
-    """The scenario's wind field (the one :func:`tfopt.model.wind_at` evaluates), vectorised."""
-    from tfopt.physics.fields import winds
+    """The scenario's wind field (the one :func:`tfopt.scenario.model.wind_at` evaluates),
+    vectorised."""
+    from tfopt.core.fields import winds
 
     def wind(x, y):
         xs = np.ascontiguousarray(np.asarray(x, dtype=float).ravel() / unit_m)
@@ -302,8 +302,8 @@ def _scenario_wind(fld, unit_m):
 def _scenario_cost(sc, unit_m, box):
     """L = (1 - K) + K (terrain + penalty of the threats known at t), as tfopt plans it (the
     terrain held at its edge values outside the planning region, as :func:`_planner_terrain`)."""
-    from tfopt import model
-    from tfopt.physics.fields import heights, penalties
+    from tfopt.core.fields import heights, penalties
+    from tfopt.scenario import model
 
     K = sc.cost.K
     known = sorted({0.0} | {th.appears_at for th in sc.threats})

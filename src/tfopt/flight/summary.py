@@ -30,7 +30,7 @@ def flyability(scenario, traj: dict) -> tuple[dict, dict]:
                                               > v.max_bank_deg * (1.0 + BANK_RTOL))
     if not v.vertical_limits_given:
         return columns, summary
-    from tfopt.ground import raw_ground
+    from tfopt.scenario.ground import raw_ground
 
     lim = limits_for(v, scenario.units)
     profile = vertical_profile(raw_ground(scenario), traj["t"], traj["x"], traj["y"], v.speed,

@@ -6,14 +6,14 @@ format, or when the file would not be safe to fly.
 
 Every format carries the 3-D path: the vertical profile (:mod:`tfopt.flight.profile`) along
 the result's flown ground track, at ``clearance`` above the ground, never below
-``min_clearance`` above the **raw** ground (:mod:`tfopt.ground`: the DEM file's unsmoothed
+``min_clearance`` above the **raw** ground (:mod:`tfopt.scenario.ground`: the DEM file's unsmoothed
 cells, bilinear, plus the analytic hills), within the vehicle's climb, dive and load-factor
 limits when the scenario gives them (``[vehicle]``). Defaults: the scenario's
 ``vehicle.clearance`` and ``vehicle.min_clearance``, else 30 m and half the clearance.
 
 Before a file is written, every straight leg between two consecutive points of it, with the
 altitude linear along the leg as an autopilot flies it, is checked against the raw ground
-with a rigorous lower bound (:meth:`tfopt.ground.Samples.min_clearance`); a leg below
+with a rigorous lower bound (:meth:`tfopt.scenario.ground.Samples.min_clearance`); a leg below
 ``min_clearance`` is refused (exit 2 from the command line, nothing written).
 
 * CSV, GeoJSON and KML hold every station of the profile: every trajectory sample plus points
@@ -152,7 +152,7 @@ def _vertical_datum(result) -> str:
     t = result.scenario.get("terrain", {})
     if not t.get("dem"):
         return "the scenario's analytic terrain (no datum)"
-    from tfopt import dem
+    from tfopt.scenario import dem
 
     grid = dem.load(t["dem"], t.get("smoothing", 0.0), t.get("crs"), result.scenario["units"])
     return grid.vertical_datum or "not stated by the DEM file (taken as mean sea level)"
@@ -193,7 +193,8 @@ class Mission:
 
     @property
     def source(self) -> str:
-        """What the clearance is checked against (see :attr:`tfopt.ground.RawGround.source`)."""
+        """What the clearance is checked against
+        (see :attr:`tfopt.scenario.ground.RawGround.source`)."""
         return self.ground_model.source
 
     @property
@@ -227,7 +228,7 @@ def _limits(result, sc, fmt, clearance, min_clearance):
 def mission(result, fmt: str, clearance=None, min_clearance=None) -> Mission:
     """The result's checked 3-D path for format ``fmt`` (see the module docstring)."""
     from tfopt.flight.profile import ProfileError, interpolate, vertical_profile
-    from tfopt.ground import GroundError, raw_ground
+    from tfopt.scenario.ground import GroundError, raw_ground
 
     traj = _trajectory(result, fmt)
     sc = _scenario(result, fmt)

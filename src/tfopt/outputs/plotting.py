@@ -40,8 +40,8 @@ def _extent(result, sc, margin=0.15):
 
 def terrain_heights(sc, x, y):
     """Terrain height of scenario ``sc`` on arrays of points (any shape)."""
-    from tfopt import model
-    from tfopt.physics.fields import heights
+    from tfopt.core.fields import heights
+    from tfopt.scenario import model
 
     x, y = np.asarray(x, float), np.asarray(y, float)
     fld = model.field_arrays(sc)
@@ -50,8 +50,8 @@ def terrain_heights(sc, x, y):
 
 def threat_exposure(sc, x, y, t):
     """Threat penalty along a flown path, each threat counted from the time it appears."""
-    from tfopt import model
-    from tfopt.physics.fields import penalties
+    from tfopt.core.fields import penalties
+    from tfopt.scenario import model
 
     fld = model.field_arrays(sc, known_at=math.inf)
     x, y, t = (np.ascontiguousarray(v, dtype=float) for v in (x, y, t))
@@ -64,8 +64,8 @@ def threat_exposure(sc, x, y, t):
 
 def wind_field(sc, x, y):
     """Wind (u, v) of scenario ``sc`` on arrays of points: two arrays of their shape."""
-    from tfopt import model
-    from tfopt.physics.fields import winds
+    from tfopt.core.fields import winds
+    from tfopt.scenario import model
 
     x, y = np.asarray(x, float), np.asarray(y, float)
     uv = winds(x.ravel(), y.ravel(), model.field_arrays(sc))

@@ -23,10 +23,10 @@ from pathlib import Path
 import numpy as np
 import plotly.graph_objects as go
 
-from tfopt import model
 from tfopt.io import write_text_atomic
 from tfopt.outputs.plotting import result_title, terrain_heights, threat_exposure
 from tfopt.result import Result
+from tfopt.scenario import model
 
 THREAT_CUT_FRACTION = 0.05  # a dome's edge: where the penalty is 5 % of its peak
 MAX_GRID_POINTS = 150  # terrain samples along the longer side (the file stays a few MB)

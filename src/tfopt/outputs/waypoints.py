@@ -4,8 +4,8 @@ An autopilot flies a straight leg between two waypoints with its altitude interp
 linearly. :func:`select` keeps the stations of a vertical profile by Douglas-Peucker in three
 dimensions (every station within ``tolerance`` of its leg across the track and within
 ``vertical_tolerance`` of the leg's altitude), then checks every leg against the raw ground
-(:meth:`tfopt.ground.RawGround.along`, a rigorous lower bound of the clearance) and adds the
-station nearest a leg's lowest point until every leg keeps ``min_clearance``.
+(:meth:`tfopt.scenario.ground.RawGround.along`, a rigorous lower bound of the clearance) and adds
+the station nearest a leg's lowest point until every leg keeps ``min_clearance``.
 :func:`check_legs` is the last check before any file is written.
 """
 
@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from tfopt.ground import GroundError
+from tfopt.scenario.ground import GroundError
 
 
 class UnsafeLegError(ValueError):

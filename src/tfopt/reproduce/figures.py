@@ -189,7 +189,7 @@ def _origin_note(grid, offset) -> str:
 
 def fig2_terrain(path: Path, sc) -> None:
     """Fig. 2: the real terrain: the planning region in 3-D, the whole DEM hillshaded."""
-    from tfopt import model
+    from tfopt.scenario import model
 
     grid = model.dem_grid(sc)
     north, east, z = _trimmed_dem(grid)
@@ -368,7 +368,7 @@ def fig_moving(path: Path, cases, results, number: int) -> None:
 
 def fig8_popup(path: Path, cases, results) -> None:
     """Fig. 8: the original path on real terrain and three re-plans for a pop-up threat."""
-    from tfopt import model
+    from tfopt.scenario import model
 
     original, popups = cases[0], cases[1:]
     sc = popups[0].scenario

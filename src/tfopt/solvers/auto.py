@@ -24,8 +24,8 @@ from typing import NamedTuple
 
 import numpy as np
 
-from tfopt.integrate import BRANCHES, STATUS_ARRIVED, STATUS_MESSAGES, SUMMARY_COLUMNS
-from tfopt.physics.jit import kernel
+from tfopt.core.jit import kernel
+from tfopt.core.layout import BRANCHES, STATUS_ARRIVED, STATUS_MESSAGES, SUMMARY_COLUMNS
 from tfopt.problem import COARSE_STEP, Evaluation
 from tfopt.solvers import MISS_TOLERANCE, SolverOutcome, converged
 

@@ -26,7 +26,7 @@ import time
 
 import numpy as np
 
-from tfopt.integrate import STATUS_ARRIVED
+from tfopt.core.layout import STATUS_ARRIVED
 from tfopt.problem import Evaluation
 from tfopt.solvers import SolverOutcome
 

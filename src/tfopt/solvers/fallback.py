@@ -17,9 +17,9 @@ import math
 
 import numpy as np
 
-from tfopt.integrate import fly_headings
-from tfopt.optimality import terminal_hamiltonian
-from tfopt.physics.fields import penalties
+from tfopt.core.fields import penalties
+from tfopt.core.optimality import terminal_hamiltonian
+from tfopt.core.paths import fly_headings
 from tfopt.solvers.corridor import is_static, solve_corridor
 
 # the direct transcription's meshes (each warm-started from the last); the largest miss of

@@ -35,9 +35,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from tfopt.physics.eom import ground_speed
-from tfopt.physics.fields import cost_rate, terrain, wind
-from tfopt.physics.jit import kernel
+from tfopt.core.eom import ground_speed
+from tfopt.core.fields import cost_rate, terrain, wind
+from tfopt.core.jit import kernel
 from tfopt.verify.grid import default_box, segment, stencil
 
 LATTICE_NODES = 40_000  # the lattice's resolution: about this many nodes over the region

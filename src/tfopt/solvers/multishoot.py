@@ -1,6 +1,6 @@
 """Multiple shooting of the reduced-order system: an extremal too sensitive to shoot in one go.
 
-Over rough terrain the extremals of the reduced-order system (:mod:`tfopt.optimality`) diverge
+Over rough terrain the extremals of the reduced-order system (:mod:`tfopt.core.optimality`) diverge
 from their neighbours at a rate set by the terrain's curvature, so the terminal conditions of
 a long route depend on (H0, psi0) beyond what double precision resolves. Multiple shooting
 cuts the route into ``S`` segments short enough to be well conditioned
@@ -14,12 +14,12 @@ fixed) so that
 
 4 S - 1 equations in 4 S - 1 unknowns, by damped Newton with the block-bidiagonal Jacobian
 from finite differences (one perturbed integration per unknown, all segments at once). Each
-segment is integrated by RK4 at the problem's step (:mod:`tfopt.integrate`), so the answer is
+segment is integrated by RK4 at the problem's step (:mod:`tfopt.core.shooting`), so the answer is
 an extremal of the paper's system up to the junction defects, which are driven to ~1e-10.
 
 :func:`necessary_conditions` measures how well a recorded answer satisfies the conditions,
 with an independent check: along every segment the full state-costate system
-(:func:`tfopt.optimality.full_rhs`, psi = argmin H, nothing of the reduced algebra) is
+(:func:`tfopt.core.optimality.full_rhs`, psi = argmin H, nothing of the reduced algebra) is
 integrated from the costate of the segment's start and its heading compared with the
 reduced system's.
 """
@@ -33,16 +33,17 @@ import numpy as np
 from scipy.sparse import csc_matrix
 from scipy.sparse.linalg import spsolve
 
-from tfopt.integrate import NSTATE, _rk4_step
-from tfopt.optimality import (
+from tfopt.core.fields import penalties
+from tfopt.core.jit import kernel
+from tfopt.core.layout import NSTATE
+from tfopt.core.optimality import (
     costates,
     full_rhs,
     optimal_heading,
     reduced_rhs,
     terminal_hamiltonian,
 )
-from tfopt.physics.fields import penalties
-from tfopt.physics.jit import kernel
+from tfopt.core.shooting import _rk4_step
 
 SEGMENT_FEATURES = 8.0  # segment length in feature lengths (DEM: 16 cells)
 MAX_SEGMENT_STEPS = 400  # ... and at most this many RK4 steps (analytic terrain)

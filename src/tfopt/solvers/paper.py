@@ -29,7 +29,7 @@ import numpy as np
 from scipy.optimize import minimize
 from tqdm import tqdm
 
-from tfopt.integrate import STATUS_SINGULAR
+from tfopt.core.layout import STATUS_SINGULAR
 from tfopt.solvers import SolverOutcome
 from tfopt.solvers.auto import hamiltonian_range
 

@@ -7,11 +7,11 @@ and the free flight time T; on every interval
     z_m = (z_k + z_{k+1}) / 2 + h / 8 (F_k - F_{k+1}),
     z_{k+1} - z_k = h / 6 (F_k + 4 F_m + F_{k+1}),
 
-with ``F = V a(psi; f_x, f_y) + w`` (:mod:`tfopt.physics.eom`), the start fixed, the last knot
+with ``F = V a(psi; f_x, f_y) + w`` (:mod:`tfopt.core.eom`), the start fixed, the last knot
 on the (fixed) target, and J = sum h / 6 (L_k + 4 L_m + L_{k+1}) minimised.
 
 The DEM enters exactly: tfopt's spline is one bicubic polynomial per cell
-(:mod:`tfopt.physics.spline`), and each collocation point gets as NLP parameters the
+(:mod:`tfopt.core.spline`), and each collocation point gets as NLP parameters the
 polynomials of a window of 3 x 3 cells around it, the one it lies in chosen by comparisons of
 its position with the window's breakpoints. The NLP is then plain SX algebra (exact second
 derivatives, no interpolation node), exact over the window. Each IPOPT solve keeps every
@@ -35,7 +35,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from tfopt.collocation import initial_guess, scaled_start_and_bounds
-from tfopt.physics.symbolic import point_expressions
+from tfopt.core.symbolic import point_expressions
 
 MESH_QUANTUM = 32  # intervals are rounded up to a multiple of this (shared NLPs)
 MIN_INTERVALS = 32

@@ -41,7 +41,7 @@ def _solve_task(index: int, data: dict, base_dir: str,
     if os.environ.get(CRASH_ENV) == str(index):  # test hook, see the module docstring
         os._exit(1)
     import tfopt
-    from tfopt.integrate import set_batch_threads
+    from tfopt.core.shooting import set_batch_threads
 
     set_batch_threads(1)  # the sweep is parallel across scenarios, one core each
     scenario = scenario_from_dict(data, base_dir=base_dir)

@@ -3,7 +3,7 @@ transcription or a fine global grid search agrees with its cost.
 
 Pontryagin's conditions are necessary, not sufficient, and the shooting method finds only the
 extremals its scan brackets. Two verifiers share nothing with it but the physics kernels
-(:mod:`tfopt.physics`):
+(:mod:`tfopt.core`):
 
 * :func:`grid_search` (:mod:`tfopt.verify.grid`): a *global* search. Dijkstra's algorithm on
   a fine square lattice with a wide stencil (32 or 48 directions) over a box around the start

@@ -31,9 +31,9 @@ import numpy as np
 from scipy.optimize import minimize
 
 from tfopt.collocation import initial_guess
-from tfopt.physics.eom import direction
-from tfopt.physics.fields import terrain, threat_penalty, wind
-from tfopt.physics.jit import kernel
+from tfopt.core.eom import direction
+from tfopt.core.fields import terrain, threat_penalty, wind
+from tfopt.core.jit import kernel
 
 DEFAULT_NODES = 60
 MAX_ITERATIONS = 1000

@@ -35,9 +35,9 @@ import numpy as np
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
-from tfopt.physics.eom import ground_speed
-from tfopt.physics.fields import cost_rate, terrain, wind
-from tfopt.physics.jit import kernel
+from tfopt.core.eom import ground_speed
+from tfopt.core.fields import cost_rate, terrain, wind
+from tfopt.core.jit import kernel
 
 DEFAULT_CELLS = 240  # lattice cells along the longer side of the box
 DEFAULT_STENCIL_RADIUS = 4

@@ -13,7 +13,7 @@ the start is fixed, the last knot meets the target at t0 + T, and
 J = sum h / 6 (L_k + 4 L_m + L_{k+1}) is minimised by IPOPT with CasADi's exact derivatives.
 
 It shares nothing with the solvers' transcription (:mod:`tfopt.solvers.transcription`) but the
-CasADi mirror of the physics (:mod:`tfopt.physics.symbolic`): the DEM is not split into cells
+CasADi mirror of the physics (:mod:`tfopt.core.symbolic`): the DEM is not split into cells
 here but evaluated as one tensor-product cubic B-spline, the one tfopt's per-cell polynomials
 came from (recovered by :func:`bspline_from_piecewise`, exact up to rounding), through
 ``casadi.Function.bspline``; the mesh and the start are the caller's.
@@ -26,7 +26,7 @@ import time
 import numpy as np
 
 from tfopt.collocation import initial_guess, scaled_start_and_bounds, straight_path
-from tfopt.physics.symbolic import point_expressions
+from tfopt.core.symbolic import point_expressions
 from tfopt.verify.direct import DirectResult
 
 IPOPT_OPTIONS = {"ipopt.print_level": 0, "ipopt.sb": "yes", "print_time": False,
@@ -34,7 +34,7 @@ IPOPT_OPTIONS = {"ipopt.print_level": 0, "ipopt.sb": "yes", "print_time": False,
 
 
 def piecewise_eval(bx, by, c, x, y):
-    """tfopt's per-cell spline (see tfopt.physics.spline) at arrays of points, in numpy."""
+    """tfopt's per-cell spline (see tfopt.core.spline) at arrays of points, in numpy."""
     i = np.clip(np.searchsorted(bx, x, side="right") - 1, 0, bx.size - 2)
     j = np.clip(np.searchsorted(by, y, side="right") - 1, 0, by.size - 2)
     u = (x - bx[i]) / (bx[i + 1] - bx[i])

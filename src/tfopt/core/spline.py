@@ -2,7 +2,7 @@
 
 The spline is the one :class:`scipy.interpolate.RectBivariateSpline` builds (``kx = ky = 3``,
 ``s = 0``). Inside each knot interval it is exactly a bicubic polynomial, so
-:func:`tfopt.physics.pieces.piecewise_from_spline` converts it once into per-cell
+:func:`tfopt.core.pieces.piecewise_from_spline` converts it once into per-cell
 coefficients: with breakpoints ``bx`` (length m + 1), ``by`` (length n + 1) and ``c`` of
 shape (m, n, 4, 4),
 
@@ -14,7 +14,7 @@ breakpoints the end polynomials extend; callers that must not extrapolate check 
 
 from __future__ import annotations
 
-from tfopt.physics.jit import kernel
+from tfopt.core.jit import kernel
 
 
 @kernel(inline="always")

@@ -202,10 +202,10 @@ class DemGrid:
 
     def spline(self):
         """The bicubic interpolating spline (see the module docstring) in the kernels' form:
-        ``(bx, by, c)`` of :func:`tfopt.physics.pieces.piecewise_from_spline`."""
+        ``(bx, by, c)`` of :func:`tfopt.core.pieces.piecewise_from_spline`."""
         from scipy.interpolate import RectBivariateSpline
 
-        from tfopt.physics.pieces import piecewise_from_spline
+        from tfopt.core.pieces import piecewise_from_spline
 
         if self.north.size < MIN_SPLINE_CELLS or self.east.size < MIN_SPLINE_CELLS:
             raise DemError(f"the planning region covers {self.north.size} x {self.east.size} "

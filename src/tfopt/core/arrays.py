@@ -1,7 +1,7 @@
 """The data of the fields, and the formulas needed without the compiled stack.
 
 Pure numpy and math, no numba: a scenario is validated (the wind at its start and target)
-without compiling anything. :mod:`tfopt.physics.fields` compiles the same :func:`wind` for the
+without compiling anything. :mod:`tfopt.core.fields` compiles the same :func:`wind` for the
 kernels; this module holds the one copy of its formula.
 
 All quantities are in the scenario's length unit (ft or m), seconds and units/s. The frame is
@@ -17,13 +17,13 @@ All quantities are in the scenario's length unit (ft or m), seconds and units/s.
                   strength * exp(-r^2 / width) about (x, y); sense +1 is clockwise on a map
                   (north up, east right), -1 counterclockwise
 ``dem``           the bicubic spline of a gridded DEM, one polynomial per cell (see
-                  :mod:`tfopt.physics.spline`), or None
+                  :mod:`tfopt.core.spline`), or None
 
 The tangential wind of a vortex is undefined at its centre; we regularise the direction with a
 core of radius ``VORTEX_CORE * sqrt(width)`` (speed multiplied by r / sqrt(r^2 + core^2)),
 which changes the field only within that core.
 
-``EOM_CODES``: the integer codes of the two equations of motion (:mod:`tfopt.physics.eom`).
+``EOM_CODES``: the integer codes of the two equations of motion (:mod:`tfopt.core.eom`).
 """
 
 from __future__ import annotations

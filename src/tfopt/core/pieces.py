@@ -1,5 +1,5 @@
 """A fitted bicubic spline as one polynomial per cell (the layout of
-:mod:`tfopt.physics.spline`), made with numpy alone so that loading a DEM compiles nothing."""
+:mod:`tfopt.core.spline`), made with numpy alone so that loading a DEM compiles nothing."""
 
 from __future__ import annotations
 

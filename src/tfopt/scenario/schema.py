@@ -210,7 +210,7 @@ class Scenario(_Strict):
 
     @model_validator(mode="after")
     def _consistent(self) -> Scenario:
-        from tfopt.model import wind_at  # the physics decides what the wind is
+        from tfopt.scenario.model import wind_at  # the physics decides what the wind is
 
         problems = []
         V = self.vehicle.speed
@@ -284,8 +284,8 @@ def _points(data: dict):
 
 
 def _dem_problem(terrain: Terrain, err) -> tuple[str, str]:
-    """A :class:`tfopt.dem.DemError` as ``(key, problem)``: the file named first, unless the
-    declared CRS is at fault."""
+    """A :class:`tfopt.scenario.dem.DemError` as ``(key, problem)``: the file named first, unless
+    the declared CRS is at fault."""
     if err.key == "terrain.crs":
         return err.key, str(err)
     return err.key, f"{terrain.dem}: {err}"
@@ -293,7 +293,7 @@ def _dem_problem(terrain: Terrain, err) -> tuple[str, str]:
 
 def _georeference(sc: Scenario, data: dict, base_dir: Path, source: str) -> dict:
     """Load the DEM, resolve its path and every lat/lon position; the updated raw dict."""
-    from tfopt import dem
+    from tfopt.scenario import dem
 
     data = {**data, "terrain": dict(data["terrain"])}
     t = sc.terrain
@@ -351,7 +351,7 @@ def scenario_from_dict(data: dict, source: str = "<scenario>", base_dir=None) ->
         sc = Scenario.model_validate(data)
     except ValidationError as err:
         raise ScenarioError(source, _format_errors(err)) from None
-    from tfopt import dem, model
+    from tfopt.scenario import dem, model
 
     try:
         model.dem_terrain(sc)  # the planning region: data around the route, enough cells

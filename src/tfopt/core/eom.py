@@ -24,8 +24,8 @@ import math
 
 import numpy as np
 
-from tfopt.physics.arrays import EOM_CODES, EOM_SIMPLIFIED, EOM_TANGENT  # noqa: F401
-from tfopt.physics.jit import kernel
+from tfopt.core.arrays import EOM_CODES, EOM_SIMPLIFIED, EOM_TANGENT  # noqa: F401
+from tfopt.core.jit import kernel
 
 
 @kernel(inline="always")

@@ -1,7 +1,7 @@
 """From a validated :class:`~tfopt.scenario.Scenario` to the arrays the kernels take.
 
 This is the only place that knows both the scenario's vocabulary and the physics' array
-layouts (see :mod:`tfopt.physics.fields`).
+layouts (see :mod:`tfopt.core.fields`).
 """
 
 from __future__ import annotations
@@ -10,18 +10,18 @@ import math
 
 import numpy as np
 
-from tfopt.physics import arrays
-from tfopt.physics.arrays import EOM_CODES
+from tfopt.core import arrays
+from tfopt.core.arrays import EOM_CODES
 
 SENSE = {"clockwise": 1.0, "counterclockwise": -1.0}
 
 
 def dem_grid(scenario):
-    """The scenario's :class:`~tfopt.dem.DemGrid`, or None without a DEM."""
+    """The scenario's :class:`~tfopt.scenario.dem.DemGrid`, or None without a DEM."""
     t = scenario.terrain
     if t.dem is None:
         return None
-    from tfopt import dem
+    from tfopt.scenario import dem
 
     return dem.load(t.dem, t.smoothing, t.crs, scenario.units)
 
@@ -51,7 +51,7 @@ def requested_region(scenario) -> tuple[float, float, float, float]:
     if margin is None:
         margin = 0.5 * math.hypot(*rel)
         if grid is not None:
-            from tfopt.dem import MIN_MARGIN_CELLS
+            from tfopt.scenario.dem import MIN_MARGIN_CELLS
 
             margin = max(margin, MIN_MARGIN_CELLS * grid.cell)
     return min(xs) - margin, max(xs) + margin, min(ys) - margin, max(ys) + margin
@@ -59,7 +59,7 @@ def requested_region(scenario) -> tuple[float, float, float, float]:
 
 def planning_region(scenario) -> tuple[float, float, float, float]:
     """``(xmin, xmax, ymin, ymax)`` where paths are planned: the :func:`requested_region`;
-    over a DEM the part of it that :func:`tfopt.dem.planning_cells` keeps (clipped to the
+    over a DEM the part of it that :func:`tfopt.scenario.dem.planning_cells` keeps (clipped to the
     data around start, target and the line between them)."""
     d = dem_terrain(scenario)
     if d is None:
@@ -74,7 +74,7 @@ def dem_terrain(scenario):
     grid = dem_grid(scenario)
     if grid is None:
         return None
-    from tfopt import dem
+    from tfopt.scenario import dem
 
     s, tg = scenario.start, scenario.target
     route = (("start", s.x, s.y), ("target", tg.x, tg.y))

@@ -1,7 +1,7 @@
 """Terrain, threat and wind fields as compiled functions of plain arrays.
 
-The arrays (:class:`~tfopt.physics.arrays.FieldArrays`: shapes, units and frame) are described
-in :mod:`tfopt.physics.arrays`; the wind's formula lives there too, compiled here.
+The arrays (:class:`~tfopt.core.arrays.FieldArrays`: shapes, units and frame) are described
+in :mod:`tfopt.core.arrays`; the wind's formula lives there too, compiled here.
 """
 
 from __future__ import annotations
@@ -12,10 +12,10 @@ import numpy as np
 from numba import types
 from numba.extending import overload
 
-from tfopt.physics import arrays
-from tfopt.physics.arrays import VORTEX_CORE, FieldArrays, make_fields  # noqa: F401 (re-exported)
-from tfopt.physics.jit import kernel
-from tfopt.physics.spline import bicubic_eval
+from tfopt.core import arrays
+from tfopt.core.arrays import VORTEX_CORE, FieldArrays, make_fields  # noqa: F401 (re-exported)
+from tfopt.core.jit import kernel
+from tfopt.core.spline import bicubic_eval
 
 
 def dem_part(x, y, dem):
@@ -82,7 +82,7 @@ def threat_penalty(x, y, t, fld):
     return p, px, py, pt
 
 
-# the one formula (tfopt.physics.arrays.wind), compiled for the kernels
+# the one formula (tfopt.core.arrays.wind), compiled for the kernels
 wind = kernel(inline="always")(arrays.wind)
 
 

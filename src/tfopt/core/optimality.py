@@ -1,7 +1,7 @@
 """The optimality system: Pontryagin's necessary conditions in reduced order.
 
 Problem: minimise J = int_0^tf L dt, L = (1 - K) + K g(x, y, t), subject to
-(x', y') = F(x, y, psi) = V a(psi; f_x, f_y) + w(x, y) (see :mod:`tfopt.physics.eom`), free
+(x', y') = F(x, y, psi) = V a(psi; f_x, f_y) + w(x, y) (see :mod:`tfopt.core.eom`), free
 final time, terminal condition (x, y)(tf) = target(tf).
 
 Hamiltonian (eqs. 9, 59): H = L + lambda . F. With G = F_psi = V a_psi:
@@ -28,9 +28,9 @@ from __future__ import annotations
 
 import math
 
-from tfopt.physics.eom import direction
-from tfopt.physics.fields import terrain, threat_penalty, wind
-from tfopt.physics.jit import kernel
+from tfopt.core.eom import direction
+from tfopt.core.fields import terrain, threat_penalty, wind
+from tfopt.core.jit import kernel
 
 
 @kernel(inline="always")

@@ -1,7 +1,7 @@
 """The raw ground: what an aircraft's clearance is judged against.
 
-The planner flies over a smoothed bicubic surface (:mod:`tfopt.dem`); whatever is loaded into
-an aircraft is checked against the ground as the DEM file gives it: the **raw DEM cells** (the
+The planner flies over a smoothed bicubic surface (:mod:`tfopt.scenario.dem`); whatever is loaded
+into an aircraft is checked against the ground as the DEM file gives it: the **raw DEM cells** (the
 unsmoothed samples at the cell centres of the file's own grid, before any reprojection,
 bilinear between them) plus the scenario's analytic ``base`` and ``hills``.
 
@@ -257,7 +257,7 @@ def _frame_to_index(grid, transform, source_crs):
 
 @functools.lru_cache(maxsize=8)
 def _raw_dem(path: str, stamp: tuple, crs: str | None, units: str) -> RawDem:
-    from tfopt import dem
+    from tfopt.scenario import dem
 
     grid = dem.load(path, 0.0, crs, units)
     z, transform, source_crs = dem.read_source(Path(path), crs, units)

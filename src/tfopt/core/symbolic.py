@@ -1,8 +1,8 @@
 """The fields and the EOMs again, as CasADi expressions, for the IPOPT transcriptions.
 
-The same physics as :mod:`tfopt.physics.fields` and :mod:`tfopt.physics.eom` (hills, threats,
+The same physics as :mod:`tfopt.core.fields` and :mod:`tfopt.core.eom` (hills, threats,
 the affine wind and vortices with the same core regularisation ``VORTEX_CORE``, both EOMs),
-built from the arrays of a :class:`~tfopt.physics.fields.FieldArrays` as constants. The DEM's
+built from the arrays of a :class:`~tfopt.core.fields.FieldArrays` as constants. The DEM's
 part of the terrain is an expression the caller supplies (its per-cell polynomial, or the
 B-spline it came from). CasADi is imported by the caller and passed in as ``ca``, so that
 importing tfopt does not import it.
@@ -10,8 +10,8 @@ importing tfopt does not import it.
 
 from __future__ import annotations
 
-from tfopt.physics.eom import EOM_SIMPLIFIED
-from tfopt.physics.fields import VORTEX_CORE
+from tfopt.core.eom import EOM_SIMPLIFIED
+from tfopt.core.fields import VORTEX_CORE
 
 
 def terrain_height(ca, x, y, fld, dem_height=0):

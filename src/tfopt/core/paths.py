@@ -1,0 +1,176 @@
+"""Compiled straight legs and flown heading schedules: the admissible paths that bound J.
+
+A straight ground leg is flown at airspeed V with the heading that holds its track in the
+wind (:func:`straight_path`); :func:`two_leg_bound` takes the cheapest of many two-leg paths
+to the (moving) target, an upper bound of the optimal cost; :func:`fly_headings` flies a
+heading schedule through the same equations of motion as the extremals.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from tfopt.core.eom import direction, ground_speed
+from tfopt.core.fields import cost_rate, terrain, wind
+from tfopt.core.jit import kernel
+
+
+@kernel()
+def straight_path(x0, y0, t0, seg0, seg1, n, V, K, eom, fld):
+    """Fly the straight segment (x0, y0) + s (seg0, seg1), s in [0, 1], at airspeed V.
+
+    Midpoint rule over ``n`` pieces; returns ``(time, cost)``, or (-1, -1) where some piece
+    has no positive ground speed (wind too strong along the track).
+    """
+    length = math.hypot(seg0, seg1)
+    d0 = seg0 / length
+    d1 = seg1 / length
+    t = 0.0
+    cost = 0.0
+    for k in range(n):
+        s = (k + 0.5) / n
+        x = x0 + s * seg0
+        y = y0 + s * seg1
+        fx, fy = terrain(x, y, fld)[1:3]
+        u, v = wind(x, y, fld)[:2]
+        gs = ground_speed(eom, V, d0, d1, u, v, fx, fy)
+        if gs <= 0.0:
+            return -1.0, -1.0
+        dt = length / n / gs
+        t += dt
+        cost += dt * cost_rate(x, y, t0 + t - 0.5 * dt, K, fld)
+    return t, cost
+
+
+@kernel()
+def _leg_to(x0, y0, t0, T, target, box, n, V, K, eom, fld):
+    """The straight leg from (x0, y0) at t0 to the target's position at t0 + T:
+    ``(time, cost)``, (-1, -1) if it cannot be flown or ends outside ``box``."""
+    px = target[0] + target[2] * (t0 + T)
+    py = target[1] + target[3] * (t0 + T)
+    if not (box[0] <= px <= box[1] and box[2] <= py <= box[3]):
+        return -1.0, -1.0
+    if px == x0 and py == y0:
+        return 0.0, 0.0
+    return straight_path(x0, y0, t0, px - x0, py - y0, n, V, K, eom, fld)
+
+
+@kernel()
+def _intercept_leg(x0, y0, t0, target, box, n, V, K, eom, fld):
+    """Fly a straight ground track from (x0, y0) at t0 to where it meets the target.
+
+    The meeting time T solves g(T) = (time of the straight leg to the target's position at
+    t0 + T) - T = 0, found by the secant method from T = 0 (a fixed target needs one
+    step). Returns ``(time, cost)``, or (-1, -1) if there is no such leg (no positive ground
+    speed, no convergence, or the meeting point outside ``box``).
+    """
+    ta, _ = _leg_to(x0, y0, t0, 0.0, target, box, n, V, K, eom, fld)
+    if ta < 0.0:
+        return -1.0, -1.0
+    Ta, ga = 0.0, ta
+    Tb = ta
+    for _ in range(30):
+        tb, cb = _leg_to(x0, y0, t0, Tb, target, box, n, V, K, eom, fld)
+        if tb < 0.0:
+            return -1.0, -1.0
+        gb = tb - Tb
+        if abs(gb) <= 1e-10 * max(1.0, tb):
+            return tb, cb
+        if gb == ga:
+            return -1.0, -1.0
+        Ta, ga, Tb = Tb, gb, Tb - gb * (Tb - Ta) / (gb - ga)
+        if not Tb >= 0.0:
+            return -1.0, -1.0
+    return -1.0, -1.0
+
+
+@kernel()
+def two_leg_bound(x0, y0, t0, waypoints, target, box, n, V, K, eom, fld):
+    """The cheapest flyable path of two straight ground legs: to a waypoint (rows [x, y] of
+    ``waypoints``, inside ``box``), then to where it meets the target.
+
+    Each leg is flown at airspeed V with the heading that holds the track in the wind (the
+    midpoint rule over ``n`` pieces, as :func:`straight_path`), so the cost is that of an
+    admissible path: an upper bound of the optimal J. Returns ``(cost, waypoint index,
+    arrival time)``, (inf, -1, nan) if no such path exists.
+    """
+    best = np.inf
+    which = -1
+    arrival = np.nan
+    for k in range(waypoints.shape[0]):
+        wx = waypoints[k, 0]
+        wy = waypoints[k, 1]
+        if wx == x0 and wy == y0:
+            continue
+        t1, c1 = straight_path(x0, y0, t0, wx - x0, wy - y0, n, V, K, eom, fld)
+        if t1 < 0.0:
+            continue
+        t2, c2 = _intercept_leg(wx, wy, t0 + t1, target, box, n, V, K, eom, fld)
+        if t2 < 0.0:
+            continue
+        if c1 + c2 < best:
+            best, which, arrival = c1 + c2, k, t0 + t1 + t2
+    return best, which, arrival
+
+
+@kernel()
+def _heading_at(t, tk, psik):
+    """psi(t) linear between the samples (tk, psik), held beyond them."""
+    n = tk.shape[0]
+    if t <= tk[0]:
+        return psik[0]
+    if t >= tk[n - 1]:
+        return psik[n - 1]
+    lo, hi = 0, n - 1
+    while hi - lo > 1:
+        mid = (lo + hi) >> 1
+        if t < tk[mid]:
+            hi = mid
+        else:
+            lo = mid
+    w = (t - tk[lo]) / (tk[hi] - tk[lo])
+    return psik[lo] + w * (psik[hi] - psik[lo])
+
+
+@kernel()
+def _flight_rate(t, x, y, tk, psik, V, K, eom, fld):
+    psi = _heading_at(t, tk, psik)
+    fx, fy = terrain(x, y, fld)[1:3]
+    u, v = wind(x, y, fld)[:2]
+    a1, a2 = direction(eom, math.cos(psi), math.sin(psi), fx, fy)[:2]
+    return V * a1 + u, V * a2 + v, cost_rate(x, y, t, K, fld)
+
+
+@kernel()
+def fly_headings(tk, psik, x0, y0, tf, dt, V, K, eom, fld, out):
+    """Fly the heading schedule psi(t) (linear between the samples ``(tk, psik)``) from
+    (x0, y0) at tk[0] to tf, by RK4 with steps of at most ``dt``.
+
+    Rows ``[t, x, y, psi, J]`` are written to ``out``; returns how many. The path of a
+    direct transcription, flown through the same equations of motion as the extremals.
+    """
+    n = max(1, int(math.ceil((tf - tk[0]) / dt)))
+    n = min(n, out.shape[0] - 1)
+    h = (tf - tk[0]) / n
+    t, x, y, J = tk[0], x0, y0, 0.0
+    for i in range(n + 1):
+        out[i, 0] = t
+        out[i, 1] = x
+        out[i, 2] = y
+        out[i, 3] = _heading_at(t, tk, psik)
+        out[i, 4] = J
+        if i == n:
+            break
+        k1 = _flight_rate(t, x, y, tk, psik, V, K, eom, fld)
+        k2 = _flight_rate(t + 0.5 * h, x + 0.5 * h * k1[0], y + 0.5 * h * k1[1], tk, psik,
+                          V, K, eom, fld)
+        k3 = _flight_rate(t + 0.5 * h, x + 0.5 * h * k2[0], y + 0.5 * h * k2[1], tk, psik,
+                          V, K, eom, fld)
+        k4 = _flight_rate(t + h, x + h * k3[0], y + h * k3[1], tk, psik, V, K, eom, fld)
+        x += h / 6.0 * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0])
+        y += h / 6.0 * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1])
+        J += h / 6.0 * (k1[2] + 2.0 * k2[2] + 2.0 * k3[2] + k4[2])
+        t = tk[0] + (i + 1) * h
+    return n + 1
