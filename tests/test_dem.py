@@ -17,7 +17,7 @@ from tfopt.verify import direct_transcription, grid_search
 
 from .helpers import EXAMPLES, check_honest
 
-GLOBAL_RTOL = 1e-3  # the acceptance: within 0.1% of the global optimum
+GLOBAL_RTOL = 1e-3  # within 0.1% of the independent global reference (grid seed + transcription)
 ROUND_TRIP_M = 1.0
 
 

@@ -2,7 +2,7 @@
 convergence and the planning rectangle, checked against pyproj and closed forms.
 
 The rasters are made here from matplotlib's Jacksboro sample (USGS 3-arc-second DEM, taken as
-WGS 84 geographic; see FORMATS.md) with rasterio, the way a GIS analyst would make them.
+WGS 84 geographic, as matplotlib's sample-data notes give it) with rasterio, the way a GIS analyst would make them.
 """
 
 import math

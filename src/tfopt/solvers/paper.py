@@ -38,7 +38,7 @@ MUTANTS = 20
 GENERATIONS = 30
 H_DIGITS = 5
 PSI_DIGITS = 4
-# the paper's method is judged by the criterion: within 0.1% of the distance
+# the paper's method accepts a miss of 0.1% of the start-target distance (its own criterion)
 MISS_TOLERANCE = 1e-3
 HAMILTONIAN_TOLERANCE = 1e-3
 
