@@ -39,9 +39,11 @@ if not __package__:
     sys.path.insert(0, str(ROOT))
 
 TOLERANCE = 1e-3
-# the reference's settings of tfopt.solvers.auto
-REFERENCE = {"HEADING_SAMPLES": 1440, "GRID_HEADINGS": 960, "GRID_HAMILTONIANS": 63,
-             "NEWTON_STARTS": 200, "SCAN_ROUNDS": 6, "LEVEL_MISS": 1e-6}
+# the reference's settings, by module of tfopt.solvers
+REFERENCE = {"auto": {"HEADING_SAMPLES": 1440},
+             "scan": {"SCAN_ROUNDS": 6},
+             "levels": {"GRID_HEADINGS": 960, "GRID_HAMILTONIANS": 63, "NEWTON_STARTS": 200,
+                        "LEVEL_MISS": 1e-6}}
 
 
 def random_case(rng: np.random.Generator, moving: bool) -> dict:
@@ -82,17 +84,19 @@ def random_case(rng: np.random.Generator, moving: bool) -> dict:
 
 @contextlib.contextmanager
 def reference_settings():
-    """tfopt.solvers.auto with the dense :data:`REFERENCE` settings, restored afterwards."""
-    from tfopt.solvers import auto
+    """tfopt.solvers with the dense :data:`REFERENCE` settings, restored afterwards."""
+    import importlib
 
-    saved = {k: getattr(auto, k) for k in REFERENCE}
-    for k, v in REFERENCE.items():
-        setattr(auto, k, v)
+    modules = {m: importlib.import_module(f"tfopt.solvers.{m}") for m in REFERENCE}
+    saved = {(m, k): getattr(modules[m], k) for m, kv in REFERENCE.items() for k in kv}
+    for m, kv in REFERENCE.items():
+        for k, v in kv.items():
+            setattr(modules[m], k, v)
     try:
         yield
     finally:
-        for k, v in saved.items():
-            setattr(auto, k, v)
+        for (m, k), v in saved.items():
+            setattr(modules[m], k, v)
 
 
 def run(kind: str, cases: int, seed: int, cache: dict | None = None) -> list[dict]:

@@ -1,10 +1,10 @@
-"""The global scan's refinement rule (tfopt.solvers.auto._dips) on known miss functions."""
+"""The global scan's refinement rule (tfopt.solvers.scan.dips) on known miss functions."""
 
 import math
 
 import numpy as np
 
-from tfopt.solvers.auto import _dips
+from tfopt.solvers.scan import dips as _dips
 
 
 def _flagged_span(psi, flags):

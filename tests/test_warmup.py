@@ -11,7 +11,7 @@ import pytest
 
 import tfopt
 from tfopt.core import eom, fields, optimality, paths, shooting
-from tfopt.solvers import auto
+from tfopt.solvers import auto, scan
 from tfopt.warmup import warmup
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
@@ -19,7 +19,7 @@ EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 
 def _signatures():
     out = {}
-    for mod in (shooting, paths, optimality, fields, eom, auto):
+    for mod in (shooting, paths, optimality, fields, eom, auto, scan):
         for name in dir(mod):
             f = getattr(mod, name)
             if hasattr(f, "signatures") and hasattr(f, "py_func"):

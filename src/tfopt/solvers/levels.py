@@ -1,0 +1,149 @@
+"""The unknown Hamiltonian: the miss = 0 curves psi0(H0) followed across levels of H0.
+
+With a moving target or moving threats H0 is unknown too. The scan of psi0
+(:mod:`tfopt.solvers.scan`) runs at levels of H0 (:func:`hamiltonian_grid`); its roots form
+curves psi0(H0), along which the transversality error changes sign where an extremal meets
+both terminal conditions. Those sign changes start a damped Newton iteration on both unknowns
+(:func:`tfopt.solvers.roots.newton_batch`).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from tfopt.core.layout import BRANCHES, SUMMARY_COLUMNS
+from tfopt.problem import COARSE_STEP, Evaluation
+from tfopt.solvers.roots import newton_batch, wrap
+from tfopt.solvers.scan import bracketed_roots, scan
+
+MISS = SUMMARY_COLUMNS.index("miss")
+H_ERROR = SUMMARY_COLUMNS.index("h_error")
+
+GRID_HEADINGS = 120
+GRID_HAMILTONIANS = 21
+NEWTON_STARTS = 40
+LINK_HEADINGS = 8  # roots on adjacent H0 levels this many scan steps apart may be linked
+ROOT_TOLERANCE = 1e-10  # on the dimensionless residual
+COARSE_ROOT_TOLERANCE = 1e-7  # ... of roots at the scan's step, which are re-solved
+# the roots of the scan at each level of H0 are refined until their miss is this small
+# (relative to the distance), enough to link the levels and start Newton
+LEVEL_MISS = 1e-5
+# the transversality scale s of the H0 grid is at least this fraction of L0 (fixed targets)
+MIN_GRID_SCALE = 0.05
+
+
+def hamiltonian_range(problem):
+    """A range of H0 that holds the extremals meeting the target.
+
+    Transversality puts H(tf) / L(tf) between -v_T / (V + v_T) and v_T / (V - v_T) (eq. 63
+    with n . F near V); moving threats then shift H along the path by K int g_t dt, bounded
+    here by the threats' penalty heights. The range is clipped below L0: H < L is required
+    for a minimum (the Legendre-Clebsch condition, mu < 0).
+    """
+    vt = math.hypot(*problem.target[2:])
+    V = problem.V
+    L_scale = max(problem.L0, problem.direct_cost / max(problem.direct_time, 1e-12))
+    lo = -vt / (V + vt) * L_scale
+    hi = vt / (V - vt) * L_scale
+    th = problem.fields.threats
+    drift = problem.K * float(np.sum(th[:, 2] * (np.hypot(th[:, 4], th[:, 5]) > 0)))
+    span = hi - lo
+    lo -= drift + 0.25 * span + 0.05 * L_scale
+    hi = min(hi + drift + 0.25 * span + 0.05 * L_scale, problem.L0 * (1.0 - 1e-3))
+    return lo, hi
+
+
+def hamiltonian_grid(problem, n):
+    """``n`` values of H0 over :func:`hamiltonian_range`, dense where extremals usually are.
+
+    H0 = s sinh(u) with u uniform: spacing ~ s near H0 = 0, where the transversality
+    condition puts H for targets slower than the vehicle, with s the scale of that condition
+    (L v_T / (V - v_T)), growing geometrically towards the range's ends, which only strong
+    moving threats reach.
+    """
+    lo, hi = hamiltonian_range(problem)
+    vt = math.hypot(*problem.target[2:])
+    s = problem.L0 * max(vt / (problem.V - vt), MIN_GRID_SCALE)
+    return s * np.sinh(np.linspace(math.asinh(lo / s), math.asinh(hi / s), n)), (lo, hi)
+
+
+def solve_pairs(problem, starts, h_scale, step=COARSE_STEP, branch=None, tol=ROOT_TOLERANCE):
+    """Damped Newton on the two dimensionless residuals (miss / distance, H error / L0) from
+    many ``starts`` (rows (H0, psi0)) at once, in the unknowns z = (H0 / h_scale, psi0)
+    (:func:`tfopt.solvers.roots.newton_batch`). Returns an :class:`Evaluation` per start,
+    or None where Newton failed or the start merged into another."""
+    starts = np.asarray(starts, float)
+    branch = (np.zeros(len(starts), np.int64) if branch is None
+              else np.asarray(branch, np.int64))
+
+    def residual(z, idx):
+        out = problem.evaluate_batch(z[:, 0] * h_scale, z[:, 1], step, branch[idx])
+        return np.column_stack([out[:, MISS] / problem.distance, out[:, H_ERROR] / problem.L0])
+
+    z0 = np.column_stack([starts[:, 0] / h_scale, starts[:, 1]])
+    z, ok = newton_batch(residual, z0, branch, tol)
+    found = [None] * len(starts)
+    ok = np.flatnonzero(ok)
+    if ok.size:
+        h0, psi0 = z[ok, 0] * h_scale, wrap(z[ok, 1])
+        summary = problem.evaluate_batch(h0, psi0, step, branch[ok])
+        for i, h, p, row in zip(ok, h0, psi0, summary):
+            found[i] = Evaluation.from_summary(h, p, row, branch[i])
+    return found
+
+
+def level_roots(problem, hs):
+    """The roots psi0 of the miss at each level of ``hs``, with their transversality errors:
+    ``{(h0, branch): (psi0s, errors / L0)}``, and the scan's info.
+
+    The roots need only be exact enough to link the levels and to place Newton's starts
+    (:data:`LEVEL_MISS`): Newton solves them properly."""
+    brackets, info = scan(problem, hs, GRID_HEADINGS)
+    roots = bracketed_roots(problem, hs, brackets, LEVEL_MISS)  # every level's roots
+    found = {(h, b): ([], []) for h in hs for b in range(BRANCHES)}
+    for ev in roots:
+        found[ev.h0, ev.branch][0].append(ev.psi0)
+        found[ev.h0, ev.branch][1].append(ev.h_error / problem.L0)
+    return {k: (np.array(p), np.array(e)) for k, (p, e) in found.items()}, info
+
+
+def grid_roots(problem):
+    """All (H0, psi0) roots found by following the miss = 0 curves across levels of H0.
+
+    For each H0 on :func:`hamiltonian_grid` a scan of psi0 brackets the headings that meet
+    the target (sign changes of the signed miss, as in the one-unknown case). Those roots
+    form curves psi0(H0); along each curve the transversality error changes sign where an
+    extremal satisfies both conditions. Roots are linked level to level by the nearest
+    heading, every sign change of the error along a link (and the roots with the smallest
+    error) starts a damped Newton iteration on both unknowns.
+    """
+    hs, (lo, hi) = hamiltonian_grid(problem, GRID_HAMILTONIANS)
+    h_scale = max(abs(lo), abs(hi), 1e-12)
+    reach = LINK_HEADINGS * 2 * math.pi / GRID_HEADINGS
+    levels, info = level_roots(problem, hs)
+    starts = []
+    for k, b in [(i, b) for i in range(hs.size - 1) for b in range(BRANCHES)]:
+        (pa, ea), (pb, eb) = levels[hs[k], b], levels[hs[k + 1], b]
+        for psi, err in zip(pa, ea):
+            if pb.size == 0:
+                break
+            gap = np.abs(np.angle(np.exp(1j * (pb - psi))))
+            n = int(np.argmin(gap))
+            if gap[n] <= reach and np.sign(err) != np.sign(eb[n]):
+                w = err / (err - eb[n])
+                starts.append((min(abs(err), abs(eb[n])), hs[k] + w * (hs[k + 1] - hs[k]),
+                               psi + w * math.remainder(pb[n] - psi, 2 * math.pi), b))
+    flat = [(abs(err), h, psi, b) for (h, b), (pa, ea) in levels.items()
+            for psi, err in zip(pa, ea)]
+    seeds = sorted(starts)[:NEWTON_STARTS] + sorted(flat)[:NEWTON_STARTS // 4]
+    found = []
+    if seeds:
+        evs = solve_pairs(problem, np.array([(h0, p0) for _, h0, p0, _ in seeds]), h_scale,
+                          branch=np.array([b for *_, b in seeds], np.int64),
+                          tol=COARSE_ROOT_TOLERANCE)
+        found = [ev for ev in evs if ev is not None]
+    info.update({"hamiltonian_levels": int(hs.size), "hamiltonian_range": [lo, hi],
+                 "newton_starts": len(seeds)})
+    return found, info

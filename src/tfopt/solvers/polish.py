@@ -1,0 +1,129 @@
+"""The scan's roots re-solved at the full integration step.
+
+The scan works at a coarser step, which ranks sensitive extremals poorly: every root it
+finds is re-solved at the full step, and only then ranked. A root that has no counterpart
+nearby at the full step is dropped.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from tfopt.core.layout import SUMMARY_COLUMNS
+from tfopt.problem import Evaluation
+from tfopt.solvers import MISS_TOLERANCE, converged
+from tfopt.solvers.roots import illinois_batch, wrap
+
+MISS = SUMMARY_COLUMNS.index("miss")
+
+# a root re-solved at the full step may move this far (rad) from the scan's root, no further;
+# secant iterations are trusted this far, and only so many are taken
+POLISH_REACH = 0.01
+SECANT_REACH = 1e-3
+SECANT_STEPS = 8
+SLOPE_STEP = 1e-7  # (rad) the offset of the first secant's second point
+POLISH_MISS = 1e-3 * MISS_TOLERANCE  # the full-step roots' miss, relative to the distance
+BRACKET_DOUBLINGS = 64  # the first secant step is doubled at most this often (to the reach)
+
+
+class _FullStep:
+    """The full-step miss of the roots being polished, remembering each root's last
+    evaluation (the root's summary, if its iteration stopped there)."""
+
+    def __init__(self, problem, branch):
+        self.problem, self.branch = problem, branch
+        self.last_psi = np.full(branch.size, np.nan)
+        self.last_rows = np.full((branch.size, len(SUMMARY_COLUMNS)), np.nan)
+
+    def rows(self, psi, idx):
+        psi = np.asarray(psi, float)
+        out = self.problem.evaluate_batch(0.0, psi, 1, self.branch[idx])
+        self.last_psi[idx], self.last_rows[idx] = psi, out
+        return out
+
+    def miss(self, psi, idx):
+        return self.rows(psi, idx)[:, MISS]
+
+
+def _secant(fs, a, fa, tol):
+    """Secant iterations from the roots ``a`` (misses ``fa``), the first slope from a tiny
+    offset; returns ``(roots, slopes)``: NaN where the iteration stepped beyond
+    :data:`SECANT_REACH` or lost the arrival, and the first slope of each."""
+    everyone = np.arange(a.size)
+    root = np.where(np.abs(fa) <= tol, a, np.nan)  # already a root here
+    x0, f0 = a.copy(), fa.copy()
+    x1 = a + SLOPE_STEP
+    f1 = fs.miss(x1, everyone)
+    slope = (f1 - fa) / SLOPE_STEP
+    act = np.isnan(root) & np.isfinite(fa) & np.isfinite(f1) & (f1 != fa)
+    for _ in range(SECANT_STEPS):
+        i = np.flatnonzero(act)
+        if i.size == 0:
+            break
+        x2 = x1[i] - f1[i] * (x1[i] - x0[i]) / (f1[i] - f0[i])
+        ok = np.isfinite(x2) & (np.abs(x2 - a[i]) <= SECANT_REACH)
+        act[i[~ok]] = False
+        i, x2 = i[ok], x2[ok]
+        f2 = fs.miss(x2, i)
+        good = np.isfinite(f2) & (f2 != f1[i])
+        act[i[~good]] = False
+        x0[i], f0[i], x1[i], f1[i] = x1[i], f1[i], x2, f2
+        conv = np.isfinite(f2) & (np.abs(f2) <= tol)
+        root[i[conv]] = x2[conv]
+        act[i[conv]] = False
+    return root, slope
+
+
+def _bracketed(fs, a, fa, step, todo):
+    """For the roots ``todo`` the secant did not find: a bracket from the first secant step
+    ``step``, doubled (up to :data:`POLISH_REACH`) until the miss changes sign, refined by
+    Illinois. Returns the roots of ``todo`` (NaN where no bracket was found)."""
+    search = np.isfinite(step) & (step != 0.0)
+    hi = np.full(todo.size, np.nan)
+    fb = np.full(todo.size, np.nan)
+    for _ in range(BRACKET_DOUBLINGS):
+        if not search.any():
+            break
+        i = np.flatnonzero(search)
+        f = fs.miss(a[i] + step[i], todo[i])
+        ok = np.isfinite(f) & (np.sign(f) != np.sign(fa[i]))
+        hi[i[ok]], fb[i[ok]] = a[i[ok]] + step[i[ok]], f[ok]
+        search[i[ok]] = False
+        step[i[~ok]] *= 2.0
+        search &= np.abs(step) <= POLISH_REACH
+    root = np.full(todo.size, np.nan)
+    br = np.flatnonzero(np.isfinite(hi))
+    if br.size:
+        root[br] = illinois_batch(lambda idx, x: fs.miss(x, todo[br[idx]]), a[br], hi[br],
+                                  fa[br], fb[br])
+    return root
+
+
+def polish_headings(problem, evs):
+    """The scan's roots ``evs`` (H = 0) re-solved at the full step, all at once.
+
+    Secant iterations from each root (the first slope from a tiny offset) converge in a few
+    full-step evaluations. Where they do not (a step beyond :data:`SECANT_REACH`, or no
+    arrival), the first secant step is doubled (up to :data:`POLISH_REACH`) until it
+    brackets the root, which the Illinois method then finds. Returns the evaluations that
+    meet the target; a root with no counterpart nearby is dropped.
+    """
+    branch = np.array([ev.branch for ev in evs], np.int64)
+    tol = POLISH_MISS * problem.distance
+    fs = _FullStep(problem, branch)
+    a = np.array([ev.psi0 for ev in evs])
+    fa = fs.miss(a, np.arange(a.size))
+    root, slope = _secant(fs, a, fa, tol)
+    todo = np.flatnonzero(np.isnan(root))
+    if todo.size:
+        root[todo] = _bracketed(fs, a[todo], fa[todo], -fa[todo] / slope[todo], todo)
+    k = np.flatnonzero(np.isfinite(root))
+    if k.size == 0:
+        return []
+    again = k[root[k] != fs.last_psi[k]]
+    if again.size:
+        fs.rows(root[again], again)
+    psi = wrap(root[k])  # the same extremal as at root[k]: the heading enters by cos, sin
+    out = [Evaluation.from_summary(0.0, p, row, b)
+           for p, row, b in zip(psi, fs.last_rows[k], branch[k])]
+    return [ev for ev in out if converged(problem, ev)]

@@ -1,0 +1,227 @@
+"""The global scan of psi0: every heading of the circle, refined where roots may hide.
+
+At each level of H0 the signed miss of every pass of the target (a branch) is sampled over
+the whole circle of initial headings, at the coarse integration step; the samples are
+refined where :func:`dips` suspects roots that no sign change shows (a pair of nearby
+roots, a fold, an edge of the arriving headings), and every sign change between consecutive
+arrivals is a :class:`Brackets` entry, which :func:`bracketed_roots` refines (Illinois).
+A sign change across a jump of the miss (a pass that appears or vanishes) is no root: it is
+rejected because its miss does not vanish.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+
+from tfopt.core.jit import kernel
+from tfopt.core.layout import STATUS_ARRIVED, STATUS_MESSAGES, SUMMARY_COLUMNS
+from tfopt.problem import COARSE_STEP, Evaluation
+from tfopt.solvers import MISS_TOLERANCE
+from tfopt.solvers.roots import illinois_batch, wrap
+
+# the columns of a batch summary this module reads
+STATUS = SUMMARY_COLUMNS.index("status")
+MISS = SUMMARY_COLUMNS.index("miss")
+
+SCAN_ROUNDS = 5  # refinements of the scans where roots may hide
+JUMP_RATIO = 2.0  # an interval whose change of the miss exceeds a neighbour's this much
+STEEP_CHANGE = 0.05  # ... and this fraction of the start-target distance is refined
+NEAR_ZERO = 0.05  # a sample beside a sign change this much nearer zero than its other side
+DEEP_DIP = 0.25  # a local minimum of |miss| this much below both neighbours is refined
+# roots at the scan's step are re-solved at the full step: they need be only this exact (rad)
+COARSE_XTOL = 1e-9
+COARSE_MISS = 1e-9  # ... or to this miss, relative to the distance
+# ... in at most this many Illinois iterations: a smooth root takes about ten, a sign change
+# across a jump of the miss (no root) as many as the cap allows
+COARSE_ITERATIONS = 20
+
+
+def status_counts(status) -> dict:
+    """``{status message: how many}`` of an array of status codes."""
+    return {STATUS_MESSAGES[int(k)]: int(n) for k, n in zip(*np.unique(status, return_counts=True))}
+
+
+class Brackets(NamedTuple):
+    """Heading intervals [lo, hi] over which the signed miss of pass ``branch`` changes sign
+    at level ``level`` of H0, with the misses ``mlo``, ``mhi`` at their ends."""
+
+    level: np.ndarray
+    branch: np.ndarray
+    lo: np.ndarray
+    hi: np.ndarray
+    mlo: np.ndarray
+    mhi: np.ndarray
+
+
+def bracketed_roots(problem, hs, br, miss_tolerance=MISS_TOLERANCE):
+    """Refine the :class:`Brackets` ``br`` (at the H0 levels ``hs``) at the scan's step.
+
+    Returns the evaluations at the roots that truly meet the target (a sign change across a
+    jump of the miss, where a pass appears or vanishes, is not a root). With a
+    ``miss_tolerance`` (relative to the distance) looser than the default, the refinement
+    stops once the miss is that small and accepts such roots.
+    """
+    if br.lo.size == 0:
+        return []
+    h0 = hs[br.level]
+    last_psi = np.full(br.lo.size, np.nan)
+    last_rows = np.full((br.lo.size, len(SUMMARY_COLUMNS)), np.nan)
+
+    def miss(idx, psi):
+        rows = problem.evaluate_batch(h0[idx], psi, COARSE_STEP, br.branch[idx])
+        last_psi[idx], last_rows[idx] = psi, rows
+        return rows[:, MISS]
+
+    ftol = max(COARSE_MISS, miss_tolerance) * problem.distance
+    roots = illinois_batch(miss, br.lo, br.hi, br.mlo, br.mhi, xtol=COARSE_XTOL,
+                           maxiter=COARSE_ITERATIONS, ftol=ftol)
+    # the root is where Illinois evaluated last, but where it stopped on its iteration cap
+    again = np.flatnonzero(np.isfinite(roots) & (roots != last_psi))
+    if again.size:
+        miss(again, roots[again])
+    good = np.flatnonzero(np.isfinite(roots))
+    psi = wrap(roots[good])
+    return [Evaluation.from_summary(h0[i], p, last_rows[i], br.branch[i])
+            for i, p in zip(good, psi)
+            if last_rows[i, STATUS] == STATUS_ARRIVED
+            and abs(last_rows[i, MISS]) <= max(MISS_TOLERANCE, miss_tolerance) * problem.distance]
+
+
+@kernel(inline="always")
+def _sign(v):
+    return (v > 0.0) - (v < 0.0)
+
+
+@kernel(inline="always")
+def _nan_inf(v):
+    """NaN as +inf (a neighbouring change that is unknown does not count)."""
+    return v if math.isfinite(v) else math.inf
+
+
+@kernel()
+def dips(psi, m):
+    """Intervals that may hide a pair of roots of the miss: a mask over the intervals
+    [psi[i], psi[i + 1]] (the last one wraps round to psi[0] + 2 pi).
+
+    ``m`` has one column per branch; an interval is flagged if any branch flags it. A pair
+    of nearby roots shows in the samples as a local minimum of |m| without a sign change.
+    Such a minimum is suspect if the parabola through it and its neighbours crosses zero, or
+    if it is much deeper than its neighbours; both intervals beside it are flagged. So is an
+    interval over which m changes far more than over a neighbour: a fold of the extremal
+    field, or a jump of the arrival from one pass of the target to another, which can both
+    hide roots; an interval from an arrival to a non-arrival (a root can sit right at the
+    edge of the headings that arrive); and an interval whose ends have one sign, one of
+    them far nearer zero and beside a sign change (the miss may cross zero and come back,
+    close to a fold, before the sign change that was seen).
+    """
+    n = psi.shape[0]
+    flag = np.zeros(n, np.bool_)
+    if n < 3:
+        return flag
+    for b in range(m.shape[1]):
+        for i in range(n):
+            il = (i - 1) % n
+            ir = (i + 1) % n
+            xl = psi[il] - (2 * math.pi if i == 0 else 0.0)
+            xr = psi[ir] + (2 * math.pi if i == n - 1 else 0.0)
+            ml, mi, mr, mrr = m[il, b], m[i, b], m[ir, b], m[(i + 2) % n, b]
+            if math.isfinite(mi) != math.isfinite(mr):
+                flag[i] = True  # the edge of the headings that arrive
+            # change over the interval to the right of sample i against its neighbours'
+            d = abs(mr - mi)
+            near = min(_nan_inf(abs(mi - ml)), _nan_inf(abs(mrr - mr)))
+            if math.isfinite(d) and d > STEEP_CHANGE and math.isfinite(near) \
+                    and d > JUMP_RATIO * near:
+                flag[i] = True
+            if not (math.isfinite(ml) and math.isfinite(mi) and math.isfinite(mr)):
+                continue
+            sm = _sign(mi)
+            # a sample next to a sign change, far closer to zero than its neighbour on the
+            # other side: the miss may dip across zero and back between the two
+            if _sign(ml) == sm and _sign(mr) != sm and abs(mi) < NEAR_ZERO * abs(ml):
+                flag[il] = True
+            if _sign(mr) == sm and _sign(ml) != sm and abs(mi) < NEAR_ZERO * abs(mr):
+                flag[i] = True
+            if not (_sign(ml) == sm and _sign(mr) == sm and abs(mi) < abs(ml)
+                    and abs(mi) < abs(mr)):
+                continue
+            deep = abs(mi) < DEEP_DIP * min(abs(ml), abs(mr))
+            # vertex value of the parabola through the three samples (divided differences)
+            d1 = (mi - ml) / (psi[i] - xl)
+            d2 = ((mr - mi) / (xr - psi[i]) - d1) / (xr - xl)
+            crosses = False
+            if d2 != 0.0:
+                xv = 0.5 * (xl + psi[i]) - d1 / (2 * d2)
+                vertex = ml + d1 * (xv - xl) + d2 * (xv - xl) * (xv - psi[i])
+                crosses = _sign(vertex) != sm and xl < xv < xr
+            if deep or crosses:
+                flag[i] = True
+                flag[il] = True
+    return flag
+
+
+def _refine(problem, hs, levels, statuses):
+    """One round of refinement: the midpoint of every interval :func:`dips` flags, at every
+    level, evaluated in one batch and merged into ``levels`` (sorted). Returns whether any
+    interval was flagged."""
+    new_k, new_psi = [], []
+    for k, (psi, m) in enumerate(levels):
+        i = np.flatnonzero(dips(psi, np.ascontiguousarray(m)))
+        right = np.where(i + 1 < psi.size, psi[(i + 1) % psi.size], psi[0] + 2 * math.pi)
+        new_k += [k] * i.size
+        new_psi.append(wrap(0.5 * (psi[i] + right)))
+    if not new_k:
+        return False
+    kk, pp = np.array(new_k), np.concatenate(new_psi)
+    o = problem.evaluate_batch(hs[kk], pp, step=COARSE_STEP)
+    statuses.append(o[:, 0, STATUS])
+    for k in np.unique(kk):
+        psi = np.concatenate([levels[k][0], pp[kk == k]])
+        m = np.concatenate([levels[k][1], o[kk == k, :, MISS] / problem.distance])
+        order = np.argsort(psi)
+        levels[k] = (psi[order], m[order])
+    return True
+
+
+def _sign_changes(problem, levels) -> Brackets:
+    """The :class:`Brackets` of every sign change of every branch at every level, between
+    consecutive arrivals (a non-arrival between two samples that bracket a root must not
+    hide it)."""
+    br = []
+    for k, (psi_all, m_all) in enumerate(levels):
+        for b in range(m_all.shape[1]):
+            fin = np.isfinite(m_all[:, b])
+            psi, m = psi_all[fin], m_all[fin, b]
+            if psi.size < 2:
+                continue
+            j = np.flatnonzero(np.sign(m) != np.sign(np.roll(m, -1)))
+            right = np.where(j + 1 < psi.size, psi[(j + 1) % psi.size], psi[0] + 2 * math.pi)
+            br += list(zip([k] * j.size, [b] * j.size, psi[j], right, m[j],
+                           m[(j + 1) % psi.size]))
+    k, b, lo, hi, mlo, mhi = (np.array(v) for v in zip(*br)) if br else (np.zeros(0),) * 6
+    return Brackets(k.astype(int), b.astype(np.int64), lo, hi,
+                    mlo * problem.distance, mhi * problem.distance)
+
+
+def scan(problem, hs, n):
+    """Scan psi0 at every H0 in ``hs``, every pass of the target a branch of its own.
+
+    The scan starts uniform (``n`` headings) and is refined where :func:`dips` suspects
+    hidden roots, :data:`SCAN_ROUNDS` times, each time halving the suspect intervals.
+    Returns the :class:`Brackets` of the miss's roots and scan info.
+    """
+    ps = np.linspace(-math.pi, math.pi, n, endpoint=False)
+    out = problem.evaluate_batch(np.repeat(hs, n), np.tile(ps, hs.size), step=COARSE_STEP)
+    statuses = [out[:, 0, STATUS]]
+    # per level: headings (sorted) and the miss of each branch there, shape (m, BRANCHES)
+    levels = [(ps.copy(), out[k * n:(k + 1) * n, :, MISS] / problem.distance)
+              for k in range(hs.size)]
+    for _ in range(SCAN_ROUNDS):
+        if not _refine(problem, hs, levels, statuses):
+            break
+    info = {"scan_points": int(sum(len(st) for st in statuses)),
+            "scan_status": status_counts(np.concatenate(statuses))}
+    return _sign_changes(problem, levels), info
