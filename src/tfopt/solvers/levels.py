@@ -17,12 +17,16 @@ from tfopt.core.layout import BRANCHES, SUMMARY_COLUMNS
 from tfopt.problem import COARSE_STEP, Evaluation
 from tfopt.solvers.roots import newton_batch, wrap
 from tfopt.solvers.scan import bracketed_roots, scan
+from tfopt.solvers.trace import trace_curves
 
 MISS = SUMMARY_COLUMNS.index("miss")
 H_ERROR = SUMMARY_COLUMNS.index("h_error")
 
 GRID_HEADINGS = 120
-GRID_HAMILTONIANS = 21
+GRID_HAMILTONIANS = 21  # levels of H0 (over hamiltonian_range) the curves are sampled at
+# ... of which every LEVEL_STRIDE-th is scanned; the curves are followed to the others (a few
+# extremals a curve and level, against hundreds for a scan)
+LEVEL_STRIDE = 4
 NEWTON_STARTS = 40
 LINK_HEADINGS = 8  # roots on adjacent H0 levels this many scan steps apart may be linked
 ROOT_TOLERANCE = 1e-10  # on the dimensionless residual
@@ -96,47 +100,80 @@ def solve_pairs(problem, starts, h_scale, step=COARSE_STEP, branch=None, tol=ROO
 
 def level_roots(problem, hs):
     """The roots psi0 of the miss at each level of ``hs``, with their transversality errors:
-    ``{(h0, branch): (psi0s, errors / L0)}``, and the scan's info.
+    ``[{branch: (psi0s, errors / L0)} for each level]``, and the scan's info.
 
     The roots need only be exact enough to link the levels and to place Newton's starts
     (:data:`LEVEL_MISS`): Newton solves them properly."""
     brackets, info = scan(problem, hs, GRID_HEADINGS)
-    roots = bracketed_roots(problem, hs, brackets, LEVEL_MISS)  # every level's roots
+    roots = bracketed_roots(problem, hs, brackets, LEVEL_MISS, jumps=True)  # every level's
     found = {(h, b): ([], []) for h in hs for b in range(BRANCHES)}
     for ev in roots:
         found[ev.h0, ev.branch][0].append(ev.psi0)
         found[ev.h0, ev.branch][1].append(ev.h_error / problem.L0)
-    return {k: (np.array(p), np.array(e)) for k, (p, e) in found.items()}, info
+    return [{b: tuple(np.array(v) for v in found[h, b]) for b in range(BRANCHES)}
+            for h in hs], info
+
+
+def _scanned_levels(n):
+    """Indices of the levels scanned out of ``n``: every :data:`LEVEL_STRIDE`-th, and the
+    last."""
+    return sorted(set(range(0, n, LEVEL_STRIDE)) | {n - 1})
+
+
+def _curves(problem, hs):
+    """The roots of the miss at every level of ``hs``: scanned at
+    :func:`_scanned_levels`, followed from there to the others
+    (:func:`tfopt.solvers.trace.trace_curves`). Returns ``({index: {branch: (psi0s,
+    errors / L0)}}, info)``."""
+    scanned = _scanned_levels(hs.size)
+    found, info = level_roots(problem, hs[scanned])
+    levels = dict(zip(scanned, found))
+    info["traced_points"] = trace_curves(problem, hs, levels, LEVEL_MISS * problem.distance)
+    empty = (np.zeros(0), np.zeros(0))
+    return {k: {b: levels.get(k, {}).get(b, empty) for b in range(BRANCHES)}
+            for k in range(hs.size)}, info
+
+
+def _link_starts(hs, levels, reach):
+    """Newton's starts where the transversality error changes sign between two neighbouring
+    scanned levels along a curve (roots linked by the nearest heading within ``reach``):
+    ``(|error| nearest zero, H0, psi0, branch)``, H0 and psi0 interpolated to the zero."""
+    starts = []
+    done = sorted(levels)
+    for ka, kb in zip(done, done[1:]):
+        for b in range(BRANCHES):
+            (pa, ea), (pb, eb) = levels[ka][b], levels[kb][b]
+            if pb.size == 0:
+                continue
+            for psi, err in zip(pa, ea):
+                gap = np.abs(np.angle(np.exp(1j * (pb - psi))))
+                n = int(np.argmin(gap))
+                if gap[n] <= reach and np.sign(err) != np.sign(eb[n]):
+                    w = err / (err - eb[n])
+                    starts.append((min(abs(err), abs(eb[n])), hs[ka] + w * (hs[kb] - hs[ka]),
+                                   psi + w * math.remainder(pb[n] - psi, 2 * math.pi), b))
+    return starts
 
 
 def grid_roots(problem):
     """All (H0, psi0) roots found by following the miss = 0 curves across levels of H0.
 
-    For each H0 on :func:`hamiltonian_grid` a scan of psi0 brackets the headings that meet
-    the target (sign changes of the signed miss, as in the one-unknown case). Those roots
-    form curves psi0(H0); along each curve the transversality error changes sign where an
-    extremal satisfies both conditions. Roots are linked level to level by the nearest
-    heading, every sign change of the error along a link (and the roots with the smallest
-    error) starts a damped Newton iteration on both unknowns.
+    At every :data:`LEVEL_STRIDE`-th H0 on :func:`hamiltonian_grid` a scan of psi0 brackets
+    the headings that meet the target (sign changes of the signed miss, as in the
+    one-unknown case). Those roots form curves psi0(H0), followed by continuation to the
+    levels in between (:mod:`tfopt.solvers.trace`); along each curve the
+    transversality error changes sign where an extremal satisfies both conditions. Roots are
+    linked level to level by the nearest heading, every sign change of the error along a link
+    (and the roots with the smallest error) starts a damped Newton iteration on both
+    unknowns.
     """
     hs, (lo, hi) = hamiltonian_grid(problem, GRID_HAMILTONIANS)
     h_scale = max(abs(lo), abs(hi), 1e-12)
     reach = LINK_HEADINGS * 2 * math.pi / GRID_HEADINGS
-    levels, info = level_roots(problem, hs)
-    starts = []
-    for k, b in [(i, b) for i in range(hs.size - 1) for b in range(BRANCHES)]:
-        (pa, ea), (pb, eb) = levels[hs[k], b], levels[hs[k + 1], b]
-        for psi, err in zip(pa, ea):
-            if pb.size == 0:
-                break
-            gap = np.abs(np.angle(np.exp(1j * (pb - psi))))
-            n = int(np.argmin(gap))
-            if gap[n] <= reach and np.sign(err) != np.sign(eb[n]):
-                w = err / (err - eb[n])
-                starts.append((min(abs(err), abs(eb[n])), hs[k] + w * (hs[k + 1] - hs[k]),
-                               psi + w * math.remainder(pb[n] - psi, 2 * math.pi), b))
-    flat = [(abs(err), h, psi, b) for (h, b), (pa, ea) in levels.items()
-            for psi, err in zip(pa, ea)]
+    levels, info = _curves(problem, hs)
+    starts = _link_starts(hs, levels, reach)
+    flat = [(abs(err), hs[k], psi, b) for k, roots in levels.items()
+            for b, (pa, ea) in roots.items() for psi, err in zip(pa, ea)]
     seeds = sorted(starts)[:NEWTON_STARTS] + sorted(flat)[:NEWTON_STARTS // 4]
     found = []
     if seeds:
@@ -144,6 +181,6 @@ def grid_roots(problem):
                           branch=np.array([b for *_, b in seeds], np.int64),
                           tol=COARSE_ROOT_TOLERANCE)
         found = [ev for ev in evs if ev is not None]
-    info.update({"hamiltonian_levels": int(hs.size), "hamiltonian_range": [lo, hi],
+    info.update({"hamiltonian_levels": len(levels), "hamiltonian_range": [lo, hi],
                  "newton_starts": len(seeds)})
     return found, info

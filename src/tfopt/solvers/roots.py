@@ -27,6 +27,11 @@ LINE_SEARCH_TRIALS = 4
 MERGE_DISTANCE = 1e-4  # Newton iterates this close (in the scaled unknowns) are merged
 MAX_STEP = 0.5  # a Newton step longer than this (scaled unknowns) is shortened to it
 DIFFERENCE_STEP = 1e-7  # relative step of the forward-difference Jacobians
+# a bracket shrunk to this fraction of its width with |f| at both ends still above this
+# fraction of the smaller at the start is a jump (measured on 30 random moving-target cases:
+# the roots found had at most 0.3 there, nine in ten jumps more than 0.66)
+JUMP_SHRINK = 1e-3
+JUMP_KEEP = 0.9
 
 
 def wrap(psi):
@@ -34,14 +39,20 @@ def wrap(psi):
     return np.remainder(np.asarray(psi) + math.pi, 2 * math.pi) - math.pi
 
 
-def illinois_batch(fun, a, b, fa, fb, xtol=1e-12, maxiter=60, ftol=0.0):
+def illinois_batch(fun, a, b, fa, fb, xtol=1e-12, maxiter=60, ftol=0.0, jumps=False):
     """Roots of many bracketed scalar functions at once, by the Illinois method.
 
     ``fun(idx, x)`` evaluates the functions numbered ``idx`` at ``x`` (arrays). An iterate
     is a root when its bracket is narrower than ``xtol`` (relative) or ``|f| <= ftol``.
-    Returns the roots, NaN where a function turned non-finite inside its bracket.
+    With ``jumps``, a bracket that has shrunk below :data:`JUMP_SHRINK` of its width while
+    |f| at both its ends stays above :data:`JUMP_KEEP` of the smaller at the start is a jump
+    of the function (no root) and is given up. Returns the roots, NaN where a function
+    turned non-finite inside its bracket or jumped.
     """
     a, b, fa, fb = (np.array(v, float) for v in (a, b, fa, fb))
+    width0 = np.abs(b - a)
+    near0 = np.minimum(np.abs(fa), np.abs(fb))
+    ends = np.column_stack([np.abs(fa), np.abs(fb)])  # |f| at the ends, unmodified
     side = np.zeros(a.size)
     root = np.full(a.size, np.nan)
     act = np.arange(a.size)
@@ -56,13 +67,16 @@ def illinois_batch(fun, a, b, fa, fb, xtol=1e-12, maxiter=60, ftol=0.0):
         root[act[fin & ~bad]] = c[fin & ~bad]
         left = (fc < 0) == (fa[act] < 0)
         i = act[left & ~bad]
-        a[i], fa[i] = c[left & ~bad], fc[left & ~bad]
+        a[i], fa[i], ends[i, 0] = c[left & ~bad], fc[left & ~bad], np.abs(fc[left & ~bad])
         fb[i[side[i] == -1]] *= 0.5  # the Illinois modification: the stale end counts less
         side[i] = -1
         j = act[~left & ~bad]
-        b[j], fb[j] = c[~left & ~bad], fc[~left & ~bad]
+        b[j], fb[j], ends[j, 1] = c[~left & ~bad], fc[~left & ~bad], np.abs(fc[~left & ~bad])
         fa[j[side[j] == 1]] *= 0.5
         side[j] = 1
+        if jumps:
+            bad |= ((np.abs(b[act] - a[act]) < JUMP_SHRINK * width0[act])
+                    & (ends[act].min(axis=1) > JUMP_KEEP * near0[act]))
         act = act[~(fin | bad)]
     if act.size:
         root[act] = (a[act] * fb[act] - b[act] * fa[act]) / (fb[act] - fa[act])

@@ -56,13 +56,14 @@ class Brackets(NamedTuple):
     mhi: np.ndarray
 
 
-def bracketed_roots(problem, hs, br, miss_tolerance=MISS_TOLERANCE):
+def bracketed_roots(problem, hs, br, miss_tolerance=MISS_TOLERANCE, jumps=False):
     """Refine the :class:`Brackets` ``br`` (at the H0 levels ``hs``) at the scan's step.
 
     Returns the evaluations at the roots that truly meet the target (a sign change across a
     jump of the miss, where a pass appears or vanishes, is not a root). With a
     ``miss_tolerance`` (relative to the distance) looser than the default, the refinement
-    stops once the miss is that small and accepts such roots.
+    stops once the miss is that small and accepts such roots. With ``jumps`` a bracket that
+    closes on a jump of the miss is given up early (:func:`tfopt.solvers.roots.illinois_batch`).
     """
     if br.lo.size == 0:
         return []
@@ -77,7 +78,7 @@ def bracketed_roots(problem, hs, br, miss_tolerance=MISS_TOLERANCE):
 
     ftol = max(COARSE_MISS, miss_tolerance) * problem.distance
     roots = illinois_batch(miss, br.lo, br.hi, br.mlo, br.mhi, xtol=COARSE_XTOL,
-                           maxiter=COARSE_ITERATIONS, ftol=ftol)
+                           maxiter=COARSE_ITERATIONS, ftol=ftol, jumps=jumps)
     # the root is where Illinois evaluated last, but where it stopped on its iteration cap
     again = np.flatnonzero(np.isfinite(roots) & (roots != last_psi))
     if again.size:
