@@ -17,7 +17,7 @@ from tfopt.core.layout import BRANCHES, SUMMARY_COLUMNS
 from tfopt.problem import COARSE_STEP, Evaluation
 from tfopt.solvers.roots import newton_batch, wrap
 from tfopt.solvers.scan import bracketed_roots, scan
-from tfopt.solvers.trace import trace_curves
+from tfopt.solvers.trace import add_root, trace_curves
 
 MISS = SUMMARY_COLUMNS.index("miss")
 H_ERROR = SUMMARY_COLUMNS.index("h_error")
@@ -123,12 +123,28 @@ def _scanned_levels(n):
 def _curves(problem, hs):
     """The roots of the miss at every level of ``hs``: scanned at
     :func:`_scanned_levels`, followed from there to the others
-    (:func:`tfopt.solvers.trace.trace_curves`). Returns ``({index: {branch: (psi0s,
-    errors / L0)}}, info)``."""
-    scanned = _scanned_levels(hs.size)
-    found, info = level_roots(problem, hs[scanned])
-    levels = dict(zip(scanned, found))
-    info["traced_points"] = trace_curves(problem, hs, levels, LEVEL_MISS * problem.distance)
+    (:func:`tfopt.solvers.trace.trace_curves`); a level where a curve is lost is scanned
+    too, and the curves are followed from there, until none is lost between scanned levels.
+    Returns ``({index: {branch: (psi0s, errors / L0)}}, info)``."""
+    levels, scanned = {}, []
+    info = {"scan_points": 0, "scan_status": {}}
+    new = _scanned_levels(hs.size)
+    before = problem.evaluations
+    while new:
+        found, part = level_roots(problem, hs[new])
+        info["scan_points"] += part["scan_points"]
+        for what, n in part["scan_status"].items():
+            info["scan_status"][what] = info["scan_status"].get(what, 0) + n
+        for j, roots in zip(new, found):
+            for b, (pa, ea) in roots.items():
+                for psi, err in zip(pa, ea):
+                    add_root(levels, j, b, psi, err)
+            levels.setdefault(j, {})
+        scanned = sorted(scanned + new)
+        lost = trace_curves(problem, hs, levels, scanned, LEVEL_MISS * problem.distance)
+        new = sorted(lost - set(scanned))
+    info["scanned_levels"] = len(scanned)
+    info["traced_points"] = problem.evaluations - before - info["scan_points"]
     empty = (np.zeros(0), np.zeros(0))
     return {k: {b: levels.get(k, {}).get(b, empty) for b in range(BRANCHES)}
             for k in range(hs.size)}, info

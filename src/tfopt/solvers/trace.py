@@ -2,7 +2,8 @@
 
 A full scan of psi0 at a level of H0 costs hundreds of extremals; following a known curve to
 the next level costs a few: predict psi0 there (linear extrapolation along the curve), then
-correct it by secant iterations on the miss at that H0, on the curve's pass of the target.
+correct it by a bracket about the prediction and Illinois on the miss at that H0, on the
+curve's pass of the target.
 A curve is followed from each scanned level towards both neighbouring scanned levels, and
 stops where the corrector fails (the curve folds back or leaves the arriving headings) or
 wanders off its prediction (it would join another curve).
@@ -16,14 +17,17 @@ import numpy as np
 
 from tfopt.core.layout import STATUS_ARRIVED, SUMMARY_COLUMNS
 from tfopt.problem import COARSE_STEP
+from tfopt.solvers.roots import illinois_batch
+from tfopt.solvers.scan import COARSE_ITERATIONS, COARSE_XTOL
 
 STATUS = SUMMARY_COLUMNS.index("status")
 MISS = SUMMARY_COLUMNS.index("miss")
 H_ERROR = SUMMARY_COLUMNS.index("h_error")
 
-PROBE = 1e-3  # (rad) the corrector's second point, beside the prediction
-CORRECTOR_STEPS = 8  # secant iterations of the corrector, at most
-# a corrected root this far from its prediction (rad) belongs to another curve, or to none
+# the corrector's bracket: half a width of this (rad) about the prediction at first, doubled
+# while the miss has one sign across it up to this: a root further off belongs to another
+# curve, or to none
+BRACKET_WIDTH = math.radians(0.5)
 CORRECTOR_REACH = math.radians(4.0)
 SAME_ROOT = 1e-4  # (rad) a root this close to one already known at its level is that one
 
@@ -33,35 +37,45 @@ def _angle(d):
 
 
 def _correct(problem, h0, pred, branch, ftol):
-    """Secant iterations on the miss at ``h0`` from ``pred`` (arrays, one per curve):
-    ``(psi0, rows)`` of the corrected roots, NaN psi0 where the corrector failed."""
+    """Roots of the miss at ``h0`` near ``pred`` (arrays, one per curve): a bracket
+    [pred - w, pred + w] with w doubled from :data:`BRACKET_WIDTH` up to
+    :data:`CORRECTOR_REACH` until the miss changes sign across it, refined by Illinois
+    (given up on a jump of the miss). Returns ``(psi0, rows)`` of the roots, NaN psi0 where
+    the corrector failed."""
     n = pred.size
+    width = np.full(n, BRACKET_WIDTH)
+    lo, hi = np.full(n, np.nan), np.full(n, np.nan)
+    flo, fhi = np.full(n, np.nan), np.full(n, np.nan)
+    act = np.arange(n)
+    while act.size:
+        x = np.concatenate([pred[act] - width[act], pred[act] + width[act]])
+        f = problem.evaluate_batch(np.tile(h0[act], 2), x, COARSE_STEP,
+                                   np.tile(branch[act], 2))[:, MISS]
+        fl, fh = f[:act.size], f[act.size:]
+        found = np.isfinite(fl) & np.isfinite(fh) & (np.sign(fl) != np.sign(fh))
+        i = act[found]
+        lo[i], hi[i], flo[i], fhi[i] = pred[i] - width[i], pred[i] + width[i], fl[found], fh[found]
+        width[act] *= 2.0
+        act = act[~found & (width[act] <= CORRECTOR_REACH)]
     rows = np.full((n, len(SUMMARY_COLUMNS)), np.nan)
-    x0 = pred.copy()
-    f0 = problem.evaluate_batch(h0, x0, COARSE_STEP, branch)[:, MISS]
-    x1 = pred + PROBE
-    out = problem.evaluate_batch(h0, x1, COARSE_STEP, branch)
-    f1, rows[:] = out[:, MISS], out
+    last = np.full(n, np.nan)
+    br = np.flatnonzero(np.isfinite(lo))
+
+    def miss(idx, x):
+        out = problem.evaluate_batch(h0[br[idx]], x, COARSE_STEP, branch[br[idx]])
+        rows[br[idx]], last[br[idx]] = out, x
+        return out[:, MISS]
+
     root = np.full(n, np.nan)
-    act = np.flatnonzero(np.isfinite(f0) & np.isfinite(f1) & (f1 != f0))
-    for _ in range(CORRECTOR_STEPS):
-        done = act[np.abs(f1[act]) <= ftol]
-        root[done] = x1[done]
-        act = act[np.abs(f1[act]) > ftol]
-        if act.size == 0:
-            break
-        x2 = x1[act] - f1[act] * (x1[act] - x0[act]) / (f1[act] - f0[act])
-        ok = np.isfinite(x2) & (np.abs(x2 - pred[act]) <= CORRECTOR_REACH)
-        act, x2 = act[ok], x2[ok]
-        out = problem.evaluate_batch(h0[act], x2, COARSE_STEP, branch[act])
-        x0[act], f0[act] = x1[act], f1[act]
-        x1[act], f1[act], rows[act] = x2, out[:, MISS], out
-        act = act[np.isfinite(f1[act]) & (f1[act] != f0[act])]
-    good = np.isfinite(root) & (rows[:, STATUS] == STATUS_ARRIVED)
+    if br.size:
+        root[br] = illinois_batch(miss, lo[br], hi[br], flo[br], fhi[br], xtol=COARSE_XTOL,
+                                  maxiter=COARSE_ITERATIONS, ftol=ftol, jumps=True)
+    good = (np.isfinite(root) & (root == last) & (rows[:, STATUS] == STATUS_ARRIVED)
+            & (np.abs(rows[:, MISS]) <= ftol))
     return np.where(good, root, np.nan), rows
 
 
-def _add(levels, k, b, psi, err):
+def add_root(levels, k, b, psi, err):
     """Put the root (psi, err) into ``levels[k][b]`` unless it is known there; returns
     whether it was new."""
     pa, ea = levels.setdefault(k, {}).get(b, (np.zeros(0), np.zeros(0)))
@@ -71,35 +85,65 @@ def _add(levels, k, b, psi, err):
     return True
 
 
-def trace_curves(problem, hs, levels, ftol):
-    """Follow every root of the scanned levels (keys of ``levels``: ``{index: {branch:
-    (psi0s, errors / L0)}}``, indices into ``hs``) to the unscanned levels between it and
-    the neighbouring scanned levels, adding the roots found there to ``levels``. ``ftol``:
-    the corrected roots' miss (length units). Returns the number of extremals integrated."""
-    scanned = sorted(levels)
-    stop = {}
-    for a, c in zip(scanned, scanned[1:]):
-        stop[a, 1], stop[c, -1] = c, a
-    # one row per curve end: level, direction, branch, psi there, psi one level back
-    curves = [(k, d, b, psi, np.nan) for (k, d) in stop for b, (pa, _) in levels[k].items()
-              for psi in pa if abs(stop[k, d] - k) > 1]
-    if not curves:
-        return 0
-    k, d, b, psi, back = (np.array(v) for v in zip(*curves))
-    k, d, b = k.astype(int), d.astype(int), b.astype(np.int64)
-    end = np.array([stop[ki, di] for ki, di in zip(k, d)])
-    before = problem.evaluations
+def _known(levels, j, b, pred):
+    """Whether a root already known at level ``j`` on branch ``b`` lies within
+    :data:`BRACKET_WIDTH` of the prediction ``pred`` (the curve was reached from the other
+    side)."""
+    pa = levels.get(j, {}).get(b, (np.zeros(0),))[0]
+    return bool(pa.size) and float(np.min(np.abs(_angle(pa - pred)))) <= BRACKET_WIDTH
+
+
+def _follow(problem, hs, levels, curves, ftol):
+    """Follow the ``curves`` (rows: level, direction, branch, psi0 there, dpsi0/dH0 there,
+    the scanned level that ends it) level by level, adding their roots to ``levels``; a
+    curve stops where the corrector fails, where it meets a root already known, or before
+    the scanned level that ends it. Returns the levels where a corrector failed."""
+    k, d, b, psi, slope, end = (np.array(v) for v in zip(*curves))
+    k, d, b, end = k.astype(int), d.astype(int), b.astype(np.int64), end.astype(int)
+    failed = set()
     while k.size:
         j = k + d
-        behind = np.clip(k - d, 0, hs.size - 1)  # (only read where ``back`` is known)
-        slope = np.where(np.isfinite(back), _angle(psi - back) / (hs[k] - hs[behind]), 0.0)
         pred = psi + slope * (hs[j] - hs[k])
+        new = np.array([not _known(levels, int(ji), int(bi), p)
+                        for ji, bi, p in zip(j, b, pred)], bool)
+        k, d, b, psi, j, pred, end = (v[new] for v in (k, d, b, psi, j, pred, end))
+        if k.size == 0:
+            break
         root, rows = _correct(problem, hs[j], pred, b, ftol)
         keep = np.isfinite(root)
+        failed.update(int(x) for x in j[~keep])
         for i in np.flatnonzero(keep):
-            _add(levels, int(j[i]), int(b[i]), float(_angle(root[i])),
+            add_root(levels, int(j[i]), int(b[i]), float(_angle(root[i])),
                  rows[i, H_ERROR] / problem.L0)
-        # a curve goes on until the level before the next scanned one
+        slope = _angle(root - psi) / (hs[j] - hs[k])
         keep &= j + d != end
-        k, d, b, back, psi, end = j[keep], d[keep], b[keep], psi[keep], root[keep], end[keep]
-    return problem.evaluations - before
+        k, d, b, slope, psi, end = j[keep], d[keep], b[keep], slope[keep], root[keep], end[keep]
+    return failed
+
+
+def _link_slope(hs, levels, k, end, b, psi):
+    """dpsi0/dH0 towards the nearest root at the scanned level ``end`` on branch ``b`` (the
+    first predictor's slope), 0 if there is none."""
+    pe = levels[end].get(b, (np.zeros(0),))[0]
+    if pe.size == 0:
+        return 0.0
+    gap = _angle(pe - psi)
+    return float(gap[np.argmin(np.abs(gap))] / (hs[end] - hs[k]))
+
+
+def trace_curves(problem, hs, levels, scanned, ftol):
+    """Follow every root of the ``scanned`` levels to the levels between them, adding the
+    roots found there to ``levels`` (``{index: {branch: (psi0s, errors / L0)}}``, indices
+    into ``hs``): first upwards in H0, then downwards (where a curve meets a root already
+    known, it is known from there on). ``ftol``: the corrected roots' miss (length units).
+    Returns the levels where a curve was lost (a fold of the curves, or a corrector that
+    failed), which a scan must look at."""
+    failed = set()
+    for d in (1, -1):
+        pairs = zip(scanned, scanned[1:]) if d == 1 else zip(scanned[1:], scanned)
+        curves = [(k, d, b, psi, _link_slope(hs, levels, k, end, b, psi), end)
+                  for k, end in pairs if abs(end - k) > 1
+                  for b, (pa, _) in levels[k].items() for psi in pa]
+        if curves:
+            failed |= _follow(problem, hs, levels, curves, ftol)
+    return failed
