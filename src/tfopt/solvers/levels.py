@@ -76,18 +76,24 @@ def hamiltonian_grid(problem, n):
 def solve_pairs(problem, starts, h_scale, step=COARSE_STEP, branch=None, tol=ROOT_TOLERANCE):
     """Damped Newton on the two dimensionless residuals (miss / distance, H error / L0) from
     many ``starts`` (rows (H0, psi0)) at once, in the unknowns z = (H0 / h_scale, psi0)
-    (:func:`tfopt.solvers.roots.newton_batch`). Returns an :class:`Evaluation` per start,
+    (:func:`tfopt.solvers.roots.newton_batch`), integrating at ``step``. The Jacobians are
+    differences at the scan's step (a small fraction of the cost at the full step, and
+    accurate enough for Newton's convergence). Returns an :class:`Evaluation` per start,
     or None where Newton failed or the start merged into another."""
     starts = np.asarray(starts, float)
     branch = (np.zeros(len(starts), np.int64) if branch is None
               else np.asarray(branch, np.int64))
 
-    def residual(z, idx):
-        out = problem.evaluate_batch(z[:, 0] * h_scale, z[:, 1], step, branch[idx])
-        return np.column_stack([out[:, MISS] / problem.distance, out[:, H_ERROR] / problem.L0])
+    def residual_at(at):
+        def residual(z, idx):
+            out = problem.evaluate_batch(z[:, 0] * h_scale, z[:, 1], at, branch[idx])
+            return np.column_stack([out[:, MISS] / problem.distance,
+                                    out[:, H_ERROR] / problem.L0])
+        return residual
 
     z0 = np.column_stack([starts[:, 0] / h_scale, starts[:, 1]])
-    z, ok = newton_batch(residual, z0, branch, tol)
+    coarse = residual_at(COARSE_STEP) if step < COARSE_STEP else None
+    z, ok = newton_batch(residual_at(step), z0, branch, tol, coarse)
     found = [None] * len(starts)
     ok = np.flatnonzero(ok)
     if ok.size:

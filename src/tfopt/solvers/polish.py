@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from tfopt.core.layout import SUMMARY_COLUMNS
-from tfopt.problem import Evaluation
+from tfopt.problem import COARSE_STEP, Evaluation
 from tfopt.solvers import MISS_TOLERANCE, converged
 from tfopt.solvers.roots import illinois_batch, wrap
 
@@ -21,9 +21,11 @@ MISS = SUMMARY_COLUMNS.index("miss")
 POLISH_REACH = 0.01
 SECANT_REACH = 1e-3
 SECANT_STEPS = 8
-SLOPE_STEP = 1e-7  # (rad) the offset of the first secant's second point
+SLOPE_STEP = 1e-7  # (rad) the offset of the first slope's difference
 POLISH_MISS = 1e-3 * MISS_TOLERANCE  # the full-step roots' miss, relative to the distance
 BRACKET_DOUBLINGS = 64  # the first secant step is doubled at most this often (to the reach)
+# ... which is first tried this much longer, to bracket the root despite the slope's error
+BRACKET_OVERSHOOT = 1.5
 
 
 class _FullStep:
@@ -45,17 +47,29 @@ class _FullStep:
         return self.rows(psi, idx)[:, MISS]
 
 
-def _secant(fs, a, fa, tol):
-    """Secant iterations from the roots ``a`` (misses ``fa``), the first slope from a tiny
-    offset; returns ``(roots, slopes)``: NaN where the iteration stepped beyond
-    :data:`SECANT_REACH` or lost the arrival, and the first slope of each."""
-    everyone = np.arange(a.size)
+def _coarse_slopes(problem, a, branch):
+    """d miss / d psi0 at the headings ``a``, by a forward difference at the scan's step (a
+    fraction of the cost of one full-step extremal; the secant corrects it)."""
+    both = problem.evaluate_batch(0.0, np.concatenate([a, a + SLOPE_STEP]), COARSE_STEP,
+                                  np.tile(branch, 2))[:, MISS]
+    return (both[a.size:] - both[:a.size]) / SLOPE_STEP
+
+
+def _secant(fs, a, fa, slope, tol):
+    """Secant iterations from the roots ``a`` (misses ``fa``), the first step along
+    ``slope``; returns the roots, NaN where the iteration stepped beyond
+    :data:`SECANT_REACH` or lost the arrival."""
     root = np.where(np.abs(fa) <= tol, a, np.nan)  # already a root here
     x0, f0 = a.copy(), fa.copy()
-    x1 = a + SLOPE_STEP
-    f1 = fs.miss(x1, everyone)
-    slope = (f1 - fa) / SLOPE_STEP
-    act = np.isnan(root) & np.isfinite(fa) & np.isfinite(f1) & (f1 != fa)
+    x1 = a - fa / slope
+    f1 = np.full(a.size, np.nan)
+    act = np.isnan(root) & np.isfinite(fa) & np.isfinite(x1) & (np.abs(x1 - a) <= SECANT_REACH)
+    i = np.flatnonzero(act)
+    if i.size:
+        f1[i] = fs.miss(x1[i], i)
+        conv = np.isfinite(f1[i]) & (np.abs(f1[i]) <= tol)
+        root[i[conv]] = x1[i[conv]]
+    act &= np.isnan(root) & np.isfinite(f1) & (f1 != fa)
     for _ in range(SECANT_STEPS):
         i = np.flatnonzero(act)
         if i.size == 0:
@@ -71,13 +85,14 @@ def _secant(fs, a, fa, tol):
         conv = np.isfinite(f2) & (np.abs(f2) <= tol)
         root[i[conv]] = x2[conv]
         act[i[conv]] = False
-    return root, slope
+    return root
 
 
 def _bracketed(fs, a, fa, step, todo):
-    """For the roots ``todo`` the secant did not find: a bracket from the first secant step
-    ``step``, doubled (up to :data:`POLISH_REACH`) until the miss changes sign, refined by
-    Illinois. Returns the roots of ``todo`` (NaN where no bracket was found)."""
+    """For the roots ``todo`` the secant did not find: a bracket from the first step
+    ``step`` (a secant step, :data:`BRACKET_OVERSHOOT` longer), doubled (up to
+    :data:`POLISH_REACH`) until the miss changes sign, refined by Illinois. Returns the
+    roots of ``todo`` (NaN where no bracket was found)."""
     search = np.isfinite(step) & (step != 0.0)
     hi = np.full(todo.size, np.nan)
     fb = np.full(todo.size, np.nan)
@@ -102,10 +117,10 @@ def _bracketed(fs, a, fa, step, todo):
 def polish_headings(problem, evs):
     """The scan's roots ``evs`` (H = 0) re-solved at the full step, all at once.
 
-    Secant iterations from each root (the first slope from a tiny offset) converge in a few
-    full-step evaluations. Where they do not (a step beyond :data:`SECANT_REACH`, or no
-    arrival), the first secant step is doubled (up to :data:`POLISH_REACH`) until it
-    brackets the root, which the Illinois method then finds. Returns the evaluations that
+    Secant iterations from each root (the first slope a difference at the scan's step)
+    converge in a few full-step evaluations. Where they do not (a step beyond
+    :data:`SECANT_REACH`, or no arrival), the first secant step is doubled (up to
+    :data:`POLISH_REACH`) until it brackets the root, which the Illinois method then finds. Returns the evaluations that
     meet the target; a root with no counterpart nearby is dropped.
     """
     branch = np.array([ev.branch for ev in evs], np.int64)
@@ -113,10 +128,12 @@ def polish_headings(problem, evs):
     fs = _FullStep(problem, branch)
     a = np.array([ev.psi0 for ev in evs])
     fa = fs.miss(a, np.arange(a.size))
-    root, slope = _secant(fs, a, fa, tol)
+    slope = _coarse_slopes(problem, a, branch)
+    root = _secant(fs, a, fa, slope, tol)
     todo = np.flatnonzero(np.isnan(root))
     if todo.size:
-        root[todo] = _bracketed(fs, a[todo], fa[todo], -fa[todo] / slope[todo], todo)
+        step = -BRACKET_OVERSHOOT * fa[todo] / slope[todo]
+        root[todo] = _bracketed(fs, a[todo], fa[todo], step, todo)
     k = np.flatnonzero(np.isfinite(root))
     if k.size == 0:
         return []

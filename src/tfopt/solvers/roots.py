@@ -100,18 +100,22 @@ class NewtonState(NamedTuple):
     group: np.ndarray
 
 
-def _differences(residual, st, idx):
-    """Forward-difference Jacobians at z[idx], shape (idx.size, 2, 2), in one batch."""
+def _differences(residual, st, idx, base=True):
+    """Forward-difference Jacobians at z[idx], shape (idx.size, 2, 2), in one batch. With
+    ``base`` the residuals at z[idx] are evaluated by ``residual`` too (when it is not the
+    function whose residuals ``st.r`` holds)."""
     za = st.z[idx]
     dz = DIFFERENCE_STEP * np.maximum(1.0, np.abs(za))
-    both = residual(np.concatenate([za + dz * [1, 0], za + dz * [0, 1]]), np.tile(idx, 2))
-    return np.stack([(both[:idx.size] - st.r[idx]) / dz[:, :1],
-                     (both[idx.size:] - st.r[idx]) / dz[:, 1:]], axis=2)
+    points = [za + dz * [1, 0], za + dz * [0, 1]] + ([za] if base else [])
+    out = residual(np.concatenate(points), np.tile(idx, len(points)))
+    r0 = out[2 * idx.size:] if base else st.r[idx]
+    return np.stack([(out[:idx.size] - r0) / dz[:, :1],
+                     (out[idx.size:2 * idx.size] - r0) / dz[:, 1:]], axis=2)
 
 
-def _refresh(residual, st, idx):
+def _refresh(jacobian, st, idx):
     if idx.size:
-        st.jac[idx], st.fresh[idx] = _differences(residual, st, idx), True
+        st.jac[idx], st.fresh[idx] = jacobian(idx), True
 
 
 def _merge(st, act):
@@ -125,19 +129,19 @@ def _merge(st, act):
     return act[~same]
 
 
-def _newton_steps(residual, st, act, broyden):
+def _newton_steps(jacobian, st, act, broyden):
     """``(act, steps)``: the Newton steps of the active iterates whose Jacobian is usable,
     shortened to :data:`MAX_STEP`. A singular stale Jacobian is recomputed for the next
     iteration; a singular fresh one fails its iterate."""
     stale = act[np.isnan(st.jac[act, 0, 0])] if broyden else act[~st.fresh[act]]
-    _refresh(residual, st, stale)
+    _refresh(jacobian, st, stale)
     ja = st.jac[act]
     det = ja[:, 0, 0] * ja[:, 1, 1] - ja[:, 0, 1] * ja[:, 1, 0]
     ok = np.isfinite(det) & (det != 0.0)
     dead = act[~ok & st.fresh[act]]
     st.failed[dead] = True
     st.alive[dead] = False
-    _refresh(residual, st, act[~ok & ~st.fresh[act]])
+    _refresh(jacobian, st, act[~ok & ~st.fresh[act]])
     act, ja, det = act[ok], ja[ok], det[ok]
     ra = st.r[act]
     move = -np.column_stack([(ja[:, 1, 1] * ra[:, 0] - ja[:, 0, 1] * ra[:, 1]) / det,
@@ -191,7 +195,7 @@ def _line_search(residual, st, act, move, broyden, min_damping):
     return act[stuck]
 
 
-def newton_pass(residual, starts, group, tol, broyden, min_damping):
+def newton_pass(residual, starts, group, tol, broyden, min_damping, jacobian_residual=None):
     """One batched damped (quasi-)Newton iteration from every start.
 
     ``residual(z, idx)`` gives the residuals (m, 2) of problems ``idx`` at the points ``z``
@@ -199,7 +203,9 @@ def newton_pass(residual, starts, group, tol, broyden, min_damping):
     ``broyden``; the step is halved (until ``min_damping``) until the residual norm
     decreases, and where no step descends a stale Jacobian is recomputed once before the
     start is given up; converged when the residual norm is below ``tol``. An iterate that
-    reaches another start's point (same ``group``) is merged into it. Returns ``(z, ok,
+    reaches another start's point (same ``group``) is merged into it. The Jacobians are
+    differences of ``jacobian_residual`` when given (a cheaper approximation of
+    ``residual``: the residuals at a coarser integration step). Returns ``(z, ok,
     failed)``: the final points, a mask of the converged starts, and of those given up.
     """
     z = np.array(starts, float)
@@ -209,34 +215,45 @@ def newton_pass(residual, starts, group, tol, broyden, min_damping):
     st = NewtonState(z, r, np.full((n, 2, 2), np.nan), np.zeros(n, bool), alive, ~alive,
                      np.asarray(group))
     done = np.zeros(n, bool)
+
+    def jacobian(idx):
+        if jacobian_residual is None:
+            return _differences(residual, st, idx, base=False)
+        return _differences(jacobian_residual, st, idx)
+
     for _ in range(NEWTON_ITERATIONS):
         done |= st.alive & (np.linalg.norm(st.r, axis=1) < tol)
         act = np.flatnonzero(st.alive & ~done)
         if act.size == 0:
             break
-        act, move = _newton_steps(residual, st, _merge(st, act), broyden)
+        act, move = _newton_steps(jacobian, st, _merge(st, act), broyden)
         bad = _line_search(residual, st, act, move, broyden, min_damping)
         # no descent: a stale Jacobian is recomputed once, a fresh one means giving up
         dead = bad[st.fresh[bad]]
         st.failed[dead] = True
         st.alive[dead] = False
-        _refresh(residual, st, bad[~st.fresh[bad]])
+        _refresh(jacobian, st, bad[~st.fresh[bad]])
     return st.z, st.alive, st.failed
 
 
-def newton_batch(residual, starts, group, tol):
+def newton_batch(residual, starts, group, tol, jacobian_residual=None):
     """Damped Newton from many starts: a cheap pass (Broyden updates, few step halvings),
     then a careful pass (a difference Jacobian every iteration, many halvings) for the starts
     the cheap one gave up on (not those merged into another). Each alone lost the optimum of
     one random moving-target case where the residuals change fast (roots next to a fold of
     the extremal field). Returns ``(z, ok)`` as :func:`newton_pass`."""
-    z, ok, failed = newton_pass(residual, starts, group, tol, True, CHEAP_DAMPING)
+    z, ok, failed = newton_pass(residual, starts, group, tol, True, CHEAP_DAMPING,
+                                jacobian_residual)
     again = np.flatnonzero(failed)
     if again.size:
         def sub(zz, idx):
             return residual(zz, again[idx])
 
+        def sub_jacobian(zz, idx):
+            return jacobian_residual(zz, again[idx])
+
         z2, ok2, _ = newton_pass(sub, starts[again], np.asarray(group)[again], tol, False,
-                                 CAREFUL_DAMPING)
+                                 CAREFUL_DAMPING,
+                                 None if jacobian_residual is None else sub_jacobian)
         z[again], ok[again] = z2, ok2
     return z, ok
