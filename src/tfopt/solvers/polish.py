@@ -120,8 +120,9 @@ def polish_headings(problem, evs):
     Secant iterations from each root (the first slope a difference at the scan's step)
     converge in a few full-step evaluations. Where they do not (a step beyond
     :data:`SECANT_REACH`, or no arrival), the first secant step is doubled (up to
-    :data:`POLISH_REACH`) until it brackets the root, which the Illinois method then finds. Returns the evaluations that
-    meet the target; a root with no counterpart nearby is dropped.
+    :data:`POLISH_REACH`) until it brackets the root, which the Illinois method then finds.
+    Returns the evaluations that meet the target; a root with no counterpart nearby is
+    dropped.
     """
     branch = np.array([ev.branch for ev in evs], np.int64)
     tol = POLISH_MISS * problem.distance
