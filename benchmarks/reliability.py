@@ -2,8 +2,10 @@
 
 Run from the repository root::
 
-    python -m benchmarks.reliability                 # 40 fixed-target + 40 moving-target cases
+    python -m benchmarks.reliability                 # 200 fixed-target + 200 moving-target cases
     python -m benchmarks.reliability --cases 20 --seed 7 --kind moving
+    python -m benchmarks.reliability --reference-cache /tmp/ref.json   # references once
+    python -m benchmarks.reliability --set auto.HEADING_SAMPLES=120    # try a setting
 
 Each case is a random scenario on the paper's geometry (start (500, 1800) ft, target
 (500, 200) ft or a moving one): one to three hills, up to two threats (static for the
@@ -83,14 +85,17 @@ def random_case(rng: np.random.Generator, moving: bool) -> dict:
 
 
 @contextlib.contextmanager
-def reference_settings():
-    """tfopt.solvers with the dense :data:`REFERENCE` settings, restored afterwards."""
+def settings(values: dict):
+    """tfopt.solvers with ``values`` (``{module: {name: value}}``, modules of
+    tfopt.solvers), restored afterwards."""
     import importlib
 
-    modules = {m: importlib.import_module(f"tfopt.solvers.{m}") for m in REFERENCE}
-    saved = {(m, k): getattr(modules[m], k) for m, kv in REFERENCE.items() for k in kv}
-    for m, kv in REFERENCE.items():
+    modules = {m: importlib.import_module(f"tfopt.solvers.{m}") for m in values}
+    saved = {(m, k): getattr(modules[m], k) for m, kv in values.items() for k in kv}
+    for m, kv in values.items():
         for k, v in kv.items():
+            if not hasattr(modules[m], k):
+                raise SystemExit(f"--set: tfopt.solvers.{m} has no setting {k}")
             setattr(modules[m], k, v)
     try:
         yield
@@ -99,9 +104,29 @@ def reference_settings():
             setattr(modules[m], k, v)
 
 
-def run(kind: str, cases: int, seed: int, cache: dict | None = None) -> list[dict]:
+def reference_settings():
+    """tfopt.solvers with the dense :data:`REFERENCE` settings, restored afterwards."""
+    return settings(REFERENCE)
+
+
+def parse_settings(items: list[str]) -> dict:
+    """``["scan.SCAN_ROUNDS=4", ...]`` as ``{"scan": {"SCAN_ROUNDS": 4}}`` (numbers)."""
+    out: dict = {}
+    for item in items:
+        name, _, value = item.partition("=")
+        module, _, key = name.partition(".")
+        if not (module and key and value):
+            raise SystemExit(f"--set {item!r}: expected module.NAME=number")
+        out.setdefault(module, {})[key] = float(value) if "." in value or "e" in value \
+            else int(value)
+    return out
+
+
+def run(kind: str, cases: int, seed: int, cache: dict | None = None,
+        shipped_settings: dict | None = None) -> list[dict]:
     """Solve the cases; ``cache`` maps ``"kind-seed"`` to reference costs already known
-    (read and extended: the reference is the slow part)."""
+    (read and extended: the reference is the slow part); ``shipped_settings`` (as
+    :func:`settings`) change the shipped solver's."""
     import tfopt
     from tfopt.problem import ShootingProblem
     from tfopt.scenario import scenario_from_dict
@@ -112,9 +137,10 @@ def run(kind: str, cases: int, seed: int, cache: dict | None = None) -> list[dic
         case_seed = seed * 100_000 + i
         data = random_case(np.random.default_rng(case_seed), kind == "moving")
         sc = scenario_from_dict(data, f"random-{kind}-{case_seed}")
-        t = time.perf_counter()
-        shipped = tfopt.solve(sc)
-        elapsed = time.perf_counter() - t
+        with settings(shipped_settings or {}):
+            t = time.perf_counter()
+            shipped = tfopt.solve(sc)
+            elapsed = time.perf_counter() - t
         key = f"{kind}-{case_seed}"
         if key not in cache:
             with reference_settings():
@@ -137,20 +163,26 @@ def run(kind: str, cases: int, seed: int, cache: dict | None = None) -> list[dic
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--cases", type=int, default=40)
+    ap.add_argument("--cases", type=int, default=200)
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--kind", choices=["fixed", "moving", "both"], default="both")
     ap.add_argument("--reference-cache", type=Path, metavar="JSON",
                     help="reuse (and extend) the reference costs kept in this file")
+    ap.add_argument("--set", nargs="*", default=[], metavar="MODULE.NAME=VALUE",
+                    help="change a setting of tfopt.solvers.MODULE for the shipped solver")
+    ap.add_argument("--rows", type=Path, metavar="JSON", help="write every case's row here")
     args = ap.parse_args(argv)
+    shipped = parse_settings(args.set)
     kinds = ["fixed", "moving"] if args.kind == "both" else [args.kind]
     path = args.reference_cache
     cache = json.loads(path.read_text()) if path and path.exists() else {}
     try:
-        rows = [r for k in kinds for r in run(k, args.cases, args.seed, cache)]
+        rows = [r for k in kinds for r in run(k, args.cases, args.seed, cache, shipped)]
     finally:
         if path:
             path.write_text(json.dumps(cache, indent=1))
+    if args.rows:
+        args.rows.write_text(json.dumps(rows, indent=1))
     for k in kinds:
         sub = [r for r in rows if r["kind"] == k]
         misses = [r["seed"] for r in sub if r["miss"]]

@@ -121,38 +121,70 @@ def level_roots(problem, hs):
 
 
 def _scanned_levels(n):
-    """Indices of the levels scanned out of ``n``: every :data:`LEVEL_STRIDE`-th, and the
-    last."""
+    """Indices of the levels scanned first out of ``n``: every :data:`LEVEL_STRIDE`-th, and
+    the last."""
     return sorted(set(range(0, n, LEVEL_STRIDE)) | {n - 1})
 
 
+def _same_curves(pa, pb, reach):
+    """Whether the roots ``pa`` and ``pb`` (headings, rad) of one branch at two levels of H0
+    may lie on the same curves: as many at both, each the other's nearest, within
+    ``reach``."""
+    if pa.size != pb.size:
+        return False
+    if pa.size == 0:
+        return True
+    gap = np.abs(np.angle(np.exp(1j * (pb[None, :] - pa[:, None]))))
+    ab, ba = np.argmin(gap, axis=1), np.argmin(gap, axis=0)
+    return bool(np.all(ba[ab] == np.arange(pa.size))
+                and gap[np.arange(pa.size), ab].max() <= reach)
+
+
+def _changing(levels, scanned, reach):
+    """The levels midway between neighbouring scanned ones whose curves differ (a curve
+    appears, vanishes or moves far between them: a scan sees more there than tracing)."""
+    return [(a + c) // 2 for a, c in zip(scanned, scanned[1:]) if c - a > 1
+            and not all(_same_curves(levels[a].get(b, _EMPTY)[0], levels[c].get(b, _EMPTY)[0],
+                                     reach) for b in range(BRANCHES))]
+
+
+_EMPTY = (np.zeros(0), np.zeros(0))
+
+
+def _scan_levels(problem, hs, new, levels, info):
+    """Scan the levels ``new`` (indices into ``hs``), adding their roots to ``levels`` and
+    their counts to ``info``."""
+    found, part = level_roots(problem, hs[new])
+    info["scan_points"] += part["scan_points"]
+    for what, n in part["scan_status"].items():
+        info["scan_status"][what] = info["scan_status"].get(what, 0) + n
+    for j, roots in zip(new, found):
+        levels.setdefault(j, {})
+        for b, (pa, ea) in roots.items():
+            for psi, err in zip(pa, ea):
+                add_root(levels, j, b, psi, err)
+
+
 def _curves(problem, hs):
-    """The roots of the miss at every level of ``hs``: scanned at
-    :func:`_scanned_levels`, followed from there to the others
-    (:func:`tfopt.solvers.trace.trace_curves`); a level where a curve is lost is scanned
-    too, and the curves are followed from there, until none is lost between scanned levels.
+    """The roots of the miss at every level of ``hs``. Levels are scanned at
+    :func:`_scanned_levels`, then midway between two scanned levels whose curves differ
+    (:func:`_same_curves`), until they agree or are neighbours; the curves are followed
+    from the scanned levels to the others (:func:`tfopt.solvers.trace.trace_curves`), and
+    a level where a curve is lost is scanned too, and followed from, until none is lost.
     Returns ``({index: {branch: (psi0s, errors / L0)}}, info)``."""
     levels, scanned = {}, []
     info = {"scan_points": 0, "scan_status": {}}
+    reach = LINK_HEADINGS * 2 * math.pi / GRID_HEADINGS
     new = _scanned_levels(hs.size)
-    before = problem.evaluations
     while new:
-        found, part = level_roots(problem, hs[new])
-        info["scan_points"] += part["scan_points"]
-        for what, n in part["scan_status"].items():
-            info["scan_status"][what] = info["scan_status"].get(what, 0) + n
-        for j, roots in zip(new, found):
-            for b, (pa, ea) in roots.items():
-                for psi, err in zip(pa, ea):
-                    add_root(levels, j, b, psi, err)
-            levels.setdefault(j, {})
-        scanned = sorted(scanned + new)
+        while new:
+            _scan_levels(problem, hs, new, levels, info)
+            scanned = sorted(scanned + new)
+            new = _changing(levels, scanned, reach)
         lost = trace_curves(problem, hs, levels, scanned, LEVEL_MISS * problem.distance)
         new = sorted(lost - set(scanned))
     info["scanned_levels"] = len(scanned)
-    info["traced_points"] = problem.evaluations - before - info["scan_points"]
-    empty = (np.zeros(0), np.zeros(0))
-    return {k: {b: levels.get(k, {}).get(b, empty) for b in range(BRANCHES)}
+    return {k: {b: levels.get(k, {}).get(b, _EMPTY) for b in range(BRANCHES)}
             for k in range(hs.size)}, info
 
 
