@@ -76,9 +76,10 @@ def hamiltonian_grid(problem, n):
 def solve_pairs(problem, starts, h_scale, step=COARSE_STEP, branch=None, tol=ROOT_TOLERANCE):
     """Damped Newton on the two dimensionless residuals (miss / distance, H error / L0) from
     many ``starts`` (rows (H0, psi0)) at once, in the unknowns z = (H0 / h_scale, psi0)
-    (:func:`tfopt.solvers.roots.newton_batch`), integrating at ``step``. The Jacobians are
-    differences at the scan's step (a small fraction of the cost at the full step, and
-    accurate enough for Newton's convergence). Returns an :class:`Evaluation` per start,
+    (:func:`tfopt.solvers.roots.newton_batch`), integrating at ``step``. Below the scan's
+    step the Jacobians are differences at the scan's step (a small fraction of the cost,
+    and enough for Newton's convergence but where the extremal is sensitive: the starts
+    that fail are run again with Jacobians at ``step``). Returns an :class:`Evaluation` per start,
     or None where Newton failed or the start merged into another."""
     starts = np.asarray(starts, float)
     branch = (np.zeros(len(starts), np.int64) if branch is None
@@ -92,8 +93,18 @@ def solve_pairs(problem, starts, h_scale, step=COARSE_STEP, branch=None, tol=ROO
         return residual
 
     z0 = np.column_stack([starts[:, 0] / h_scale, starts[:, 1]])
-    coarse = residual_at(COARSE_STEP) if step < COARSE_STEP else None
-    z, ok = newton_batch(residual_at(step), z0, branch, tol, coarse)
+    if step < COARSE_STEP:
+        z, ok = newton_batch(residual_at(step), z0, branch, tol, residual_at(COARSE_STEP))
+        # a sensitive extremal may need its own step's Jacobian (one random case lost its
+        # optimum without this)
+        again = np.flatnonzero(~ok)
+        if again.size:
+            def residual(zz, idx):
+                return residual_at(step)(zz, again[idx])
+
+            z[again], ok[again] = newton_batch(residual, z0[again], branch[again], tol)
+    else:
+        z, ok = newton_batch(residual_at(step), z0, branch, tol)
     found = [None] * len(starts)
     ok = np.flatnonzero(ok)
     if ok.size:
