@@ -36,6 +36,11 @@ COARSE_ROOT_TOLERANCE = 1e-7  # ... of roots at the scan's step, which are re-so
 LEVEL_MISS = 1e-5
 # the transversality scale s of the H0 grid is at least this fraction of L0 (fixed targets)
 MIN_GRID_SCALE = 0.05
+# the range of H0 is widened by this fraction of its span and this fraction of L (margins
+# for n . F differing from V), and ends this fraction below L0 (H < L for a minimum)
+RANGE_WIDENING = 0.25
+RANGE_PAD = 0.05
+LEGENDRE_MARGIN = 1e-3
 
 
 def hamiltonian_range(problem):
@@ -53,10 +58,8 @@ def hamiltonian_range(problem):
     hi = vt / (V - vt) * L_scale
     th = problem.fields.threats
     drift = problem.K * float(np.sum(th[:, 2] * (np.hypot(th[:, 4], th[:, 5]) > 0)))
-    span = hi - lo
-    lo -= drift + 0.25 * span + 0.05 * L_scale
-    hi = min(hi + drift + 0.25 * span + 0.05 * L_scale, problem.L0 * (1.0 - 1e-3))
-    return lo, hi
+    pad = drift + RANGE_WIDENING * (hi - lo) + RANGE_PAD * L_scale
+    return lo - pad, min(hi + pad, problem.L0 * (1.0 - LEGENDRE_MARGIN))
 
 
 def hamiltonian_grid(problem, n):
@@ -201,7 +204,7 @@ def _curves(problem, hs):
 
 def _link_starts(hs, levels, reach):
     """Newton's starts where the transversality error changes sign between two neighbouring
-    scanned levels along a curve (roots linked by the nearest heading within ``reach``):
+    levels along a curve (roots linked by the nearest heading within ``reach``):
     ``(|error| nearest zero, H0, psi0, branch)``, H0 and psi0 interpolated to the zero."""
     starts = []
     done = sorted(levels)
