@@ -1,0 +1,254 @@
+"""The unknown Hamiltonian: the miss = 0 curves psi0(H0) followed across levels of H0.
+
+With a moving target or moving threats H0 is unknown too. The scan of psi0
+(:mod:`tfopt.solvers.scan`) runs at levels of H0 (:func:`hamiltonian_grid`); its roots form
+curves psi0(H0), along which the transversality error changes sign where an extremal meets
+both terminal conditions. Those sign changes start a damped Newton iteration on both unknowns
+(:func:`tfopt.solvers.roots.newton_batch`).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from tfopt.core.layout import BRANCHES, SUMMARY_COLUMNS
+from tfopt.problem import COARSE_STEP, Evaluation
+from tfopt.solvers.roots import newton_batch, wrap
+from tfopt.solvers.scan import bracketed_roots, scan
+from tfopt.solvers.trace import add_root, trace_curves
+
+MISS = SUMMARY_COLUMNS.index("miss")
+H_ERROR = SUMMARY_COLUMNS.index("h_error")
+
+GRID_HEADINGS = 120
+GRID_HAMILTONIANS = 21  # levels of H0 (over hamiltonian_range) the curves are sampled at
+# ... of which every LEVEL_STRIDE-th is scanned; the curves are followed to the others (a few
+# extremals a curve and level, against hundreds for a scan)
+LEVEL_STRIDE = 4
+NEWTON_STARTS = 40
+LINK_HEADINGS = 8  # roots on adjacent H0 levels this many scan steps apart may be linked
+ROOT_TOLERANCE = 1e-10  # on the dimensionless residual
+COARSE_ROOT_TOLERANCE = 1e-7  # ... of roots at the scan's step, which are re-solved
+# the roots of the scan at each level of H0 are refined until their miss is this small
+# (relative to the distance), enough to link the levels and start Newton
+LEVEL_MISS = 1e-5
+# the transversality scale s of the H0 grid is at least this fraction of L0 (fixed targets)
+MIN_GRID_SCALE = 0.05
+# the range of H0 is widened by this fraction of its span and this fraction of L (margins
+# for n . F differing from V), and ends this fraction below L0 (H < L for a minimum)
+RANGE_WIDENING = 0.25
+RANGE_PAD = 0.05
+LEGENDRE_MARGIN = 1e-3
+
+
+def hamiltonian_range(problem):
+    """A range of H0 that holds the extremals meeting the target.
+
+    Transversality puts H(tf) / L(tf) between -v_T / (V + v_T) and v_T / (V - v_T) (eq. 63
+    with n . F near V); moving threats then shift H along the path by K int g_t dt, bounded
+    here by the threats' penalty heights. The range is clipped below L0: H < L is required
+    for a minimum (the Legendre-Clebsch condition, mu < 0).
+    """
+    vt = math.hypot(*problem.target[2:])
+    V = problem.V
+    L_scale = max(problem.L0, problem.direct_cost / max(problem.direct_time, 1e-12))
+    lo = -vt / (V + vt) * L_scale
+    hi = vt / (V - vt) * L_scale
+    th = problem.fields.threats
+    drift = problem.K * float(np.sum(th[:, 2] * (np.hypot(th[:, 4], th[:, 5]) > 0)))
+    pad = drift + RANGE_WIDENING * (hi - lo) + RANGE_PAD * L_scale
+    return lo - pad, min(hi + pad, problem.L0 * (1.0 - LEGENDRE_MARGIN))
+
+
+def hamiltonian_grid(problem, n):
+    """``n`` values of H0 over :func:`hamiltonian_range`, dense where extremals usually are.
+
+    H0 = s sinh(u) with u uniform: spacing ~ s near H0 = 0, where the transversality
+    condition puts H for targets slower than the vehicle, with s the scale of that condition
+    (L v_T / (V - v_T)), growing geometrically towards the range's ends, which only strong
+    moving threats reach.
+    """
+    lo, hi = hamiltonian_range(problem)
+    vt = math.hypot(*problem.target[2:])
+    s = problem.L0 * max(vt / (problem.V - vt), MIN_GRID_SCALE)
+    return s * np.sinh(np.linspace(math.asinh(lo / s), math.asinh(hi / s), n)), (lo, hi)
+
+
+def solve_pairs(problem, starts, h_scale, step=COARSE_STEP, branch=None, tol=ROOT_TOLERANCE):
+    """Damped Newton on the two dimensionless residuals (miss / distance, H error / L0) from
+    many ``starts`` (rows (H0, psi0)) at once, in the unknowns z = (H0 / h_scale, psi0)
+    (:func:`tfopt.solvers.roots.newton_batch`), integrating at ``step``. Below the scan's
+    step the Jacobians are differences at the scan's step (a small fraction of the cost,
+    and enough for Newton's convergence but where the extremal is sensitive: the starts
+    that fail are run again with Jacobians at ``step``). Returns an :class:`Evaluation` per start,
+    or None where Newton failed or the start merged into another."""
+    starts = np.asarray(starts, float)
+    branch = (np.zeros(len(starts), np.int64) if branch is None
+              else np.asarray(branch, np.int64))
+
+    def residual_at(at):
+        def residual(z, idx):
+            out = problem.evaluate_batch(z[:, 0] * h_scale, z[:, 1], at, branch[idx])
+            return np.column_stack([out[:, MISS] / problem.distance,
+                                    out[:, H_ERROR] / problem.L0])
+        return residual
+
+    z0 = np.column_stack([starts[:, 0] / h_scale, starts[:, 1]])
+    if step < COARSE_STEP:
+        z, ok = newton_batch(residual_at(step), z0, branch, tol, residual_at(COARSE_STEP))
+        # a sensitive extremal may need its own step's Jacobian (one random case lost its
+        # optimum without this)
+        again = np.flatnonzero(~ok)
+        if again.size:
+            def residual(zz, idx):
+                return residual_at(step)(zz, again[idx])
+
+            z[again], ok[again] = newton_batch(residual, z0[again], branch[again], tol)
+    else:
+        z, ok = newton_batch(residual_at(step), z0, branch, tol)
+    found = [None] * len(starts)
+    ok = np.flatnonzero(ok)
+    if ok.size:
+        h0, psi0 = z[ok, 0] * h_scale, wrap(z[ok, 1])
+        summary = problem.evaluate_batch(h0, psi0, step, branch[ok])
+        for i, h, p, row in zip(ok, h0, psi0, summary):
+            found[i] = Evaluation.from_summary(h, p, row, branch[i])
+    return found
+
+
+def level_roots(problem, hs):
+    """The roots psi0 of the miss at each level of ``hs``, with their transversality errors:
+    ``[{branch: (psi0s, errors / L0)} for each level]``, and the scan's info.
+
+    The roots need only be exact enough to link the levels and to place Newton's starts
+    (:data:`LEVEL_MISS`): Newton solves them properly."""
+    brackets, info = scan(problem, hs, GRID_HEADINGS)
+    roots = bracketed_roots(problem, hs, brackets, LEVEL_MISS, jumps=True)  # every level's
+    found = {(h, b): ([], []) for h in hs for b in range(BRANCHES)}
+    for ev in roots:
+        found[ev.h0, ev.branch][0].append(ev.psi0)
+        found[ev.h0, ev.branch][1].append(ev.h_error / problem.L0)
+    return [{b: tuple(np.array(v) for v in found[h, b]) for b in range(BRANCHES)}
+            for h in hs], info
+
+
+def _scanned_levels(n):
+    """Indices of the levels scanned first out of ``n``: every :data:`LEVEL_STRIDE`-th, and
+    the last."""
+    return sorted(set(range(0, n, LEVEL_STRIDE)) | {n - 1})
+
+
+def _same_curves(pa, pb, reach):
+    """Whether the roots ``pa`` and ``pb`` (headings, rad) of one branch at two levels of H0
+    may lie on the same curves: as many at both, each the other's nearest, within
+    ``reach``."""
+    if pa.size != pb.size:
+        return False
+    if pa.size == 0:
+        return True
+    gap = np.abs(np.angle(np.exp(1j * (pb[None, :] - pa[:, None]))))
+    ab, ba = np.argmin(gap, axis=1), np.argmin(gap, axis=0)
+    return bool(np.all(ba[ab] == np.arange(pa.size))
+                and gap[np.arange(pa.size), ab].max() <= reach)
+
+
+def _changing(levels, scanned, reach):
+    """The levels midway between neighbouring scanned ones whose curves differ (a curve
+    appears, vanishes or moves far between them: a scan sees more there than tracing)."""
+    return [(a + c) // 2 for a, c in zip(scanned, scanned[1:]) if c - a > 1
+            and not all(_same_curves(levels[a].get(b, _EMPTY)[0], levels[c].get(b, _EMPTY)[0],
+                                     reach) for b in range(BRANCHES))]
+
+
+_EMPTY = (np.zeros(0), np.zeros(0))
+
+
+def _scan_levels(problem, hs, new, levels, info):
+    """Scan the levels ``new`` (indices into ``hs``), adding their roots to ``levels`` and
+    their counts to ``info``."""
+    found, part = level_roots(problem, hs[new])
+    info["scan_points"] += part["scan_points"]
+    for what, n in part["scan_status"].items():
+        info["scan_status"][what] = info["scan_status"].get(what, 0) + n
+    for j, roots in zip(new, found):
+        levels.setdefault(j, {})
+        for b, (pa, ea) in roots.items():
+            for psi, err in zip(pa, ea):
+                add_root(levels, j, b, psi, err)
+
+
+def _curves(problem, hs):
+    """The roots of the miss at every level of ``hs``. Levels are scanned at
+    :func:`_scanned_levels`, then midway between two scanned levels whose curves differ
+    (:func:`_same_curves`), until they agree or are neighbours; the curves are followed
+    from the scanned levels to the others (:func:`tfopt.solvers.trace.trace_curves`), and
+    a level where a curve is lost is scanned too, and followed from, until none is lost.
+    Returns ``({index: {branch: (psi0s, errors / L0)}}, info)``."""
+    levels, scanned = {}, []
+    info = {"scan_points": 0, "scan_status": {}}
+    reach = LINK_HEADINGS * 2 * math.pi / GRID_HEADINGS
+    new = _scanned_levels(hs.size)
+    while new:
+        while new:
+            _scan_levels(problem, hs, new, levels, info)
+            scanned = sorted(scanned + new)
+            new = _changing(levels, scanned, reach)
+        lost = trace_curves(problem, hs, levels, scanned, LEVEL_MISS * problem.distance)
+        new = sorted(lost - set(scanned))
+    info["scanned_levels"] = len(scanned)
+    return {k: {b: levels.get(k, {}).get(b, _EMPTY) for b in range(BRANCHES)}
+            for k in range(hs.size)}, info
+
+
+def _link_starts(hs, levels, reach):
+    """Newton's starts where the transversality error changes sign between two neighbouring
+    levels along a curve (roots linked by the nearest heading within ``reach``):
+    ``(|error| nearest zero, H0, psi0, branch)``, H0 and psi0 interpolated to the zero."""
+    starts = []
+    done = sorted(levels)
+    for ka, kb in zip(done, done[1:]):
+        for b in range(BRANCHES):
+            (pa, ea), (pb, eb) = levels[ka][b], levels[kb][b]
+            if pb.size == 0:
+                continue
+            for psi, err in zip(pa, ea):
+                gap = np.abs(np.angle(np.exp(1j * (pb - psi))))
+                n = int(np.argmin(gap))
+                if gap[n] <= reach and np.sign(err) != np.sign(eb[n]):
+                    w = err / (err - eb[n])
+                    starts.append((min(abs(err), abs(eb[n])), hs[ka] + w * (hs[kb] - hs[ka]),
+                                   psi + w * math.remainder(pb[n] - psi, 2 * math.pi), b))
+    return starts
+
+
+def grid_roots(problem):
+    """All (H0, psi0) roots found by following the miss = 0 curves across levels of H0.
+
+    At every :data:`LEVEL_STRIDE`-th H0 on :func:`hamiltonian_grid` a scan of psi0 brackets
+    the headings that meet the target (sign changes of the signed miss, as in the
+    one-unknown case). Those roots form curves psi0(H0), followed by continuation to the
+    levels in between (:mod:`tfopt.solvers.trace`); along each curve the
+    transversality error changes sign where an extremal satisfies both conditions. Roots are
+    linked level to level by the nearest heading, every sign change of the error along a link
+    (and the roots with the smallest error) starts a damped Newton iteration on both
+    unknowns.
+    """
+    hs, (lo, hi) = hamiltonian_grid(problem, GRID_HAMILTONIANS)
+    h_scale = max(abs(lo), abs(hi), 1e-12)
+    reach = LINK_HEADINGS * 2 * math.pi / GRID_HEADINGS
+    levels, info = _curves(problem, hs)
+    starts = _link_starts(hs, levels, reach)
+    flat = [(abs(err), hs[k], psi, b) for k, roots in levels.items()
+            for b, (pa, ea) in roots.items() for psi, err in zip(pa, ea)]
+    seeds = sorted(starts)[:NEWTON_STARTS] + sorted(flat)[:NEWTON_STARTS // 4]
+    found = []
+    if seeds:
+        evs = solve_pairs(problem, np.array([(h0, p0) for _, h0, p0, _ in seeds]), h_scale,
+                          branch=np.array([b for *_, b in seeds], np.int64),
+                          tol=COARSE_ROOT_TOLERANCE)
+        found = [ev for ev in evs if ev is not None]
+    info.update({"hamiltonian_levels": len(levels), "hamiltonian_range": [lo, hi],
+                 "newton_starts": len(seeds)})
+    return found, info
