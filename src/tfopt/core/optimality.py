@@ -27,15 +27,56 @@ State layout of the full system: ``[x, y, lambda_x, lambda_y, J]``.
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 from tfopt.core.eom import direction
 from tfopt.core.fields import terrain, threat_penalty, wind
 from tfopt.core.jit import kernel
 
 
+class Local(NamedTuple):
+    """Everything the conditions need at one point (x, y, t) and heading psi.
+
+    The running cost and its gradient, the ground velocity F = V a + w, the unit normal n of
+    G = F_psi and n . F, the directions a and a_psi with their partials in (f_x, f_y), the
+    wind and its gradient, and the terrain's second derivatives.
+    """
+
+    L: float  # running cost (1 - K) + K g
+    Lx: float  # K g_x
+    Ly: float  # K g_y
+    Lt: float  # K g_t
+    F1: float  # ground velocity F = V a + w
+    F2: float
+    n1: float  # n = (G2, -G1) / V
+    n2: float
+    nF: float  # n . F
+    a1: float  # a(psi)
+    a2: float
+    b1: float  # a_psi
+    b2: float
+    u: float  # wind and its gradient
+    v: float
+    ux: float
+    uy: float
+    vx: float
+    vy: float
+    fxx: float  # terrain second derivatives
+    fxy: float
+    fyy: float
+    a1p: float  # partials of a in p = f_x and q = f_y
+    a1q: float
+    a2p: float
+    a2q: float
+    b1p: float  # partials of a_psi in p and q
+    b1q: float
+    b2p: float
+    b2q: float
+
+
 @kernel(inline="always")
 def _local(x, y, t, psi, V, K, eom, fld):
-    """Everything the conditions need at one point, in one pass over the fields."""
+    """:class:`Local` at (x, y, t, psi), in one pass over the fields."""
     f, fx, fy, fxx, fxy, fyy = terrain(x, y, fld)
     p, px, py, pt = threat_penalty(x, y, t, fld)
     u, v, ux, uy, vx, vy = wind(x, y, fld)
@@ -43,23 +84,38 @@ def _local(x, y, t, psi, V, K, eom, fld):
     s = math.sin(psi)
     a1, a2, a1p, a1q, a2p, a2q = direction(eom, c, s, fx, fy)
     b1, b2, b1p, b1q, b2p, b2q = direction(eom, -s, c, fx, fy)
-    L = 1.0 - K + K * (f + p)
     F1 = V * a1 + u
     F2 = V * a2 + v
     # n = (G2, -G1) / V with G = V a_psi = V (b1, b2)
     n1 = b2
     n2 = -b1
-    nF = n1 * F1 + n2 * F2
-    return (L, K * (fx + px), K * (fy + py), K * pt, F1, F2, n1, n2, nF,
-            a1, a2, b1, b2, u, v, ux, uy, vx, vy, fxx, fxy, fyy,
-            a1p, a1q, a2p, a2q, b1p, b1q, b2p, b2q)
+    return Local(L=1.0 - K + K * (f + p), Lx=K * (fx + px), Ly=K * (fy + py), Lt=K * pt,
+                 F1=F1, F2=F2, n1=n1, n2=n2, nF=n1 * F1 + n2 * F2,
+                 a1=a1, a2=a2, b1=b1, b2=b2, u=u, v=v, ux=ux, uy=uy, vx=vx, vy=vy,
+                 fxx=fxx, fxy=fxy, fyy=fyy, a1p=a1p, a1q=a1q, a2p=a2p, a2q=a2q,
+                 b1p=b1p, b1q=b1q, b2p=b2p, b2q=b2q)
 
 
 @kernel(inline="always")
-def _flow_jacobian(V, a1p, a1q, a2p, a2q, fxx, fxy, fyy, ux, uy, vx, vy):
-    """Partials of F = V a(f_x, f_y) + w: ``(F1_x, F2_x, F1_y, F2_y)`` by the chain rule."""
-    return (V * (a1p * fxx + a1q * fxy) + ux, V * (a2p * fxx + a2q * fxy) + vx,
-            V * (a1p * fxy + a1q * fyy) + uy, V * (a2p * fxy + a2q * fyy) + vy)
+def _chain(V, d1p, d1q, d2p, d2q, loc):
+    """x and y partials of V d(f_x, f_y), given d's partials in p = f_x and q = f_y, by the
+    chain rule through the terrain's second derivatives: ``(d1_x, d2_x, d1_y, d2_y)``."""
+    return (V * (d1p * loc.fxx + d1q * loc.fxy), V * (d2p * loc.fxx + d2q * loc.fxy),
+            V * (d1p * loc.fxy + d1q * loc.fyy), V * (d2p * loc.fxy + d2q * loc.fyy))
+
+
+@kernel(inline="always")
+def _flow_jacobian(V, loc):
+    """Partials of F = V a + w: ``(F1_x, F2_x, F1_y, F2_y)``."""
+    d1x, d2x, d1y, d2y = _chain(V, loc.a1p, loc.a1q, loc.a2p, loc.a2q, loc)
+    return d1x + loc.ux, d2x + loc.vx, d1y + loc.uy, d2y + loc.vy
+
+
+@kernel(inline="always")
+def _heading_jacobian(V, loc):
+    """Partials of G = F_psi = V a_psi (the wind does not depend on psi):
+    ``(G1_x, G2_x, G1_y, G2_y)``."""
+    return _chain(V, loc.b1p, loc.b1q, loc.b2p, loc.b2q, loc)
 
 
 @kernel()
@@ -70,9 +126,8 @@ def costates(x, y, t, H, psi, V, K, eom, fld):
     ``nF <= 0`` as leaving the domain of the reduced formulation.
     """
     loc = _local(x, y, t, psi, V, K, eom, fld)
-    L, n1, n2, nF = loc[0], loc[6], loc[7], loc[8]
-    mu = (H - L) / nF
-    return mu * n1, mu * n2, nF
+    mu = (H - loc.L) / loc.nF
+    return mu * loc.n1, mu * loc.n2, loc.nF
 
 
 @kernel()
@@ -88,34 +143,33 @@ def reduced_rhs(t, st, V, K, eom, fld, out):
 def reduced_rhs_inline(t, st, V, K, eom, fld, out):
     """:func:`reduced_rhs`, inlined into the integrator's step (one body, no call cost)."""
     x, y, H, psi = st[0], st[1], st[2], st[3]
-    (L, Lx, Ly, Lt, F1, F2, n1, n2, nF, a1, a2, b1, b2, u, v, ux, uy, vx, vy,
-     fxx, fxy, fyy, a1p, a1q, a2p, a2q, b1p, b1q, b2p, b2q) = _local(x, y, t, psi, V, K, eom, fld)
-    mu = (H - L) / nF
-    l1 = mu * n1
-    l2 = mu * n2
-    F1x, F2x, F1y, F2y = _flow_jacobian(V, a1p, a1q, a2p, a2q, fxx, fxy, fyy, ux, uy, vx, vy)
-    G1 = V * b1
-    G2 = V * b2
-    G1x, G2x, G1y, G2y = _flow_jacobian(V, b1p, b1q, b2p, b2q, fxx, fxy, fyy, 0.0, 0.0, 0.0, 0.0)
-    dl1 = -(Lx + l1 * F1x + l2 * F2x)
-    dl2 = -(Ly + l1 * F1y + l2 * F2y)
-    h_psipsi = -V * (l1 * a1 + l2 * a2)
-    num = dl1 * G1 + dl2 * G2 + l1 * (G1x * F1 + G1y * F2) + l2 * (G2x * F1 + G2y * F2)
-    out[0] = F1
-    out[1] = F2
-    out[2] = Lt
+    loc = _local(x, y, t, psi, V, K, eom, fld)
+    mu = (H - loc.L) / loc.nF
+    l1 = mu * loc.n1
+    l2 = mu * loc.n2
+    F1x, F2x, F1y, F2y = _flow_jacobian(V, loc)
+    dl1 = -(loc.Lx + l1 * F1x + l2 * F2x)
+    dl2 = -(loc.Ly + l1 * F1y + l2 * F2y)
+    G1 = V * loc.b1
+    G2 = V * loc.b2
+    G1x, G2x, G1y, G2y = _heading_jacobian(V, loc)
+    h_psipsi = -V * (l1 * loc.a1 + l2 * loc.a2)
+    num = (dl1 * G1 + dl2 * G2 + l1 * (G1x * loc.F1 + G1y * loc.F2)
+           + l2 * (G2x * loc.F1 + G2y * loc.F2))
+    out[0] = loc.F1
+    out[1] = loc.F2
+    out[2] = loc.Lt
     out[3] = -num / h_psipsi
-    out[4] = L
-    return nF
+    out[4] = loc.L
+    return loc.nF
 
 
 @kernel()
 def terminal_hamiltonian(x, y, t, psi, vtx, vty, V, K, eom, fld):
     """The Hamiltonian the transversality condition demands at arrival (eqs. 14, 23, 63)."""
     loc = _local(x, y, t, psi, V, K, eom, fld)
-    L, n1, n2, nF = loc[0], loc[6], loc[7], loc[8]
-    nvt = n1 * vtx + n2 * vty
-    return L * nvt / (nvt - nF)
+    nvt = loc.n1 * vtx + loc.n2 * vty
+    return loc.L * nvt / (nvt - loc.nF)
 
 
 @kernel()
@@ -137,12 +191,11 @@ def full_rhs(t, st, V, K, eom, fld, out):
     """
     x, y, l1, l2 = st[0], st[1], st[2], st[3]
     psi = optimal_heading(x, y, l1, l2, eom, fld)
-    (L, Lx, Ly, Lt, F1, F2, n1, n2, nF, a1, a2, b1, b2, u, v, ux, uy, vx, vy,
-     fxx, fxy, fyy, a1p, a1q, a2p, a2q, b1p, b1q, b2p, b2q) = _local(x, y, t, psi, V, K, eom, fld)
-    F1x, F2x, F1y, F2y = _flow_jacobian(V, a1p, a1q, a2p, a2q, fxx, fxy, fyy, ux, uy, vx, vy)
-    out[0] = F1
-    out[1] = F2
-    out[2] = -(Lx + l1 * F1x + l2 * F2x)
-    out[3] = -(Ly + l1 * F1y + l2 * F2y)
-    out[4] = L
-    return L + l1 * F1 + l2 * F2
+    loc = _local(x, y, t, psi, V, K, eom, fld)
+    F1x, F2x, F1y, F2y = _flow_jacobian(V, loc)
+    out[0] = loc.F1
+    out[1] = loc.F2
+    out[2] = -(loc.Lx + l1 * F1x + l2 * F2x)
+    out[3] = -(loc.Ly + l1 * F1y + l2 * F2y)
+    out[4] = loc.L
+    return loc.L + l1 * loc.F1 + l2 * loc.F2
