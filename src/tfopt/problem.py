@@ -21,7 +21,18 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from tfopt.core.fields import FieldArrays, cost_rate
-from tfopt.core.layout import BRANCHES, STATUS_ARRIVED
+from tfopt.core.layout import (
+    BRANCHES,
+    NROW,
+    NSUMMARY,
+    STATUS_ARRIVED,
+    SUMMARY,
+    Dynamics,
+    Goal,
+    Origin,
+    Stepping,
+    dynamics,
+)
 from tfopt.core.paths import straight_path, two_leg_bound
 from tfopt.core.shooting import shoot, shoot_batch
 from tfopt.scenario import model
@@ -68,8 +79,10 @@ class Evaluation:
     @classmethod
     def from_summary(cls, h0, psi0, row, branch=0) -> Evaluation:
         """From a batch summary row (:data:`tfopt.core.layout.SUMMARY_COLUMNS`)."""
-        return cls(float(h0), float(psi0), int(row[0]), float(row[1]), float(row[2]),
-                   float(row[3]), float(row[4]), int(branch))
+        return cls(h0=float(h0), psi0=float(psi0), status=int(row[SUMMARY.status]),
+                   final_time=float(row[SUMMARY.final_time]), miss=float(row[SUMMARY.miss]),
+                   h_error=float(row[SUMMARY.h_error]), cost=float(row[SUMMARY.J]),
+                   branch=int(branch))
 
 
 @dataclass
@@ -135,8 +148,8 @@ class ShootingProblem:
         """
         vt = self.target[2:]
         T, seg = self.still_air_intercept()
-        time, cost = straight_path(self.x0, self.y0, self.t0, seg[0], seg[1], n, self.V,
-                                   self.K, self.eom, self.fields)
+        time, cost = straight_path(self.x0, self.y0, self.t0, seg[0], seg[1], n,
+                                   self.dynamics, self.fields)
         if time < 0:
             return T, TIME_MARGIN * 4.0 * T  # no admissible direct path: a loose bound
         return (T if np.any(vt) else time), cost
@@ -157,8 +170,8 @@ class ShootingProblem:
         inside = ((b[0] <= pts[:, 0]) & (pts[:, 0] <= b[1]) & (b[2] <= pts[:, 1])
                   & (pts[:, 1] <= b[3]))
         pts = np.ascontiguousarray(pts[inside])
-        cost, k, arrival = two_leg_bound(self.x0, self.y0, self.t0, pts, self.target, self.box,
-                                         BOUND_PIECES, self.V, self.K, self.eom, self.fields)
+        cost, k, arrival = two_leg_bound(self.x0, self.y0, self.t0, pts, self.goal,
+                                         BOUND_PIECES, self.dynamics, self.fields)
         if k < 0:
             return math.inf, None
         return float(cost), np.array([(self.x0, self.y0), pts[k],
@@ -181,21 +194,31 @@ class ShootingProblem:
         return cost > self.cost_bound * (1.0 + BOUND_SLACK)
 
     # -- integration ----------------------------------------------------------------------
-    def _args(self, step=1, t_max=None):
+    @property
+    def dynamics(self) -> Dynamics:
+        """V, K and the EOM as the kernels take them."""
+        return dynamics(self.V, self.K, self.eom)
+
+    @property
+    def goal(self) -> Goal:
+        """The target and the terrain's domain as the kernels take them."""
+        return Goal(self.target, self.box)
+
+    def _stepping(self, step=1, t_max=None) -> Stepping:
+        """Integration at ``step`` times the full step, followed up to ``t_max``."""
         dt = self.dt * step
         if step > 1:
             dt = min(dt, max(self.dt, self.feature_length / (self.V * COARSE_STEPS_PER_FEATURE)))
-        limits = np.array([self.t_max if t_max is None else t_max, self.j_max,
-                           self.cost_to_go_rate])
-        return (dt, limits, self.V, self.K, self.eom, self.fields, self.target, self.box)
+        return Stepping(dt=float(dt), t_max=float(self.t_max if t_max is None else t_max),
+                        j_max=float(self.j_max), cost_to_go_rate=float(self.cost_to_go_rate))
 
     def evaluate_batch(self, h0, psi0, step=1, branch=None) -> np.ndarray:
         """Summaries (columns :data:`tfopt.core.layout.SUMMARY_COLUMNS`) of many extremals,
         integrated at ``step`` times the full step.
 
         With ``branch=None`` every extremal is followed to its end and the result has shape
-        (n, BRANCHES, 7): one summary per pass of the target. With ``branch`` an integer or
-        an array of them, extremal i stops at its pass ``branch[i]``: shape (n, 7).
+        (n, BRANCHES, NSUMMARY): one summary per pass of the target. With ``branch`` an integer or
+        an array of them, extremal i stops at its pass ``branch[i]``: shape (n, NSUMMARY).
         """
         # writable copies: a read-only array (np.broadcast_to) is another numba type, and
         # each type compiles the batch kernel once more (seconds)
@@ -203,8 +226,9 @@ class ShootingProblem:
         h0 = np.array(np.broadcast_to(np.asarray(h0, float), psi0.shape))
         br = np.full(psi0.size, -1, np.int64) if branch is None else np.array(
             np.broadcast_to(np.asarray(branch, np.int64), psi0.shape))
-        out = np.empty((psi0.size, BRANCHES, 7))
-        shoot_batch(h0, psi0, br, self.x0, self.y0, self.t0, *self._args(step), out)
+        out = np.empty((psi0.size, BRANCHES, NSUMMARY))
+        shoot_batch(h0, psi0, br, Origin(float(self.x0), float(self.y0), float(self.t0)),
+                    self._stepping(step), self.dynamics, self.fields, self.goal, out)
         self.evaluations += psi0.size
         if branch is None:
             return out
@@ -225,9 +249,10 @@ class ShootingProblem:
         pop-up's, when given): ``(status, rows [t, x, y, H, psi, J])``."""
         t_max = self.t_max if t_max is None else min(t_max, self.t_max)
         nmax = int(math.ceil((t_max - self.t0) / self.dt)) + 4
-        traj = np.empty((nmax + 1, 6))
+        traj = np.empty((nmax + 1, NROW))
         s0 = np.array([self.x0, self.y0, h0, psi0, 0.0])
-        status, nrow, _ = shoot(s0, self.t0, *self._args(t_max=t_max), traj,
-                                np.empty((BRANCHES, 6)), int(branch))
+        status, nrow, _ = shoot(s0, float(self.t0), self._stepping(t_max=t_max), self.dynamics,
+                                self.fields, self.goal, traj, np.empty((BRANCHES, NROW)),
+                                int(branch))
         self.evaluations += 1
         return int(status), traj[:nrow].copy()

@@ -15,11 +15,13 @@ import numpy as np
 from tfopt.core.eom import direction, ground_speed
 from tfopt.core.fields import cost_rate, terrain, wind
 from tfopt.core.jit import kernel
+from tfopt.core.layout import FLOWN
 
 
 @kernel()
-def straight_path(x0, y0, t0, seg0, seg1, n, V, K, eom, fld):
-    """Fly the straight segment (x0, y0) + s (seg0, seg1), s in [0, 1], at airspeed V.
+def straight_path(x0, y0, t0, seg0, seg1, n, dyn, fld):
+    """Fly the straight segment (x0, y0) + s (seg0, seg1), s in [0, 1], at airspeed V
+    (``dyn``, a :class:`~tfopt.core.layout.Dynamics`), from time t0.
 
     Midpoint rule over ``n`` pieces; returns ``(time, cost)``, or (-1, -1) where some piece
     has no positive ground speed (wind too strong along the track).
@@ -35,44 +37,45 @@ def straight_path(x0, y0, t0, seg0, seg1, n, V, K, eom, fld):
         y = y0 + s * seg1
         fx, fy = terrain(x, y, fld)[1:3]
         u, v = wind(x, y, fld)[:2]
-        gs = ground_speed(eom, V, d0, d1, u, v, fx, fy)
+        gs = ground_speed(dyn.eom, dyn.V, d0, d1, u, v, fx, fy)
         if gs <= 0.0:
             return -1.0, -1.0
         dt = length / n / gs
         t += dt
-        cost += dt * cost_rate(x, y, t0 + t - 0.5 * dt, K, fld)
+        cost += dt * cost_rate(x, y, t0 + t - 0.5 * dt, dyn.K, fld)
     return t, cost
 
 
 @kernel()
-def _leg_to(x0, y0, t0, T, target, box, n, V, K, eom, fld):
+def _leg_to(x0, y0, t0, T, goal, n, dyn, fld):
     """The straight leg from (x0, y0) at t0 to the target's position at t0 + T:
-    ``(time, cost)``, (-1, -1) if it cannot be flown or ends outside ``box``."""
+    ``(time, cost)``, (-1, -1) if it cannot be flown or ends outside the goal's box."""
+    target, box = goal
     px = target[0] + target[2] * (t0 + T)
     py = target[1] + target[3] * (t0 + T)
     if not (box[0] <= px <= box[1] and box[2] <= py <= box[3]):
         return -1.0, -1.0
     if px == x0 and py == y0:
         return 0.0, 0.0
-    return straight_path(x0, y0, t0, px - x0, py - y0, n, V, K, eom, fld)
+    return straight_path(x0, y0, t0, px - x0, py - y0, n, dyn, fld)
 
 
 @kernel()
-def _intercept_leg(x0, y0, t0, target, box, n, V, K, eom, fld):
+def _intercept_leg(x0, y0, t0, goal, n, dyn, fld):
     """Fly a straight ground track from (x0, y0) at t0 to where it meets the target.
 
     The meeting time T solves g(T) = (time of the straight leg to the target's position at
     t0 + T) - T = 0, found by the secant method from T = 0 (a fixed target needs one
     step). Returns ``(time, cost)``, or (-1, -1) if there is no such leg (no positive ground
-    speed, no convergence, or the meeting point outside ``box``).
+    speed, no convergence, or the meeting point outside the goal's box).
     """
-    ta, _ = _leg_to(x0, y0, t0, 0.0, target, box, n, V, K, eom, fld)
+    ta, _ = _leg_to(x0, y0, t0, 0.0, goal, n, dyn, fld)
     if ta < 0.0:
         return -1.0, -1.0
     Ta, ga = 0.0, ta
     Tb = ta
     for _ in range(30):
-        tb, cb = _leg_to(x0, y0, t0, Tb, target, box, n, V, K, eom, fld)
+        tb, cb = _leg_to(x0, y0, t0, Tb, goal, n, dyn, fld)
         if tb < 0.0:
             return -1.0, -1.0
         gb = tb - Tb
@@ -87,9 +90,10 @@ def _intercept_leg(x0, y0, t0, target, box, n, V, K, eom, fld):
 
 
 @kernel()
-def two_leg_bound(x0, y0, t0, waypoints, target, box, n, V, K, eom, fld):
+def two_leg_bound(x0, y0, t0, waypoints, goal, n, dyn, fld):
     """The cheapest flyable path of two straight ground legs: to a waypoint (rows [x, y] of
-    ``waypoints``, inside ``box``), then to where it meets the target.
+    ``waypoints``, inside the box of ``goal``, a :class:`~tfopt.core.layout.Goal`), then to
+    where it meets the target.
 
     Each leg is flown at airspeed V with the heading that holds the track in the wind (the
     midpoint rule over ``n`` pieces, as :func:`straight_path`), so the cost is that of an
@@ -104,10 +108,10 @@ def two_leg_bound(x0, y0, t0, waypoints, target, box, n, V, K, eom, fld):
         wy = waypoints[k, 1]
         if wx == x0 and wy == y0:
             continue
-        t1, c1 = straight_path(x0, y0, t0, wx - x0, wy - y0, n, V, K, eom, fld)
+        t1, c1 = straight_path(x0, y0, t0, wx - x0, wy - y0, n, dyn, fld)
         if t1 < 0.0:
             continue
-        t2, c2 = _intercept_leg(wx, wy, t0 + t1, target, box, n, V, K, eom, fld)
+        t2, c2 = _intercept_leg(wx, wy, t0 + t1, goal, n, dyn, fld)
         if t2 < 0.0:
             continue
         if c1 + c2 < best:
@@ -135,20 +139,21 @@ def _heading_at(t, tk, psik):
 
 
 @kernel()
-def _flight_rate(t, x, y, tk, psik, V, K, eom, fld):
+def _flight_rate(t, x, y, tk, psik, dyn, fld):
     psi = _heading_at(t, tk, psik)
     fx, fy = terrain(x, y, fld)[1:3]
     u, v = wind(x, y, fld)[:2]
-    a1, a2 = direction(eom, math.cos(psi), math.sin(psi), fx, fy)[:2]
-    return V * a1 + u, V * a2 + v, cost_rate(x, y, t, K, fld)
+    a1, a2 = direction(dyn.eom, math.cos(psi), math.sin(psi), fx, fy)[:2]
+    return dyn.V * a1 + u, dyn.V * a2 + v, cost_rate(x, y, t, dyn.K, fld)
 
 
 @kernel()
-def fly_headings(tk, psik, x0, y0, tf, dt, V, K, eom, fld, out):
+def fly_headings(tk, psik, x0, y0, tf, dt, dyn, fld, out):
     """Fly the heading schedule psi(t) (linear between the samples ``(tk, psik)``) from
     (x0, y0) at tk[0] to tf, by RK4 with steps of at most ``dt``.
 
-    Rows ``[t, x, y, psi, J]`` are written to ``out``; returns how many. The path of a
+    Rows ``[t, x, y, psi, J]`` (:data:`~tfopt.core.layout.FLOWN`) are written to ``out``;
+    returns how many. The path of a
     direct transcription, flown through the same equations of motion as the extremals.
     """
     n = max(1, int(math.ceil((tf - tk[0]) / dt)))
@@ -156,19 +161,19 @@ def fly_headings(tk, psik, x0, y0, tf, dt, V, K, eom, fld, out):
     h = (tf - tk[0]) / n
     t, x, y, J = tk[0], x0, y0, 0.0
     for i in range(n + 1):
-        out[i, 0] = t
-        out[i, 1] = x
-        out[i, 2] = y
-        out[i, 3] = _heading_at(t, tk, psik)
-        out[i, 4] = J
+        out[i, FLOWN.t] = t
+        out[i, FLOWN.x] = x
+        out[i, FLOWN.y] = y
+        out[i, FLOWN.psi] = _heading_at(t, tk, psik)
+        out[i, FLOWN.J] = J
         if i == n:
             break
-        k1 = _flight_rate(t, x, y, tk, psik, V, K, eom, fld)
+        k1 = _flight_rate(t, x, y, tk, psik, dyn, fld)
         k2 = _flight_rate(t + 0.5 * h, x + 0.5 * h * k1[0], y + 0.5 * h * k1[1], tk, psik,
-                          V, K, eom, fld)
+                          dyn, fld)
         k3 = _flight_rate(t + 0.5 * h, x + 0.5 * h * k2[0], y + 0.5 * h * k2[1], tk, psik,
-                          V, K, eom, fld)
-        k4 = _flight_rate(t + h, x + h * k3[0], y + h * k3[1], tk, psik, V, K, eom, fld)
+                          dyn, fld)
+        k4 = _flight_rate(t + h, x + h * k3[0], y + h * k3[1], tk, psik, dyn, fld)
         x += h / 6.0 * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0])
         y += h / 6.0 * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1])
         J += h / 6.0 * (k1[2] + 2.0 * k2[2] + 2.0 * k3[2] + k4[2])

@@ -15,30 +15,57 @@ from __future__ import annotations
 import math
 import os
 from concurrent.futures import ThreadPoolExecutor
+from typing import NamedTuple
 
 import numpy as np
 
 from tfopt.core.jit import kernel
 from tfopt.core.layout import (  # noqa: F401 (re-exported)
     BRANCHES,
+    NROW,
     NSTATE,
+    NSUMMARY,
+    ROW,
+    STATE,
     STATUS_ARRIVED,
     STATUS_MESSAGES,
     STATUS_OUTSIDE,
     STATUS_SINGULAR,
     STATUS_TIMEOUT,
+    SUMMARY,
     SUMMARY_COLUMNS,
+    Dynamics,
+    Goal,
+    Origin,
+    Stepping,
 )
 from tfopt.core.optimality import reduced_rhs, reduced_rhs_inline, terminal_hamiltonian
 
 
+class Work(NamedTuple):
+    """Scratch states of one RK4 step: the four stages' derivatives and a stage state."""
+
+    k1: np.ndarray
+    k2: np.ndarray
+    k3: np.ndarray
+    k4: np.ndarray
+    tmp: np.ndarray
+
+
+@kernel(inline="always")
+def _work():
+    return Work(np.empty(NSTATE), np.empty(NSTATE), np.empty(NSTATE), np.empty(NSTATE),
+                np.empty(NSTATE))
+
+
 @kernel()
-def _rk4_step(t, st, dt, V, K, eom, fld, k1, k2, k3, k4, tmp, out, dout):
-    """One RK4 step from (t, st), with k1 = f(t, st) given.
+def rk4_step(t, st, dt, dyn, fld, work, out, dout):
+    """One RK4 step from (t, st), with k1 = f(t, st) given in ``work.k1``.
 
     Writes the new state to ``out`` and f there to ``dout`` (the next step's k1); returns the
     smallest n . F met. The four evaluations share one inlined right-hand side.
     """
+    k1, k2, k3, k4, tmp = work
     m = np.inf
     for stage in range(4):
         if stage == 0:
@@ -58,17 +85,23 @@ def _rk4_step(t, st, dt, V, K, eom, fld, k1, k2, k3, k4, tmp, out, dout):
                 tmp[i] = st[i] + dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
                 out[i] = tmp[i]
             ts, kout = t + dt, dout
-        m = min(m, reduced_rhs_inline(ts, tmp, V, K, eom, fld, kout))
+        m = min(m, reduced_rhs_inline(ts, tmp, dyn.V, dyn.K, dyn.eom, fld, kout))
     return m
+
+
+@kernel()
+def _rk4_step(t, st, dt, V, K, eom, fld, k1, k2, k3, k4, tmp, out, dout):
+    """:func:`rk4_step` with its arguments spelt out (the form solvers/multishoot.py calls)."""
+    return rk4_step(t, st, dt, Dynamics(V, K, eom), fld, Work(k1, k2, k3, k4, tmp), out, dout)
 
 
 @kernel(inline="always")
 def _record(rows, k, t, st):
-    """rows[k] = [t, *st]. Element by element: a slice assignment compiles a shape check
-    whose error message (string formatting) takes seconds to compile."""
-    rows[k, 0] = t
+    """rows[k] = [t, *st] (a :data:`ROW`). Element by element: a slice assignment compiles a
+    shape check whose error message (string formatting) takes seconds to compile."""
+    rows[k, ROW.t] = t
     for i in range(NSTATE):
-        rows[k, 1 + i] = st[i]
+        rows[k, ROW.x + i] = st[i]
 
 
 @kernel(inline="always")
@@ -80,19 +113,20 @@ def _copy(dst, src):
 @kernel()
 def _range_rate(t, st, d, target):
     """(p - p_T) . (p' - v_T): negative while closing on the target."""
-    rx = st[0] - (target[0] + target[2] * t)
-    ry = st[1] - (target[1] + target[3] * t)
-    return rx * (d[0] - target[2]) + ry * (d[1] - target[3])
+    rx = st[STATE.x] - (target[0] + target[2] * t)
+    ry = st[STATE.y] - (target[1] + target[3] * t)
+    return rx * (d[STATE.x] - target[2]) + ry * (d[STATE.y] - target[3])
 
 
 @kernel()
 def _inside(st, box):
-    return box[0] <= st[0] <= box[1] and box[2] <= st[1] <= box[3]
+    return box[0] <= st[STATE.x] <= box[1] and box[2] <= st[STATE.y] <= box[3]
 
 
 @kernel()
-def _locate_minimum(t, st, h, rr, rrnew, V, K, eom, fld, target, k1, k2, k3, k4, tmp, out):
-    """Closest approach inside (t, t + h]: Illinois on partial RK4 steps from (t, st).
+def _locate_minimum(t, st, h, rr, rrnew, dyn, fld, target, work, out):
+    """Closest approach inside (t, t + h]: Illinois on partial RK4 steps from (t, st), whose
+    range rates at both ends are ``rr`` < 0 <= ``rrnew``.
 
     Writes the state there to ``out`` and returns its time offset from t.
     """
@@ -102,7 +136,7 @@ def _locate_minimum(t, st, h, rr, rrnew, V, K, eom, fld, target, k1, k2, k3, k4,
     tau = h
     for _ in range(60):
         tau = (a * fb - b * fa) / (fb - fa)
-        _rk4_step(t, st, tau, V, K, eom, fld, k1, k2, k3, k4, tmp, out, dnew)
+        rk4_step(t, st, tau, dyn, fld, work, out, dnew)
         ftau = _range_rate(t + tau, out, dnew, target)
         if ftau < 0.0:
             a, fa = tau, ftau
@@ -121,58 +155,59 @@ def _locate_minimum(t, st, h, rr, rrnew, V, K, eom, fld, target, k1, k2, k3, k4,
 
 @kernel()
 def _distance(t, st, target):
-    return math.hypot(st[0] - (target[0] + target[2] * t), st[1] - (target[1] + target[3] * t))
+    return math.hypot(st[STATE.x] - (target[0] + target[2] * t),
+                      st[STATE.y] - (target[1] + target[3] * t))
 
 
 @kernel()
-def shoot(s0, t0, dt, limits, V, K, eom, fld, target, box, traj, events, branch):
-    """Integrate one extremal from ``s0 = [x, y, H, psi, J]`` at ``t0``.
+def shoot(s0, t0, steps, dyn, fld, goal, traj, events, branch):
+    """Integrate one extremal from ``s0 = [x, y, H, psi, J]`` (a :data:`STATE`) at ``t0``.
 
-    ``limits = [t_max, j_max, c]``: the extremal is followed until ``t_max``, or until its
-    cost so far plus ``c`` times its distance to the target (a lower bound of the cost still
-    to come: ``c`` = L_min / the fastest closing speed) exceeds ``j_max``.
+    ``steps`` (:class:`Stepping`): RK4 steps of ``dt``, the extremal followed until
+    ``t_max``, or until its cost so far plus ``cost_to_go_rate`` times its distance to the
+    target (a lower bound of the cost still to come: L_min / the fastest closing speed)
+    exceeds ``j_max``. ``dyn`` (:class:`Dynamics`): V, K and the EOM; ``goal``
+    (:class:`Goal`): the target and the terrain's domain.
 
     Every local minimum of the distance to the target (a pass of the target) is an arrival
     candidate: pass k is *branch* k. Branch by branch the signed miss is continuous in the
     initial conditions, which the root finding needs (an extremal may meet the target only
     on a later pass). The states at the first ``events.shape[0]`` passes are written to
-    ``events`` rows ``[t, x, y, H, psi, J]``; with ``branch >= 0`` integration stops at
-    that pass.
+    ``events`` as :data:`ROW` rows ``[t, x, y, H, psi, J]``; with ``branch >= 0``
+    integration stops at that pass.
 
-    ``target`` is ``[x0, y0, vx, vy]`` (position at t = 0 and velocity); ``box`` is
-    ``[xmin, xmax, ymin, ymax]`` of the terrain's domain. When ``traj`` has more than one row
-    each step is recorded there as ``[t, x, y, H, psi, J]`` (ending at the pass ``branch``).
-    Returns ``(status, number of recorded rows, number of passes)``: the status is arrived
-    if pass ``branch`` (any pass, when ``branch < 0``) was reached.
+    When ``traj`` has more than one row each step is recorded there as a :data:`ROW`
+    (ending at the pass ``branch``). Returns ``(status, number of recorded rows, number of
+    passes)``: the status is arrived if pass ``branch`` (any pass, when ``branch < 0``) was
+    reached.
     """
     record = traj.shape[0] > 1
     nmax = traj.shape[0] - 2 if record else 1 << 30
     nev = events.shape[0]
+    target = goal.target
     st = s0.copy()
     new = np.empty(NSTATE)
-    k1 = np.empty(NSTATE)
-    k2 = np.empty(NSTATE)
-    k3 = np.empty(NSTATE)
-    k4 = np.empty(NSTATE)
-    tmp = np.empty(NSTATE)
     dnew = np.empty(NSTATE)
     here = np.empty(NSTATE)
+    work = _work()
     t = t0
     nrow = 0
     passes = 0
     if record:
         _record(traj, 0, t, st)
         nrow = 1
-    m = reduced_rhs(t, st, V, K, eom, fld, k1)
-    rr = _range_rate(t, st, k1, target)
+    m = reduced_rhs(t, st, dyn.V, dyn.K, dyn.eom, fld, work.k1)
+    rr = _range_rate(t, st, work.k1, target)
     status = STATUS_TIMEOUT
-    t_max, j_max, c_go = limits[0], limits[1], limits[2]
-    while t < t_max - 1e-12 * abs(t_max) and st[4] + c_go * _distance(t, st, target) <= j_max:
+    # (inline helpers for these checks made the loop 20 % slower: measured)
+    t_max, j_max, c_go, dt = steps.t_max, steps.j_max, steps.cost_to_go_rate, steps.dt
+    box = goal.box
+    while t < t_max - 1e-12 * abs(t_max) and st[STATE.J] + c_go * _distance(t, st, target) <= j_max:
         if m <= 0.0:
             status = STATUS_SINGULAR
             break
         h = min(dt, t_max - t)
-        m = _rk4_step(t, st, h, V, K, eom, fld, k1, k2, k3, k4, tmp, new, dnew)
+        m = rk4_step(t, st, h, dyn, fld, work, new, dnew)
         finite = True
         for i in range(NSTATE):
             if not math.isfinite(new[i]):
@@ -184,9 +219,8 @@ def shoot(s0, t0, dt, limits, V, K, eom, fld, target, box, traj, events, branch)
             status = STATUS_OUTSIDE
             break
         rrnew = _range_rate(t + h, new, dnew, target)
-        if rr < 0.0 and rrnew >= 0.0:
-            tau = _locate_minimum(t, st, h, rr, rrnew, V, K, eom, fld, target,
-                                  k1, k2, k3, k4, tmp, here)
+        if rr < 0.0 and rrnew >= 0.0:  # a pass of the target inside this step
+            tau = _locate_minimum(t, st, h, rr, rrnew, dyn, fld, target, work, here)
             if passes < nev:
                 _record(events, passes, t + tau, here)
             if passes == branch:
@@ -198,7 +232,7 @@ def shoot(s0, t0, dt, limits, V, K, eom, fld, target, box, traj, events, branch)
             if branch < 0 and passes >= nev:
                 break  # every pass that is followed has been recorded
         _copy(st, new)
-        _copy(k1, dnew)
+        _copy(work.k1, dnew)
         t += h
         rr = rrnew
         if record:
@@ -221,45 +255,51 @@ def arrival(tf, st, V, K, eom, fld, target):
     """
     d = np.empty(NSTATE)
     reduced_rhs(tf, st, V, K, eom, fld, d)
-    rx = st[0] - (target[0] + target[2] * tf)
-    ry = st[1] - (target[1] + target[3] * tf)
-    wx = d[0] - target[2]
-    wy = d[1] - target[3]
+    rx = st[STATE.x] - (target[0] + target[2] * tf)
+    ry = st[STATE.y] - (target[1] + target[3] * tf)
+    wx = d[STATE.x] - target[2]
+    wy = d[STATE.y] - target[3]
     miss = (rx * wy - ry * wx) / math.sqrt(wx * wx + wy * wy)
-    h_req = terminal_hamiltonian(st[0], st[1], tf, st[3], target[2], target[3], V, K, eom, fld)
-    return miss, st[2] - h_req
+    h_req = terminal_hamiltonian(st[STATE.x], st[STATE.y], tf, st[STATE.psi], target[2],
+                                 target[3], V, K, eom, fld)
+    return miss, st[STATE.H] - h_req
+
+
+@kernel(inline="always")
+def _summarise(out, i, status, passes, branch, events, dyn, fld, target):
+    """``out[i, k]``: the :data:`SUMMARY` of pass k of extremal i, from its ``events``."""
+    for k in range(out.shape[1]):
+        reached = k < passes and (branch < 0 or k == branch)
+        out[i, k, SUMMARY.status] = STATUS_ARRIVED if reached else (
+            status if status != STATUS_ARRIVED else STATUS_TIMEOUT)
+        if reached:
+            tf = events[k, ROW.t]
+            miss, herr = arrival(tf, events[k, ROW.x:], dyn.V, dyn.K, dyn.eom, fld, target)
+            out[i, k, SUMMARY.final_time] = tf
+            out[i, k, SUMMARY.miss] = miss
+            out[i, k, SUMMARY.h_error] = herr
+            out[i, k, SUMMARY.J] = events[k, ROW.J]
+            out[i, k, SUMMARY.H_final] = events[k, ROW.H]
+            out[i, k, SUMMARY.psi_final] = events[k, ROW.psi]
+        else:
+            for c in range(1, NSUMMARY):
+                out[i, k, c] = np.nan
 
 
 @kernel(nogil=True)
-def _shoot_strided(first, stride, h0, psi0, branch, x0, y0, t0, dt, limits, V, K, eom, fld,
-                   target, box, out):
-    dummy = np.empty((1, 6))
+def _shoot_strided(first, stride, h0, psi0, branch, origin, steps, dyn, fld, goal, out):
+    """Extremals first, first + stride, ... of a batch (see :func:`shoot_batch`)."""
+    dummy = np.empty((1, NROW))
     s0 = np.empty(NSTATE)
-    events = np.empty((out.shape[1], 6))
+    events = np.empty((out.shape[1], NROW))
     for i in range(first, h0.shape[0], stride):
-        s0[0] = x0
-        s0[1] = y0
-        s0[2] = h0[i]
-        s0[3] = psi0[i]
-        s0[4] = 0.0
-        status, _, passes = shoot(s0, t0, dt, limits, V, K, eom, fld, target, box, dummy,
-                                  events, branch[i])
-        for k in range(out.shape[1]):
-            reached = k < passes and (branch[i] < 0 or k == branch[i])
-            out[i, k, 0] = STATUS_ARRIVED if reached else (
-                status if status != STATUS_ARRIVED else STATUS_TIMEOUT)
-            if reached:
-                tf = events[k, 0]
-                miss, herr = arrival(tf, events[k, 1:], V, K, eom, fld, target)
-                out[i, k, 1] = tf
-                out[i, k, 2] = miss
-                out[i, k, 3] = herr
-                out[i, k, 4] = events[k, 5]
-                out[i, k, 5] = events[k, 3]
-                out[i, k, 6] = events[k, 4]
-            else:
-                for c in range(1, 7):
-                    out[i, k, c] = np.nan
+        s0[STATE.x] = origin.x
+        s0[STATE.y] = origin.y
+        s0[STATE.H] = h0[i]
+        s0[STATE.psi] = psi0[i]
+        s0[STATE.J] = 0.0
+        status, _, passes = shoot(s0, origin.t, steps, dyn, fld, goal, dummy, events, branch[i])
+        _summarise(out, i, status, passes, branch[i], events, dyn, fld, goal.target)
 
 
 _POOL = None
@@ -275,8 +315,10 @@ def set_batch_threads(n: int) -> None:
         _POOL = None
 
 
-def shoot_batch(h0, psi0, branch, x0, y0, t0, dt, limits, V, K, eom, fld, target, box, out):
-    """Integrate many extremals (one per (h0[i], psi0[i])) and summarise their passes.
+def shoot_batch(h0, psi0, branch, origin, steps, dyn, fld, goal, out):
+    """Integrate many extremals (one per (h0[i], psi0[i]), from ``origin``, an
+    :class:`Origin`; ``steps``, ``dyn`` and ``goal`` as in :func:`shoot`) and summarise their
+    passes.
 
     ``out[i, k]`` summarises pass k of extremal i (columns :data:`SUMMARY_COLUMNS`; NaN
     where that pass was not reached). ``branch[i] >= 0`` stops extremal i at that pass and
@@ -285,7 +327,7 @@ def shoot_batch(h0, psi0, branch, x0, y0, t0, dt, limits, V, K, eom, fld, target
     have similar lengths).
     """
     global _POOL
-    args = (h0, psi0, branch, x0, y0, t0, dt, limits, V, K, eom, fld, target, box, out)
+    args = (h0, psi0, branch, origin, steps, dyn, fld, goal, out)
     n = min(BATCH_THREADS, max(1, h0.shape[0] // 8))
     if n == 1:
         _shoot_strided(0, 1, *args)

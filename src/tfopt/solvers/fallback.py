@@ -87,8 +87,8 @@ def direct_plan(problem):
     def fly(correction):
         """The headings plus a + b s, flown: rows in ``out`` and the miss vector."""
         n = fly_headings(tk, psik + correction[0] + correction[1] * s, problem.x0,
-                         problem.y0, d.final_time, problem.dt, problem.V, problem.K,
-                         problem.eom, problem.fields, out)
+                         problem.y0, d.final_time, problem.dt, problem.dynamics,
+                         problem.fields, out)
         return n, out[n - 1, 1:3] - problem.target_position(d.final_time)
 
     corr = np.zeros(2)
