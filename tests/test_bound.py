@@ -91,11 +91,11 @@ def test_direct_fallback_beats_the_missed_extremal_and_is_honest():
 
 
 def test_direct_plan_cut_at_a_popup_time():
-    from tfopt.api import _fly_until
+    from tfopt.planning import fly_until
 
     rows = np.column_stack([np.linspace(0, 10, 11), np.arange(11.0), np.zeros(11),
                             np.zeros(11), np.linspace(3.0, 3.4, 11), np.linspace(0, 5, 11)])
-    part = _fly_until(None, None, rows, True, 4.5)
+    part = fly_until(None, None, rows, True, 4.5)
     np.testing.assert_array_equal(part[:5], rows[:5])
     np.testing.assert_allclose(part[-1], [4.5, 4.5, 0.0, 0.0, 3.18, 2.25])
 

@@ -65,7 +65,7 @@ def test_the_physics_imports_nothing_else_from_tfopt(name):
                                                          "tfopt.scenario.ground"))))
 def test_outputs_and_flight_do_not_reach_into_the_solvers(name):
     found = imports(MODULES[name])
-    assert not uses(found, "tfopt.solvers") and not uses(found, "tfopt.api"), name
+    assert not any(uses(found, m) for m in ("tfopt.solvers", "tfopt.api", "tfopt.planning")), name
 
 
 def test_the_method_names_match_the_methods_table():
