@@ -33,7 +33,7 @@ from tfopt.core.layout import (
     Stepping,
     dynamics,
 )
-from tfopt.core.paths import straight_path, two_leg_bound
+from tfopt.core.paths import straight_leg, two_leg_bound
 from tfopt.core.shooting import shoot, shoot_batch
 from tfopt.scenario import model
 
@@ -148,8 +148,8 @@ class ShootingProblem:
         """
         vt = self.target[2:]
         T, seg = self.still_air_intercept()
-        time, cost = straight_path(self.x0, self.y0, self.t0, seg[0], seg[1], n,
-                                   self.dynamics, self.fields)
+        time, cost = straight_leg(self.x0, self.y0, self.t0, seg[0], seg[1], n,
+                                  self.dynamics, self.fields)
         if time < 0:
             return T, TIME_MARGIN * 4.0 * T  # no admissible direct path: a loose bound
         return (T if np.any(vt) else time), cost

@@ -55,11 +55,17 @@ def direction(eom, c, s, p, q):
     return a1, a2, da1_dp, da1_dq, da2_dp, da2_dq
 
 
+@kernel(inline="always")
+def ground_velocity(V, a1, a2, u, v):
+    """(x', y') = V a + (u, v): airspeed V along the direction a, plus the wind."""
+    return V * a1 + u, V * a2 + v
+
+
 @kernel()
 def velocity(eom, V, psi, fx, fy, u, v):
     """Ground velocity (x', y') for heading psi; the EOM's right-hand side."""
     a1, a2 = direction(eom, math.cos(psi), math.sin(psi), fx, fy)[:2]
-    return V * a1 + u, V * a2 + v
+    return ground_velocity(V, a1, a2, u, v)
 
 
 def airspeed(eom, xdot, ydot, u, v, fx, fy):

@@ -29,7 +29,7 @@ from __future__ import annotations
 import math
 from typing import NamedTuple
 
-from tfopt.core.eom import direction
+from tfopt.core.eom import direction, ground_velocity
 from tfopt.core.fields import terrain, threat_penalty, wind
 from tfopt.core.jit import kernel
 
@@ -75,7 +75,7 @@ class Local(NamedTuple):
 
 
 @kernel(inline="always")
-def _local(x, y, t, psi, V, K, eom, fld):
+def local_values(x, y, t, psi, V, K, eom, fld):
     """:class:`Local` at (x, y, t, psi), in one pass over the fields."""
     f, fx, fy, fxx, fxy, fyy = terrain(x, y, fld)
     p, px, py, pt = threat_penalty(x, y, t, fld)
@@ -84,8 +84,7 @@ def _local(x, y, t, psi, V, K, eom, fld):
     s = math.sin(psi)
     a1, a2, a1p, a1q, a2p, a2q = direction(eom, c, s, fx, fy)
     b1, b2, b1p, b1q, b2p, b2q = direction(eom, -s, c, fx, fy)
-    F1 = V * a1 + u
-    F2 = V * a2 + v
+    F1, F2 = ground_velocity(V, a1, a2, u, v)
     # n = (G2, -G1) / V with G = V a_psi = V (b1, b2)
     n1 = b2
     n2 = -b1
@@ -105,7 +104,7 @@ def _chain(V, d1p, d1q, d2p, d2q, loc):
 
 
 @kernel(inline="always")
-def _flow_jacobian(V, loc):
+def flow_jacobian(V, loc):
     """Partials of F = V a + w: ``(F1_x, F2_x, F1_y, F2_y)``."""
     d1x, d2x, d1y, d2y = _chain(V, loc.a1p, loc.a1q, loc.a2p, loc.a2q, loc)
     return d1x + loc.ux, d2x + loc.vx, d1y + loc.uy, d2y + loc.vy
@@ -125,7 +124,7 @@ def costates(x, y, t, H, psi, V, K, eom, fld):
     ``nF`` = n . F > 0 wherever the wind is slower than the airspeed; callers treat
     ``nF <= 0`` as leaving the domain of the reduced formulation.
     """
-    loc = _local(x, y, t, psi, V, K, eom, fld)
+    loc = local_values(x, y, t, psi, V, K, eom, fld)
     mu = (H - loc.L) / loc.nF
     return mu * loc.n1, mu * loc.n2, loc.nF
 
@@ -143,11 +142,11 @@ def reduced_rhs(t, st, V, K, eom, fld, out):
 def reduced_rhs_inline(t, st, V, K, eom, fld, out):
     """:func:`reduced_rhs`, inlined into the integrator's step (one body, no call cost)."""
     x, y, H, psi = st[0], st[1], st[2], st[3]
-    loc = _local(x, y, t, psi, V, K, eom, fld)
+    loc = local_values(x, y, t, psi, V, K, eom, fld)
     mu = (H - loc.L) / loc.nF
     l1 = mu * loc.n1
     l2 = mu * loc.n2
-    F1x, F2x, F1y, F2y = _flow_jacobian(V, loc)
+    F1x, F2x, F1y, F2y = flow_jacobian(V, loc)
     dl1 = -(loc.Lx + l1 * F1x + l2 * F2x)
     dl2 = -(loc.Ly + l1 * F1y + l2 * F2y)
     G1 = V * loc.b1
@@ -167,7 +166,7 @@ def reduced_rhs_inline(t, st, V, K, eom, fld, out):
 @kernel()
 def terminal_hamiltonian(x, y, t, psi, vtx, vty, V, K, eom, fld):
     """The Hamiltonian the transversality condition demands at arrival (eqs. 14, 23, 63)."""
-    loc = _local(x, y, t, psi, V, K, eom, fld)
+    loc = local_values(x, y, t, psi, V, K, eom, fld)
     nvt = loc.n1 * vtx + loc.n2 * vty
     return loc.L * nvt / (nvt - loc.nF)
 
@@ -191,8 +190,8 @@ def full_rhs(t, st, V, K, eom, fld, out):
     """
     x, y, l1, l2 = st[0], st[1], st[2], st[3]
     psi = optimal_heading(x, y, l1, l2, eom, fld)
-    loc = _local(x, y, t, psi, V, K, eom, fld)
-    F1x, F2x, F1y, F2y = _flow_jacobian(V, loc)
+    loc = local_values(x, y, t, psi, V, K, eom, fld)
+    F1x, F2x, F1y, F2y = flow_jacobian(V, loc)
     out[0] = loc.F1
     out[1] = loc.F2
     out[2] = -(loc.Lx + l1 * F1x + l2 * F2x)

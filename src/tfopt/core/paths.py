@@ -1,7 +1,7 @@
 """Compiled straight legs and flown heading schedules: the admissible paths that bound J.
 
 A straight ground leg is flown at airspeed V with the heading that holds its track in the
-wind (:func:`straight_path`); :func:`two_leg_bound` takes the cheapest of many two-leg paths
+wind (:func:`straight_leg`); :func:`two_leg_bound` takes the cheapest of many two-leg paths
 to the (moving) target, an upper bound of the optimal cost; :func:`fly_headings` flies a
 heading schedule through the same equations of motion as the extremals.
 """
@@ -12,14 +12,14 @@ import math
 
 import numpy as np
 
-from tfopt.core.eom import direction, ground_speed
+from tfopt.core.eom import ground_speed, velocity
 from tfopt.core.fields import cost_rate, terrain, wind
 from tfopt.core.jit import kernel
 from tfopt.core.layout import FLOWN
 
 
 @kernel()
-def straight_path(x0, y0, t0, seg0, seg1, n, dyn, fld):
+def straight_leg(x0, y0, t0, seg0, seg1, n, dyn, fld):
     """Fly the straight segment (x0, y0) + s (seg0, seg1), s in [0, 1], at airspeed V
     (``dyn``, a :class:`~tfopt.core.layout.Dynamics`), from time t0.
 
@@ -57,7 +57,7 @@ def _leg_to(x0, y0, t0, T, goal, n, dyn, fld):
         return -1.0, -1.0
     if px == x0 and py == y0:
         return 0.0, 0.0
-    return straight_path(x0, y0, t0, px - x0, py - y0, n, dyn, fld)
+    return straight_leg(x0, y0, t0, px - x0, py - y0, n, dyn, fld)
 
 
 @kernel()
@@ -96,7 +96,7 @@ def two_leg_bound(x0, y0, t0, waypoints, goal, n, dyn, fld):
     where it meets the target.
 
     Each leg is flown at airspeed V with the heading that holds the track in the wind (the
-    midpoint rule over ``n`` pieces, as :func:`straight_path`), so the cost is that of an
+    midpoint rule over ``n`` pieces, as :func:`straight_leg`), so the cost is that of an
     admissible path: an upper bound of the optimal J. Returns ``(cost, waypoint index,
     arrival time)``, (inf, -1, nan) if no such path exists.
     """
@@ -108,7 +108,7 @@ def two_leg_bound(x0, y0, t0, waypoints, goal, n, dyn, fld):
         wy = waypoints[k, 1]
         if wx == x0 and wy == y0:
             continue
-        t1, c1 = straight_path(x0, y0, t0, wx - x0, wy - y0, n, dyn, fld)
+        t1, c1 = straight_leg(x0, y0, t0, wx - x0, wy - y0, n, dyn, fld)
         if t1 < 0.0:
             continue
         t2, c2 = _intercept_leg(wx, wy, t0 + t1, goal, n, dyn, fld)
@@ -143,8 +143,8 @@ def _flight_rate(t, x, y, tk, psik, dyn, fld):
     psi = _heading_at(t, tk, psik)
     fx, fy = terrain(x, y, fld)[1:3]
     u, v = wind(x, y, fld)[:2]
-    a1, a2 = direction(dyn.eom, math.cos(psi), math.sin(psi), fx, fy)[:2]
-    return dyn.V * a1 + u, dyn.V * a2 + v, cost_rate(x, y, t, dyn.K, fld)
+    xdot, ydot = velocity(dyn.eom, dyn.V, psi, fx, fy, u, v)
+    return xdot, ydot, cost_rate(x, y, t, dyn.K, fld)
 
 
 @kernel()

@@ -44,19 +44,28 @@ def wind(ca, x, y, fld):
     return u, v
 
 
-def point_expressions(ca, x, y, psi, t, eom, V, K, fld, dem_height=0):
-    """``(x', y', L)`` at one point: F = V a(psi; f_x, f_y) + w, L = (1 - K) + K (f + p)."""
-    f = terrain_height(ca, x, y, fld, dem_height)
+def velocity(ca, eom, V, psi, fx, fy, u, v):
+    """The EOM's ground velocity (x', y') = V a(psi; f_x, f_y) + (u, v), a = M (cos, sin)
+    with M of :mod:`tfopt.core.eom` (the simplified EOM does not use f_x, f_y)."""
     c, s = ca.cos(psi), ca.sin(psi)
     if eom == EOM_SIMPLIFIED:
         a1, a2 = c, s
-    else:
-        grad = ca.gradient(f, ca.vertcat(x, y))
-        fx, fy = grad[0], grad[1]
+    else:  # the tangent plane's axes projected on the level plane
         A1 = ca.sqrt(1 + fx * fx)
         A2 = ca.sqrt(1 + fx * fx + fy * fy)
         a1 = c / A1 - fx * fy / (A1 * A2) * s
         a2 = A1 / A2 * s
+    return V * a1 + u, V * a2 + v
+
+
+def point_expressions(ca, x, y, psi, t, eom, V, K, fld, dem_height=0):
+    """``(x', y', L)`` at one point: F = V a(psi; f_x, f_y) + w, L = (1 - K) + K (f + p)."""
+    f = terrain_height(ca, x, y, fld, dem_height)
+    fx = fy = None
+    if eom != EOM_SIMPLIFIED:
+        grad = ca.gradient(f, ca.vertcat(x, y))
+        fx, fy = grad[0], grad[1]
     u, v = wind(ca, x, y, fld)
+    xdot, ydot = velocity(ca, eom, V, psi, fx, fy, u, v)
     L = 1.0 - K + K * (f + threat_penalty(ca, x, y, t, fld))
-    return V * a1 + u, V * a2 + v, L
+    return xdot, ydot, L

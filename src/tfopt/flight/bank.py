@@ -183,19 +183,14 @@ def point_function(eom: int, counts: Counts) -> ca.Function:
     fld = _fields(base, hills, threats, wind, vortices)
     analytic = symbolic.terrain_height(ca, x, y, fld)
     f = analytic + dem[0]
-    c, s = ca.cos(psi), ca.sin(psi)
-    if eom == EOM_SIMPLIFIED:
-        a1, a2 = c, s
-    else:  # M of tfopt.core.eom (the tangent plane's axes projected on the level plane)
+    fx = fy = None
+    if eom != EOM_SIMPLIFIED:
         grad = ca.jacobian(analytic, ca.vertcat(x, y))
         fx, fy = grad[0] + dem[1], grad[1] + dem[2]
-        A1 = ca.sqrt(1 + fx * fx)
-        A2 = ca.sqrt(1 + fx * fx + fy * fy)
-        a1 = c / A1 - fx * fy / (A1 * A2) * s
-        a2 = A1 / A2 * s
     u, v = symbolic.wind(ca, x, y, fld)
+    xdot, ydot = symbolic.velocity(ca, eom, V, psi, fx, fy, u, v)
     L = 1.0 - K + K * (f + symbolic.threat_penalty(ca, x, y, t, fld))
-    return ca.Function("point", [x, y, psi, t, p, dem], [V * a1 + u, V * a2 + v, L])
+    return ca.Function("point", [x, y, psi, t, p, dem], [xdot, ydot, L])
 
 
 @dataclass(frozen=True)

@@ -22,7 +22,6 @@ evaluations of the dynamics and running cost at all nodes.
 from __future__ import annotations
 
 import ctypes
-import math
 import time
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -31,9 +30,8 @@ import numpy as np
 from scipy.optimize import minimize
 
 from tfopt.collocation import initial_guess
-from tfopt.core.eom import direction
-from tfopt.core.fields import terrain, threat_penalty, wind
 from tfopt.core.jit import kernel
+from tfopt.core.optimality import flow_jacobian, local_values
 
 DEFAULT_NODES = 60
 MAX_ITERATIONS = 1000
@@ -75,25 +73,20 @@ def _evaluate(x, y, psi, t, V, K, eom, fld, out):
     Row i of ``out``: ``F1, F2, F1_x, F1_y, F2_x, F2_y, F1_psi, F2_psi, L, L_x, L_y, L_t``.
     """
     for i in range(x.shape[0]):
-        f, fx, fy, fxx, fxy, fyy = terrain(x[i], y[i], fld)
-        p, px, py, pt = threat_penalty(x[i], y[i], t[i], fld)
-        u, v, ux, uy, vx, vy = wind(x[i], y[i], fld)
-        c = math.cos(psi[i])
-        s = math.sin(psi[i])
-        a1, a2, a1p, a1q, a2p, a2q = direction(eom, c, s, fx, fy)
-        b1, b2 = direction(eom, -s, c, fx, fy)[:2]
-        out[i, 0] = V * a1 + u
-        out[i, 1] = V * a2 + v
-        out[i, 2] = V * (a1p * fxx + a1q * fxy) + ux
-        out[i, 3] = V * (a1p * fxy + a1q * fyy) + uy
-        out[i, 4] = V * (a2p * fxx + a2q * fxy) + vx
-        out[i, 5] = V * (a2p * fxy + a2q * fyy) + vy
-        out[i, 6] = V * b1
-        out[i, 7] = V * b2
-        out[i, 8] = 1.0 - K + K * (f + p)
-        out[i, 9] = K * (fx + px)
-        out[i, 10] = K * (fy + py)
-        out[i, 11] = K * pt
+        loc = local_values(x[i], y[i], t[i], psi[i], V, K, eom, fld)
+        F1x, F2x, F1y, F2y = flow_jacobian(V, loc)
+        out[i, 0] = loc.F1
+        out[i, 1] = loc.F2
+        out[i, 2] = F1x
+        out[i, 3] = F1y
+        out[i, 4] = F2x
+        out[i, 5] = F2y
+        out[i, 6] = V * loc.b1
+        out[i, 7] = V * loc.b2
+        out[i, 8] = loc.L
+        out[i, 9] = loc.Lx
+        out[i, 10] = loc.Ly
+        out[i, 11] = loc.Lt
 
 
 def _openblas_thread_controls():
