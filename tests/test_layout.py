@@ -88,3 +88,15 @@ def test_validating_a_scenario_compiles_nothing(example):
     out = subprocess.run([sys.executable, "-c", code, str(examples / example)],
                          capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[]", out.stdout + out.stderr
+
+
+@pytest.mark.parametrize("module", ["tfopt.reproduce", "tfopt.sweep", "tfopt.outputs"])
+def test_importing_a_layer_draws_nothing(module):
+    """matplotlib is imported by the functions that draw, not by importing their package."""
+    import subprocess
+    import sys
+
+    code = f"import sys, {module}; print('matplotlib' in sys.modules)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True)
+    assert out.stdout.strip() == "False", out.stdout + out.stderr

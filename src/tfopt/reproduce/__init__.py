@@ -30,6 +30,7 @@ from pathlib import Path
 
 from tfopt.reproduce.cases import (
     EXAMPLES_DIR,
+    FIGURES,
     PAPER_POPUP_TIMES_S,
     Case,
     _example,
@@ -37,16 +38,8 @@ from tfopt.reproduce.cases import (
     _scenario,
     _static_cases,
     check_examples,
-    popup_times,
-)
-from tfopt.reproduce.figures import (
-    FIGURES,
     closest_approach,
-    fig2_terrain,
-    fig3_4_hill_wind,
-    fig5_wind_paths,
-    fig8_popup,
-    fig_moving,
+    popup_times,
 )
 from tfopt.reproduce.tables import COLUMNS, TABLES, _write_tables
 
@@ -81,6 +74,13 @@ def reproduce(outdir, quiet: bool = False, methods=("auto", "paper"),
 
     import tfopt
     from tfopt.methods import METHOD_NAMES
+    from tfopt.reproduce.figures import (  # matplotlib: only when drawing
+        fig2_terrain,
+        fig3_4_hill_wind,
+        fig5_wind_paths,
+        fig8_popup,
+        fig_moving,
+    )
 
     methods = tuple(methods)
     unknown = [m for m in methods if m not in METHOD_NAMES]

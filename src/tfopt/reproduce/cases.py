@@ -8,11 +8,16 @@ import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
+
 # the examples of a source checkout; an installed package is given its examples folder
 EXAMPLES_DIR = Path(__file__).resolve().parents[3] / "examples"
 # Fig. 8: the threat found 17.2, 29.46 and 39.79 s into the "approximately 90 second flight"
 PAPER_POPUP_TIMES_S = (17.2, 29.46, 39.79)
 PAPER_POPUP_FLIGHT_S = 90.0
+# the figure files a run writes, in the order drawn (tfopt.reproduce.figures draws them)
+FIGURES = ("fig2_terrain.png", "fig3_4_hill_wind.png", "fig5_wind_paths.png",
+           "fig6_moving_tangent.png", "fig7_moving_simplified.png", "fig8_popup.png")
 
 
 @dataclass(frozen=True)
@@ -96,3 +101,17 @@ def _popup_cases(original_final_time_s: float, examples: Path) -> list[Case]:
     return cases
 
 
+def closest_approach(traj: dict, threat) -> tuple[float, float, float, float]:
+    """``(t, x, y, distance)``: where the path comes closest to the threat's moving centre at
+    the same instant (exact on the piecewise-linear path between trajectory samples)."""
+    t, x, y = (np.asarray(traj[k], dtype=float) for k in ("t", "x", "y"))
+    cx, cy = threat.position(t)
+    rel = np.column_stack([x - cx, y - cy])
+    d = np.diff(rel, axis=0)
+    dd = np.einsum("ij,ij->i", d, d)
+    s = np.clip(-np.einsum("ij,ij->i", rel[:-1], d) / np.where(dd > 0, dd, 1.0), 0.0, 1.0)
+    gap = np.hypot(*(rel[:-1] + s[:, None] * d).T)
+    k = int(np.argmin(gap))
+    tk = t[k] + s[k] * (t[k + 1] - t[k])
+    return (float(tk), float(np.interp(tk, t, x)), float(np.interp(tk, t, y)),
+            float(gap[k]))

@@ -13,12 +13,11 @@ from PIL import Image
 
 from tfopt.io import atomic_path
 from tfopt.outputs.plotting import map_axes
+from tfopt.reproduce.cases import closest_approach
 
 DPI = 100
 # the paper's frame for the single-hill figures (Figs. 3-7): x (north) 0..1000, y (east) 0..2000
 HILL_BOX = (0.0, 1000.0, 0.0, 2000.0)
-FIGURES = ("fig2_terrain.png", "fig3_4_hill_wind.png", "fig5_wind_paths.png",
-           "fig6_moving_tangent.png", "fig7_moving_simplified.png", "fig8_popup.png")
 PATH_STYLES = ({"color": "tab:red", "ls": "--", "lw": 1.6, "zorder": 6},
                {"color": "tab:orange", "ls": "-.", "lw": 2.2, "zorder": 5},
                {"color": "darkred", "ls": "-", "lw": 3.4, "alpha": 0.55, "zorder": 4})
@@ -33,24 +32,6 @@ MARK_COLORS = ("red", "purple", "k", "white", "magenta", "darkviolet", "crimson"
                "tab:red", "tab:orange", "darkred", "gold", "limegreen", "tab:blue",
                "tab:cyan", "steelblue", "navy")
 PALETTE_SIZE = 256
-
-
-# --------------------------------------------------------------------------- geometry
-
-def closest_approach(traj: dict, threat) -> tuple[float, float, float, float]:
-    """``(t, x, y, distance)``: where the path comes closest to the threat's moving centre at
-    the same instant (exact on the piecewise-linear path between trajectory samples)."""
-    t, x, y = (np.asarray(traj[k], dtype=float) for k in ("t", "x", "y"))
-    cx, cy = threat.position(t)
-    rel = np.column_stack([x - cx, y - cy])
-    d = np.diff(rel, axis=0)
-    dd = np.einsum("ij,ij->i", d, d)
-    s = np.clip(-np.einsum("ij,ij->i", rel[:-1], d) / np.where(dd > 0, dd, 1.0), 0.0, 1.0)
-    gap = np.hypot(*(rel[:-1] + s[:, None] * d).T)
-    k = int(np.argmin(gap))
-    tk = t[k] + s[k] * (t[k + 1] - t[k])
-    return (float(tk), float(np.interp(tk, t, x)), float(np.interp(tk, t, y)),
-            float(gap[k]))
 
 
 # --------------------------------------------------------------------------- drawing helpers
