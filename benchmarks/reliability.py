@@ -47,12 +47,12 @@ REFERENCE = {"HEADING_SAMPLES": 1440, "GRID_HEADINGS": 960, "GRID_HAMILTONIANS":
 def random_case(rng: np.random.Generator, moving: bool) -> dict:
     """A random scenario dict on the paper's geometry."""
     hills = [{"x": float(rng.uniform(200, 800)), "y": float(rng.uniform(500, 1500)),
-              "height": float(rng.uniform(50, 400)), "width": float(rng.uniform(2e4, 2e5))}
+              "height": float(rng.uniform(50, 400)), "area": float(rng.uniform(2e4, 2e5))}
              for _ in range(int(rng.integers(1, 4)))]
     threats = []
     for _ in range(int(rng.integers(0, 3))):
         th = {"x": float(rng.uniform(200, 800)), "y": float(rng.uniform(300, 1700)),
-              "height": float(rng.uniform(100, 600)), "width": float(rng.uniform(1e4, 6e4))}
+              "height": float(rng.uniform(100, 600)), "area": float(rng.uniform(1e4, 6e4))}
         if moving:
             th.update(speed=float(rng.uniform(0, 25)), heading_deg=float(rng.uniform(0, 360)))
         threats.append(th)
@@ -74,7 +74,7 @@ def random_case(rng: np.random.Generator, moving: bool) -> dict:
         data["wind"] = {"vortices": [{"x": float(rng.uniform(300, 700)),
                                       "y": float(rng.uniform(600, 1400)),
                                       "strength": float(rng.uniform(5, 25)),
-                                      "width": float(rng.uniform(1e5, 6e5)),
+                                      "area": float(rng.uniform(1e5, 6e5)),
                                       "direction": str(rng.choice(["clockwise",
                                                                    "counterclockwise"]))}]}
     return data

@@ -14,7 +14,7 @@ PAPER_HILL = {
     "cost": {"K": 0.01},
     "start": {"x": 500.0, "y": 1800.0},
     "target": {"x": 500.0, "y": 200.0},
-    "terrain": {"hills": [{"x": 500.0, "y": 1000.0, "height": 300.0, "width": 1.0e5}]},
+    "terrain": {"hills": [{"x": 500.0, "y": 1000.0, "height": 300.0, "area": 1.0e5}]},
 }
 
 

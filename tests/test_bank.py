@@ -222,7 +222,7 @@ def test_real_terrain_through_the_dem_interpolant():
     assert meets(sc, b)
 
 
-POPUP = {**PAPER_HILL, "threats": [{"x": 40.0, "y": 1000.0, "height": 300.0, "width": 3e4,
+POPUP = {**PAPER_HILL, "threats": [{"x": 40.0, "y": 1000.0, "height": 300.0, "area": 3e4,
                                     "appears_at": 6.0}]}
 
 

@@ -41,7 +41,7 @@ def test_a_loose_limit_changes_nothing():
 
 def test_a_replan_starts_from_the_heading_flown():
     sc = scenario(vehicle={"speed": 100.0, "eom": "simplified", "max_bank_deg": 20.0},
-                  threats=[dict(x=300.0, y=700.0, height=400.0, width=1.5e4, appears_at=8.0)])
+                  threats=[dict(x=300.0, y=700.0, height=400.0, area=1.5e4, appears_at=8.0)])
     r = tfopt.solve(sc)
     assert r.success and len(r.plans) == 2
     tr = r.trajectory

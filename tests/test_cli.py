@@ -28,7 +28,7 @@ y = 200.0
 x = 500.0
 y = 1000.0
 height = 300.0
-width = 1.0e5
+area = 1.0e5
 """
 
 
@@ -50,7 +50,7 @@ BAD = [
     ("K above 1", GOOD.replace("K = 0.01", "K = 1.5"), ["cost.K", "less than or equal to 1"]),
     ("K below 0", GOOD.replace("K = 0.01", "K = -0.1"), ["cost.K"]),
     ("zero speed", GOOD.replace("speed = 100.0", "speed = 0.0"), ["vehicle.speed", "greater"]),
-    ("negative width", GOOD.replace("width = 1.0e5", "width = -1.0"), ["terrain.hills.0.width"]),
+    ("negative area", GOOD.replace("area = 1.0e5", "area = -1.0"), ["terrain.hills.0.area"]),
     ("nan", GOOD.replace("y = 1000.0", "y = nan"), ["terrain.hills.0.y", "finite"]),
     ("inf", GOOD.replace("x = 500.0\ny = 200.0", "x = inf\ny = 200.0"), ["target.x", "finite"]),
     ("start equals target", GOOD.replace("y = 1800.0", "y = 200.0"), ["start", "equals"]),
@@ -62,7 +62,7 @@ BAD = [
     ("bad method", GOOD + '[solver]\nmethod = "newton"\n', ["solver.method", "'auto'"]),
     ("not toml", "units = = ft", ["not valid TOML"]),
     ("threat typo", GOOD + "[[threats]]\nx = 1.0\ny = 2.0\nheight = 5.0\nwidht = 3.0\n",
-     ["threats.0.widht", "threats.0.width"]),
+     ["threats.0.widht", "threats.0.area"]),
 ]
 
 
@@ -146,7 +146,7 @@ def test_scenario_format_contract_keys_accepted(tmp_path):
 x = 600.0
 y = 100.0
 height = 400.0
-width = 2.0e4
+area = 2.0e4
 speed = 20.0
 heading_deg = 135.0
 appears_at = 0.0
@@ -156,17 +156,17 @@ uniform = [0.0, 0.0]
 x = 500.0
 y = 1000.0
 strength = 20.0
-width = 5.0e5
+area = 5.0e5
 direction = "clockwise"
 """
     text = text.replace('units = "ft"', 'name = "n"\nunits = "ft"')
     sc = tfopt.load_scenario(write(tmp_path, text))
     assert sc.threats[0].velocity[1] == pytest.approx(20 * math.sin(math.radians(135)))
     assert sc.threats[0].velocity[0] == pytest.approx(20 * math.cos(math.radians(135)))
-    assert (sc.threats[0].height, sc.threats[0].width, sc.threats[0].appears_at) == (
+    assert (sc.threats[0].height, sc.threats[0].area, sc.threats[0].appears_at) == (
         400.0, 2.0e4, 0.0)
     v = sc.wind.vortices[0]
-    assert (v.x, v.y, v.strength, v.width, v.direction) == (500.0, 1000.0, 20.0, 5.0e5,
+    assert (v.x, v.y, v.strength, v.area, v.direction) == (500.0, 1000.0, 20.0, 5.0e5,
                                                             "clockwise")
     assert sc.name == "n" and sc.units == "ft" and sc.wind.uniform == (0.0, 0.0)
     assert (sc.terrain.hills[0].height, sc.vehicle.eom, sc.cost.K) == (300.0, "simplified",

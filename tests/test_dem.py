@@ -123,10 +123,10 @@ CASES = {
     "tangent, small region": {"terrain": {"margin": 400.0}},
     "simplified": {"vehicle": {"speed": 60.0, "eom": "simplified"}},
     "tangent+threat": {"threats": [{"x": 4051000.0, "y": 743000.0, "height": 600.0,
-                                    "width": 2.5e5}]},
+                                    "area": 2.5e5}]},
     "simplified+threat": {"vehicle": {"speed": 60.0, "eom": "simplified"},
                           "threats": [{"x": 4051000.0, "y": 743000.0, "height": 600.0,
-                                       "width": 2.5e5}]},
+                                       "area": 2.5e5}]},
 }
 
 

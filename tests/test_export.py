@@ -59,7 +59,7 @@ def geo(plain, tmp_path_factory):
 @pytest.fixture(scope="module")
 def popup():
     """A pop-up threat at t = 8 s: the vehicle re-plans, the path repeats that sample."""
-    return tfopt.solve(scenario(threats=[dict(x=300.0, y=700.0, height=400.0, width=1.5e4,
+    return tfopt.solve(scenario(threats=[dict(x=300.0, y=700.0, height=400.0, area=1.5e4,
                                               appears_at=8.0)]))
 
 
@@ -84,7 +84,7 @@ def polyline_dist(x, y, wx, wy):
 def hill_ground(result, x, y):
     """The analytic hill's height (independent of tfopt.scenario.ground)."""
     h = result.scenario["terrain"]["hills"][0]
-    return h["height"] * np.exp(-((x - h["x"]) ** 2 + (y - h["y"]) ** 2) / h["width"])
+    return h["height"] * np.exp(-((x - h["x"]) ** 2 + (y - h["y"]) ** 2) / h["area"])
 
 
 def stations_of(result, **options):
@@ -121,8 +121,8 @@ def test_csv_rows_are_stations_with_the_samples_exact(tmp_path, geo, plain):
                                    err_msg=col)
     # stations between samples: no two more than the sampling step apart
     gap = np.hypot(np.diff(st["x_ft"]), np.diff(st["y_ft"]))
-    width = geo.scenario["terrain"]["hills"][0]["width"]
-    assert gap.max() <= math.sqrt(width) / 20 + FLOAT_TOL
+    area = geo.scenario["terrain"]["hills"][0]["area"]
+    assert gap.max() <= math.sqrt(area) / 20 + FLOAT_TOL
     # the raw ground is the analytic hill; altitude 30 m above it (the default)
     np.testing.assert_allclose(st["ground_ft"], hill_ground(geo, st["x_ft"], st["y_ft"]),
                                rtol=1e-12, atol=1e-9)

@@ -20,15 +20,15 @@ HEADING_TOL = 1e-8  # rad
 HAMILTONIAN_TOL = 1e-8  # of L at the start
 
 BUSY = {
-    "terrain": {"base": 5.0, "hills": [{"x": 500.0, "y": 1000.0, "height": 300.0, "width": 1e5},
+    "terrain": {"base": 5.0, "hills": [{"x": 500.0, "y": 1000.0, "height": 300.0, "area": 1e5},
                                        {"x": 100.0, "y": 1300.0, "height": 150.0,
-                                        "width": 6e4}]},
-    "threats": [{"x": 600.0, "y": 100.0, "height": 400.0, "width": 2e4, "speed": 20.0,
+                                        "area": 6e4}]},
+    "threats": [{"x": 600.0, "y": 100.0, "height": 400.0, "area": 2e4, "speed": 20.0,
                  "heading_deg": 135.0},
-                {"x": 300.0, "y": 900.0, "height": 200.0, "width": 3e4, "speed": 15.0,
+                {"x": 300.0, "y": 900.0, "height": 200.0, "area": 3e4, "speed": 15.0,
                  "heading_deg": 40.0}],
     "wind": {"uniform": [4.0, -3.0],
-             "vortices": [{"x": 500.0, "y": 1000.0, "strength": 20.0, "width": 5e5,
+             "vortices": [{"x": 500.0, "y": 1000.0, "strength": 20.0, "area": 5e5,
                            "direction": "clockwise"}]},
     "target": {"x": 900.0, "y": 200.0, "speed": 10.0, "heading_deg": 180.0},
 }

@@ -68,7 +68,7 @@ def test_vortex_sense_on_the_map():
     u, v = wind(0.0, 50.0, cw)[:2]  # east of the centre: blows south
     assert u < 0 and v == pytest.approx(0.0, abs=1e-12)
     assert wind(50.0, 0.0, ccw)[1] < 0
-    # tangential speed strength * exp(-r^2 / width), times the documented core factor
+    # tangential speed strength * exp(-r^2 / area), times the documented core factor
     core = VORTEX_CORE * math.sqrt(1e4)
     want = 10 * math.exp(-2500 / 1e4) * 50 / math.hypot(50, core)
     assert math.hypot(*wind(30.0, 40.0, cw)[:2]) == pytest.approx(want, rel=1e-12)

@@ -14,7 +14,7 @@ NORTHING = 4.05e6  # UTM-sized coordinates, where matplotlib would show "1e6" of
 def _threats(n):
     rng = np.random.default_rng(0)
     return [dict(x=float(rng.uniform(0, 1000)), y=float(rng.uniform(0, 2000)), height=5.0,
-                 width=1.0e3) for _ in range(n)]
+                 area=1.0e3) for _ in range(n)]
 
 
 def test_many_threats_get_one_legend_entry_not_a_label_each():
@@ -33,7 +33,7 @@ def test_map_coordinates_have_no_offset():
     r = tfopt.solve(scenario(start={"x": NORTHING + 500.0, "y": 1800.0},
                              target={"x": NORTHING + 500.0, "y": 200.0},
                              terrain={"hills": [{"x": NORTHING + 500.0, "y": 1000.0,
-                                                 "height": 300.0, "width": 1.0e5}]}))
+                                                 "height": 300.0, "area": 1.0e5}]}))
     fig, ax = plt.subplots()
     draw_map(ax, r)
     fig.canvas.draw()

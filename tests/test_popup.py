@@ -15,12 +15,12 @@ from .helpers import check_honest
 GLOBAL_RTOL = 1e-3
 
 POPUP = {**PAPER_HILL, "vehicle": {"speed": 100.0, "eom": "tangent"},
-         "wind": {"vortices": [{"x": 500.0, "y": 1000.0, "strength": 20.0, "width": 5e5,
+         "wind": {"vortices": [{"x": 500.0, "y": 1000.0, "strength": 20.0, "area": 5e5,
                                 "direction": "clockwise"}]},
          # on the initial (southern) path, discovered after 6 s
-         "threats": [{"x": 40.0, "y": 1000.0, "height": 300.0, "width": 3e4,
+         "threats": [{"x": 40.0, "y": 1000.0, "height": 300.0, "area": 3e4,
                       "appears_at": 6.0},
-                     {"x": 150.0, "y": 500.0, "height": 300.0, "width": 2e4,
+                     {"x": 150.0, "y": 500.0, "height": 300.0, "area": 2e4,
                       "appears_at": 11.0}]}
 
 

@@ -98,7 +98,7 @@ def test_popups_are_found_at_the_papers_times_scaled_and_cost_more(made):
 def test_closest_approach_of_a_straight_path_to_a_moving_threat():
     from tfopt.scenario import Threat
 
-    threat = Threat(x=0.0, y=100.0, height=1.0, width=1.0, speed=10.0, heading_deg=-90.0)
+    threat = Threat(x=0.0, y=100.0, height=1.0, area=1.0, speed=10.0, heading_deg=-90.0)
     t = np.linspace(0.0, 10.0, 7)  # few samples: exact between them too
     traj = {"t": t, "x": 10.0 * t - 50.0, "y": np.full_like(t, 30.0)}
     tk, xk, yk, dist = closest_approach(traj, threat)

@@ -110,11 +110,11 @@ def mirrored(d, x_axis=500.0):
 ASYMMETRIC = {
     **PAPER_HILL,
     "vehicle": {"speed": 100.0, "eom": "tangent"},
-    "terrain": {"hills": [{"x": 560.0, "y": 1000.0, "height": 300.0, "width": 1e5},
-                          {"x": 300.0, "y": 700.0, "height": 120.0, "width": 3e4}]},
-    "threats": [{"x": 620.0, "y": 300.0, "height": 200.0, "width": 2e4}],
+    "terrain": {"hills": [{"x": 560.0, "y": 1000.0, "height": 300.0, "area": 1e5},
+                          {"x": 300.0, "y": 700.0, "height": 120.0, "area": 3e4}]},
+    "threats": [{"x": 620.0, "y": 300.0, "height": 200.0, "area": 2e4}],
     "wind": {"uniform": [5.0, -4.0],
-             "vortices": [{"x": 500.0, "y": 1000.0, "strength": 15.0, "width": 5e5,
+             "vortices": [{"x": 500.0, "y": 1000.0, "strength": 15.0, "area": 5e5,
                            "direction": "clockwise"}]},
 }
 
@@ -133,7 +133,7 @@ def test_mirrored_scenarios_give_mirrored_paths():
 def test_tangent_plane_on_flat_terrain_equals_simplified():
     d = {**ASYMMETRIC, "terrain": {"base": 30.0}}
     d["target"] = {"x": 900.0, "y": 200.0, "speed": 10.0, "heading_deg": 180.0}
-    d["threats"] = [{"x": 600.0, "y": 900.0, "height": 400.0, "width": 2e4, "speed": 20.0,
+    d["threats"] = [{"x": 600.0, "y": 900.0, "height": 400.0, "area": 2e4, "speed": 20.0,
                      "heading_deg": 135.0}]
     a = tfopt.solve(scenario(d, vehicle={"speed": 100.0, "eom": "tangent"}))
     b = tfopt.solve(scenario(d, vehicle={"speed": 100.0, "eom": "simplified"}))

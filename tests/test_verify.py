@@ -24,7 +24,7 @@ DIRECT_VS_INDIRECT = 1e-3
 # change of the direct cost between successive meshes on a smooth problem
 MESH_CONVERGENCE = 1e-4
 MESHES = (40, 80, 160)
-HILL = {"x": 500.0, "y": 1000.0, "height": 300.0, "width": 1e5}
+HILL = {"x": 500.0, "y": 1000.0, "height": 300.0, "area": 1e5}
 # the indirect costs of the hill case: tfopt auto at commit 304c491 (21.642518 and 21.645666),
 # each agreeing with the direct transcription within DIRECT_VS_INDIRECT
 # (test_hill_direct_agrees_with_indirect); held to a tighter tolerance to catch drift
@@ -78,7 +78,7 @@ def test_flat_terrain_straight_line(eom):
 def test_grid_refuses_time_dependent_problems():
     with pytest.raises(ValueError, match="fixed target"):
         grid_search(problem_of(target={"x": 500.0, "y": 200.0, "speed": 10.0}))
-    moving = {"x": 0.0, "y": 1000.0, "height": 10.0, "width": 1e4, "speed": 5.0}
+    moving = {"x": 0.0, "y": 1000.0, "height": 10.0, "area": 1e4, "speed": 5.0}
     with pytest.raises(ValueError, match="static threats"):
         grid_search(problem_of(threats=[moving]))
 
@@ -103,7 +103,7 @@ def test_hill_grid_goes_around(hill_case):
     _, p, indirect, grid, _ = hill_case
     assert -GRID_UNDERCUT <= relative(grid.cost, indirect.cost) <= GRID_TOLERANCE
     side = np.abs(grid.path[:, 0] - HILL["x"])
-    assert side.max() > math.sqrt(HILL["width"])  # well off the ridge line
+    assert side.max() > math.sqrt(HILL["area"])  # well off the ridge line
     heights = [terrain(x, y, p.fields)[0] for x, y in grid.path]
     assert max(heights) < 0.25 * HILL["height"]
 
@@ -162,7 +162,7 @@ def test_moving_target_hill_wind(eom):
 
 # -- time-dependent running cost: a moving threat ---------------------------------------------
 def test_moving_threat():
-    threat = {"x": 1000.0, "y": -600.0, "height": 200.0, "width": 1e5, "speed": 40.0,
+    threat = {"x": 1000.0, "y": -600.0, "height": 200.0, "area": 1e5, "speed": 40.0,
               "heading_deg": 90.0}
     p = problem_of(cost={"K": 0.05}, start={"x": 0.0, "y": 0.0},
                    target={"x": 2000.0, "y": 0.0}, threats=[threat])

@@ -2,7 +2,7 @@
 itself rendered by a real headless Chromium (Debian's ``chromium``, installed by .ci/run).
 
 Closed forms: the example's single hill f = 300 exp(-r^2 / 1e5) ft (examples/hill.toml) and
-the threat penalty height exp(-r^2 / width) about a centre moving at constant velocity
+the threat penalty height exp(-r^2 / area) about a centre moving at constant velocity
 (README, "Scenario files"). The browser runs follow Chromium's documented headless flags
 (--headless, --screenshot, --dump-dom, --virtual-time-budget; developer.chrome.com/docs/
 chromium/headless) and read console messages from its log (--enable-logging=stderr).
@@ -41,7 +41,7 @@ from tfopt.outputs.view import (
 from tfopt.scenario import model
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
-HILL = dict(x=500.0, y=1000.0, height=300.0, width=1.0e5)  # examples/hill.toml
+HILL = dict(x=500.0, y=1000.0, height=300.0, area=1.0e5)  # examples/hill.toml
 CLEARANCE_FT = 40.0  # the vertical profile given to the solved path
 FLOWN_OFFSET_FT = (25.0, 0.0, 80.0)  # the flown path: north, east, altitude above the plan
 COORD_RTOL = 1e-9  # drawn coordinates against closed forms (float64 throughout)
@@ -53,7 +53,7 @@ TERRAIN_PIXEL_SHARE = 0.02  # of the screenshot in terrain colours, at least
 
 def hill_height(x, y):
     return HILL["height"] * np.exp(-((x - HILL["x"]) ** 2 + (y - HILL["y"]) ** 2)
-                                   / HILL["width"])
+                                   / HILL["area"])
 
 
 @pytest.fixture(scope="module")
@@ -71,8 +71,8 @@ def rich(solved):
     traj["agl"] = np.full_like(traj["z"], CLEARANCE_FT)
     sc = copy.deepcopy(solved.scenario)
     sc["threats"] = [
-        dict(x=700.0, y=1300.0, height=400.0, width=2.0e4, speed=20.0, heading_deg=135.0),
-        dict(x=300.0, y=700.0, height=400.0, width=2.0e4, appears_at=0.5 * solved.final_time),
+        dict(x=700.0, y=1300.0, height=400.0, area=2.0e4, speed=20.0, heading_deg=135.0),
+        dict(x=300.0, y=700.0, height=400.0, area=2.0e4, appears_at=0.5 * solved.final_time),
     ]
     sc["target"] = {**sc["target"], "speed": 10.0, "heading_deg": 90.0}
     return dataclasses.replace(solved, trajectory=traj, scenario=sc)

@@ -29,8 +29,8 @@ def _analytic_scenario() -> dict:
             "start": {"x": 500.0, "y": 1800.0},
             "target": {"x": 900.0, "y": 200.0, "speed": 30.0, "heading_deg": 180.0},
             "terrain": {"hills": [{"x": 500.0, "y": 1000.0, "height": 300.0,
-                                   "width": 1.0e5}]},
-            "threats": [{"x": 600.0, "y": 400.0, "height": 400.0, "width": 2.0e4,
+                                   "area": 1.0e5}]},
+            "threats": [{"x": 600.0, "y": 400.0, "height": 400.0, "area": 2.0e4,
                          "speed": 10.0, "heading_deg": 135.0}],
             "wind": {"uniform": [3.0, -2.0]}}
 
@@ -48,7 +48,7 @@ def _dem_scenario(path: Path) -> dict:
             "target": {"x": 0.75 * span, "y": 0.8 * span},
             "terrain": {"dem": str(path)},
             "threats": [{"x": 0.5 * span, "y": 0.5 * span, "height": 100.0,
-                         "width": (0.1 * span) ** 2, "appears_at": 5.0}]}
+                         "area": (0.1 * span) ** 2, "appears_at": 5.0}]}
 
 
 def _fields_for_maps(problem) -> None:

@@ -8,19 +8,19 @@ All quantities are in the scenario's length unit (ft or m), seconds and units/s.
 ``x`` north, ``y`` east. A :class:`FieldArrays` bundles every array a kernel needs:
 
 ``base``          shape (1,)   constant terrain height
-``hills``         shape (n, 4) rows ``[x, y, height, width]``: f += height * exp(-r^2 / width)
-``threats``       shape (m, 6) rows ``[x0, y0, height, width, vx, vy]``: penalty
-                  height * exp(-r^2 / width) about the centre (x0 + vx t, y0 + vy t)
+``hills``         shape (n, 4) rows ``[x, y, height, area]``: f += height * exp(-r^2 / area)
+``threats``       shape (m, 6) rows ``[x0, y0, height, area, vx, vy]``: penalty
+                  height * exp(-r^2 / area) about the centre (x0 + vx t, y0 + vy t)
 ``wind_affine``   shape (6,)   ``[u0, v0, u_x, u_y, v_x, v_y]``: the wind
                   (u0 + u_x x + u_y y, v0 + v_x x + v_y y) (a uniform wind plus linear shear)
-``vortices``      shape (k, 5) rows ``[x, y, strength, width, sense]``: tangential speed
-                  strength * exp(-r^2 / width) about (x, y); sense +1 is clockwise on a map
+``vortices``      shape (k, 5) rows ``[x, y, strength, area, sense]``: tangential speed
+                  strength * exp(-r^2 / area) about (x, y); sense +1 is clockwise on a map
                   (north up, east right), -1 counterclockwise
 ``dem``           the bicubic spline of a gridded DEM, one polynomial per cell (see
                   :mod:`tfopt.core.spline`), or None
 
 The tangential wind of a vortex is undefined at its centre; we regularise the direction with a
-core of radius ``VORTEX_CORE * sqrt(width)`` (speed multiplied by r / sqrt(r^2 + core^2)),
+core of radius ``VORTEX_CORE * sqrt(area)`` (speed multiplied by r / sqrt(r^2 + core^2)),
 which changes the field only within that core.
 
 ``EOM_CODES``: the integer codes of the two equations of motion (:mod:`tfopt.core.eom`).

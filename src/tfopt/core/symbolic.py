@@ -17,16 +17,16 @@ from tfopt.core.fields import VORTEX_CORE
 def terrain_height(ca, x, y, fld, dem_height=0):
     """f = base + hills + ``dem_height`` (an expression in x, y)."""
     f = fld.base[0] + dem_height
-    for hx, hy, height, width in fld.hills:
-        f = f + height * ca.exp(-((x - hx) ** 2 + (y - hy) ** 2) / width)
+    for hx, hy, height, area in fld.hills:
+        f = f + height * ca.exp(-((x - hx) ** 2 + (y - hy) ** 2) / area)
     return f
 
 
 def threat_penalty(ca, x, y, t, fld):
     """p(x, y, t), the threats' centres moving with their velocities."""
     p = 0
-    for x0, y0, height, width, vx, vy in fld.threats:
-        p = p + height * ca.exp(-((x - x0 - vx * t) ** 2 + (y - y0 - vy * t) ** 2) / width)
+    for x0, y0, height, area, vx, vy in fld.threats:
+        p = p + height * ca.exp(-((x - x0 - vx * t) ** 2 + (y - y0 - vy * t) ** 2) / area)
     return p
 
 
@@ -35,10 +35,10 @@ def wind(ca, x, y, fld):
     u0, v0, ux, uy, vx, vy = fld.wind_affine
     u = u0 + ux * x + uy * y
     v = v0 + vx * x + vy * y
-    for cx, cy, strength, width, sense in fld.vortices:
+    for cx, cy, strength, area, sense in fld.vortices:
         dx, dy = x - cx, y - cy
         r2 = dx * dx + dy * dy
-        phi = strength * ca.exp(-r2 / width) / ca.sqrt(r2 + VORTEX_CORE ** 2 * width)
+        phi = strength * ca.exp(-r2 / area) / ca.sqrt(r2 + VORTEX_CORE ** 2 * area)
         u = u - sense * phi * dy
         v = v + sense * phi * dx
     return u, v

@@ -1,7 +1,7 @@
 """An animated GIF of a result: the vehicle, the threats and the target moving together.
 
 Map view as in :mod:`tfopt.outputs.plotting` (east to the right, north up) over a light terrain
-background. Threats are circles of radius sqrt(width) (where the penalty has fallen to 1/e of
+background. Threats are circles of radius sqrt(area) (where the penalty has fallen to 1/e of
 its peak) about their moving centres; a pop-up threat is drawn from its appearance time on.
 """
 
@@ -62,7 +62,7 @@ class _Scene:
         self.target, = ax.plot([], [], "X", color="purple", ms=10, zorder=6)
         self.circles = []
         for th in sc.threats:
-            c = plt.Circle((th.y, th.x), math.sqrt(th.width), color="red", alpha=0.25,
+            c = plt.Circle((th.y, th.x), math.sqrt(th.area), color="red", alpha=0.25,
                            ec="darkred", lw=1.2, visible=False, zorder=4)
             ax.add_patch(c)
             self.circles.append(c)
@@ -72,7 +72,7 @@ class _Scene:
                    plt.Line2D([], [], marker="X", color="purple", ls="", label="target")]
         if self.circles:
             handles.append(plt.Line2D([], [], marker="o", color="red", alpha=0.4, ls="",
-                                      ms=10, label="threat (radius sqrt(width))"))
+                                      ms=10, label="threat (radius sqrt(area))"))
         ax.legend(handles=handles, loc="lower right", fontsize=7)
         self.moving = [*self.circles, self.trail, self.target, self.vehicle, self.clock]
         for artist in self.moving:

@@ -98,7 +98,7 @@ def draw_map(ax, result, n=160):
     tf = result.final_time if math.isfinite(result.final_time) else 0.0
     traj = result.trajectory
     for i, th in enumerate(sc.threats):
-        r = math.sqrt(th.width)
+        r = math.sqrt(th.area)
         cx, cy = th.position(max(th.appears_at, 0.0))
         style = dict(color="red", fill=False, lw=1.2, ls="--" if th.appears_at > 0 else "-")
         ax.add_patch(plt.Circle((cy, cx), r, **style))
@@ -120,7 +120,7 @@ def draw_map(ax, result, n=160):
                         label=f"re-plan at t={th.appears_at:g} s")
     if len(sc.threats) > MAX_THREAT_LABELS:  # one legend line instead of a label each
         ax.plot([], [], color="red", lw=1.2, label=f"{len(sc.threats)} threats (radius "
-                "sqrt(width); dashed: pop-ups)")
+                "sqrt(area); dashed: pop-ups)")
     if sc.target.speed > 0:
         tx, ty = sc.target.position(np.linspace(0.0, tf, 50))
         ax.plot(ty, tx, color="purple", lw=2, label="target track")

@@ -9,9 +9,9 @@ Scene axes: east (the scenario's ``y``) to the right and north (``x``) away from
 at the default camera, heights up, all in the scenario's units. Horizontal scales are equal;
 the vertical scale is exaggerated by a stated factor so that gentle relief is visible.
 
-A threat's penalty ``height * exp(-r^2 / width)`` does not depend on altitude, so a dome
+A threat's penalty ``height * exp(-r^2 / area)`` does not depend on altitude, so a dome
 shows where it acts, not how high: its footprint ends where the penalty has fallen to
-:data:`THREAT_CUT_FRACTION` of its peak, ``r = sqrt(width * ln(1 / fraction))``, and it is
+:data:`THREAT_CUT_FRACTION` of its peak, ``r = sqrt(area * ln(1 / fraction))``, and it is
 drawn draped over the terrain, as tall on screen as it is wide.
 """
 
@@ -48,10 +48,10 @@ TARGET_COLOUR = "#a020f0"
 PLAIN = dict(tickformat=",.0f")  # 4,056,000 m, not 4.056M
 
 
-def threat_radius(width: float, fraction: float = THREAT_CUT_FRACTION) -> float:
-    """Distance at which ``height * exp(-r^2 / width)`` is ``fraction`` of ``height``:
-    ``sqrt(width * ln(1 / fraction))`` (same length unit as ``sqrt(width)``)."""
-    return math.sqrt(width * math.log(1.0 / fraction))
+def threat_radius(area: float, fraction: float = THREAT_CUT_FRACTION) -> float:
+    """Distance at which ``height * exp(-r^2 / area)`` is ``fraction`` of ``height``:
+    ``sqrt(area * ln(1 / fraction))`` (same length unit as ``sqrt(area)``)."""
+    return math.sqrt(area * math.log(1.0 / fraction))
 
 
 def vertical_exaggeration(horizontal_span: float, relief: float) -> float:
@@ -214,7 +214,7 @@ def _terrain_trace(x, y, Z, units):
 def _dome(sc, box, scale, threat, t):
     """A threat's dome at time ``t``: (east, north, z) meshes of rings x spokes, the first
     ring its centre, the last its edge."""
-    r = threat_radius(threat.width)
+    r = threat_radius(threat.area)
     cx, cy = threat.position(t)
     rho = np.linspace(0.0, 1.0, DOME_RINGS)[:, None]
     phi = np.linspace(0.0, 2.0 * math.pi, DOME_SPOKES)[None, :]
@@ -234,7 +234,7 @@ def _dome_trace(sc, box, scale, i, threat, t):
     name = f"threat {i + 1}{pop}"
     hover = (f"{name}<br>peak penalty {threat.height:g}; edge "
              f"({100 * THREAT_CUT_FRACTION:g} %) at "
-             f"{threat_radius(threat.width):.0f} {sc.units}<extra></extra>")
+             f"{threat_radius(threat.area):.0f} {sc.units}<extra></extra>")
     return go.Surface(
         x=east, y=north, z=z, colorscale=[[0, THREAT_COLOUR], [1, THREAT_COLOUR]],
         showscale=False, opacity=0.35, name=name, showlegend=True,
@@ -352,7 +352,7 @@ def view_figure(result: Result, flight: dict | None = None) -> go.Figure:
              track["altitude"] if track else []]
     scale = _Scale(box, np.concatenate([np.asarray(v, dtype=float) for v in z_all]))
     if sc.threats:
-        scale.grow(float(Z.max()) + max(threat_radius(th.width) for th in sc.threats)
+        scale.grow(float(Z.max()) + max(threat_radius(th.area) for th in sc.threats)
                    / scale.exaggeration + scale.lift)
     times = _times(result, track)
     static = [_terrain_trace(x, y, Z, sc.units), _path_trace(traj, sc, scale)]
@@ -373,7 +373,7 @@ def view_figure(result: Result, flight: dict | None = None) -> go.Figure:
     sliders, menus = _slider(names, times)
     title = (f"{result_title(result, sc)}<br><sup>vertical exaggeration "
              f"{scale.exaggeration:g}x; threat domes end where the penalty is "
-             f"{100 * THREAT_CUT_FRACTION:g} % of its peak (r = sqrt(width ln "
+             f"{100 * THREAT_CUT_FRACTION:g} % of its peak (r = sqrt(area ln "
              f"{1 / THREAT_CUT_FRACTION:g})), drawn over the terrain</sup>")
     fig = go.Figure(data=static + moving[0], frames=frames)
     fig.update_layout(title=dict(text=title, x=0.02), scene=_scene(box, scale, sc.units),

@@ -231,7 +231,7 @@ def fig3_4_hill_wind(path: Path, sc) -> None:
     X, Y, Z = _terrain_grid(sc, HILL_BOX, 51, 101)
     _surface(ax, Y, X, Z, TERRAIN_CMAP, f"height ({u})", u)
     ax.set_title(f"Fig. 3: the hill, f = A exp(-r²/b), A = {hill.height:g} {u}, "
-                 f"b = {hill.width:g} {u}²", fontsize=10)
+                 f"b = {hill.area:g} {u}²", fontsize=10)
 
     ax = fig.add_subplot(2, 2, 2)
     cf = _hill_background(ax, sc, HILL_BOX, cmap=TERRAIN_CMAP, alpha=1.0)
@@ -244,7 +244,7 @@ def fig3_4_hill_wind(path: Path, sc) -> None:
     ax = fig.add_subplot(2, 2, 3, projection="3d")
     X, Y, U, V = _wind_grid(sc, HILL_BOX, 51, 101)
     _surface(ax, Y, X, np.hypot(U, V), "Blues", f"|w| ({u}/s)", u)
-    ax.set_title(f"Fig. 4: wind magnitude, A = {v.strength:g} {u}/s, b = {v.width:g} {u}²",
+    ax.set_title(f"Fig. 4: wind magnitude, A = {v.strength:g} {u}/s, b = {v.area:g} {u}²",
                  fontsize=10)
 
     ax = fig.add_subplot(2, 2, 4)
@@ -295,7 +295,7 @@ def fig_moving(path: Path, cases, results, number: int) -> None:
     xs = [*np.concatenate([r.trajectory["x"] for r in solved])]
     ys = [*np.concatenate([r.trajectory["y"] for r in solved])]
     for th in full.threats:
-        rad = math.sqrt(th.width)
+        rad = math.sqrt(th.area)
         for t in (0.0, tf_max):
             cx, cy = th.position(t)
             xs += [cx - rad, cx + rad]
@@ -311,9 +311,9 @@ def fig_moving(path: Path, cases, results, number: int) -> None:
         ax.plot(ty, tx, color=color, lw=2.5,
                 label=f"threat {i + 1} track ({th.speed:g} {full.units}/s)")
         ax.plot(th.y, th.x, "s", color=color, ms=6)
-        ax.add_patch(plt.Circle((th.y, th.x), math.sqrt(th.width), color=color, fill=False,
+        ax.add_patch(plt.Circle((th.y, th.x), math.sqrt(th.area), color=color, fill=False,
                                 lw=1.0))
-        ax.annotate(f"threat {i + 1}", (th.y, th.x + math.sqrt(th.width)), color=color,
+        ax.annotate(f"threat {i + 1}", (th.y, th.x + math.sqrt(th.area)), color=color,
                     fontsize=9, ha="center", va="bottom", fontweight="bold")
     _start_marker(ax, full)
     for k, (case, r, style) in enumerate(zip(cases, solved, PATH_STYLES)):
@@ -329,7 +329,7 @@ def fig_moving(path: Path, cases, results, number: int) -> None:
         tk, xk, yk, dist = closest_approach(tr, th)
         cx, cy = th.position(tk)
         ax.plot([yk, cy], [xk, cx], color=THREAT_COLORS[k], lw=0.8, ls=":")
-        ax.add_patch(plt.Circle((cy, cx), math.sqrt(th.width), color=THREAT_COLORS[k],
+        ax.add_patch(plt.Circle((cy, cx), math.sqrt(th.area), color=THREAT_COLORS[k],
                                 fill=False, lw=1.0, ls=":"))
         ax.plot(yk, xk, ls="", zorder=9, **MEET_MARKERS[k],
                 label=f"path {k + 1} nearest threat {k + 1}: {dist:.0f} {full.units} at "
@@ -341,7 +341,7 @@ def fig_moving(path: Path, cases, results, number: int) -> None:
     fig.legend(*ax.get_legend_handles_labels(), loc="outside lower center", ncols=3,
                fontsize=8)
     ax.set_title(f"Fig. {number}: paths with a moving target and two moving threats, "
-                 f"{full.vehicle.eom} EOM\nthreat circles: radius sqrt(width), at t = 0 and "
+                 f"{full.vehicle.eom} EOM\nthreat circles: radius sqrt(area), at t = 0 and "
                  "(dotted) at the nearest approach; purple X: where each path meets the target",
                  fontsize=10)
     _save(fig, path)
@@ -356,7 +356,7 @@ def fig8_popup(path: Path, cases, results) -> None:
     grid = model.dem_grid(sc)
     north, east, z = _trimmed_dem(grid)
     th = sc.threats[0]
-    r_th = math.sqrt(th.width)
+    r_th = math.sqrt(th.area)
     xs = [sc.start.x, sc.target.x, th.x - r_th, th.x + r_th]
     ys = [sc.start.y, sc.target.y, th.y - r_th, th.y + r_th]
     for c in cases:
@@ -377,7 +377,7 @@ def fig8_popup(path: Path, cases, results) -> None:
     ax.add_patch(plt.Circle((th.y - offset[1], th.x - offset[0]), r_th, color="red",
                             alpha=0.3, ec="darkred", lw=1.5,
                             label=f"pop-up threat: a {th.height:g} {sc.units} hill (circle: "
-                                  "radius sqrt(width))"))
+                                  "radius sqrt(area))"))
     r0 = results[original.key]
     if len(r0.trajectory["t"]):
         ax.plot(r0.trajectory["y"] - offset[1], r0.trajectory["x"] - offset[0], color="k",

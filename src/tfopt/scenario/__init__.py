@@ -15,6 +15,7 @@ from tfopt.scenario.schema import (
     Moving,
     Point,
     Scenario,
+    ScenarioDeprecationWarning,
     ScenarioError,
     Solver,
     Start,
@@ -29,6 +30,7 @@ from tfopt.scenario.schema import (
     scenario_from_dict,
 )
 
-__all__ = ["Cost", "Hill", "Moving", "Point", "Scenario", "ScenarioError", "Solver", "Start",
+__all__ = ["Cost", "Hill", "Moving", "Point", "Scenario", "ScenarioDeprecationWarning",
+           "ScenarioError", "Solver", "Start",
            "Target", "Terrain", "Threat", "Vehicle", "Vortex", "Wind", "load_scenario",
            "read_toml", "scenario_from_dict"]

@@ -26,7 +26,7 @@ from pathlib import Path
 import numpy as np
 
 MAP_PIECE_M = 100.0  # longest piece of a segment mapped to the raw grid as a straight line
-HILL_STEPS_PER_WIDTH = 20  # samples per sqrt(width) of the narrowest hill
+HILL_STEPS_PER_AREA_ROOT = 20  # samples per sqrt(area) of the narrowest hill
 DEM_STEPS_PER_CELL = 2  # samples per raw cell besides the grid-line crossings
 
 
@@ -125,7 +125,7 @@ class Samples:
 
 @dataclass(frozen=True, eq=False)
 class RawGround:
-    """``base`` + analytic ``hills`` (rows ``[x, y, height, width]``) + the raw DEM, if any."""
+    """``base`` + analytic ``hills`` (rows ``[x, y, height, area]``) + the raw DEM, if any."""
 
     base: float
     hills: np.ndarray
@@ -155,7 +155,7 @@ class RawGround:
         """The sampling step between grid-line crossings (scenario units)."""
         steps = [math.inf]
         if len(self.hills):
-            steps.append(math.sqrt(self.hills[:, 3].min()) / HILL_STEPS_PER_WIDTH)
+            steps.append(math.sqrt(self.hills[:, 3].min()) / HILL_STEPS_PER_AREA_ROOT)
         if self.dem is not None:
             steps.append(self.dem.cell / DEM_STEPS_PER_CELL)
         return min(steps)
@@ -274,7 +274,7 @@ def raw_ground(scenario) -> RawGround:
 
         scenario = scenario_from_dict(scenario)
     t = scenario.terrain
-    hills = np.array([(h.x, h.y, h.height, h.width) for h in t.hills], dtype=float)
+    hills = np.array([(h.x, h.y, h.height, h.area) for h in t.hills], dtype=float)
     dem_part = None
     if t.dem is not None:
         p = Path(t.dem).resolve()

@@ -88,13 +88,13 @@ def domain_box(scenario) -> np.ndarray:
 
 
 def _vortex_rows(scenario):
-    return [(v.x, v.y, v.strength, v.width, SENSE[v.direction]) for v in scenario.wind.vortices]
+    return [(v.x, v.y, v.strength, v.area, SENSE[v.direction]) for v in scenario.wind.vortices]
 
 
 def field_arrays(scenario, known_at: float = 0.0) -> arrays.FieldArrays:
     """Fields of ``scenario`` with the threats known at time ``known_at`` (appears_at <= it)."""
-    hills = [(h.x, h.y, h.height, h.width) for h in scenario.terrain.hills]
-    threats = [(t.x, t.y, t.height, t.width, *t.velocity)
+    hills = [(h.x, h.y, h.height, h.area) for h in scenario.terrain.hills]
+    threats = [(t.x, t.y, t.height, t.area, *t.velocity)
                for t in scenario.threats if t.appears_at <= known_at]
     d = dem_terrain(scenario)
     return arrays.make_fields(base=scenario.terrain.base, hills=hills, threats=threats,
@@ -131,14 +131,14 @@ def terrain_floor(scenario) -> float:
 
 
 def feature_length(scenario) -> float:
-    """The shortest length scale of any field (sqrt of the smallest width); inf if none."""
-    widths = [h.width for h in scenario.terrain.hills]
-    widths += [t.width for t in scenario.threats]
-    widths += [v.width for v in scenario.wind.vortices]
+    """The shortest length scale of any field (sqrt of the smallest area); inf if none."""
+    areas = [h.area for h in scenario.terrain.hills]
+    areas += [t.area for t in scenario.threats]
+    areas += [v.area for v in scenario.wind.vortices]
     grid = dem_grid(scenario)
     if grid is not None:
-        widths.append((2.0 * grid.cell) ** 2)  # the spline's pieces are one cell wide
-    return math.sqrt(min(widths)) if widths else math.inf
+        areas.append((2.0 * grid.cell) ** 2)  # the spline's pieces are one cell wide
+    return math.sqrt(min(areas)) if areas else math.inf
 
 
 def wind_bound(fld) -> float:

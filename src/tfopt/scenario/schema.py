@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 import re
 import tomllib
+import warnings
 from pathlib import Path
 from typing import Annotated, Literal
 
@@ -42,6 +43,10 @@ class ScenarioError(ValueError):
         lines = [f"{source}: {key}: {what}" if key else f"{source}: {what}"
                  for key, what in problems]
         super().__init__("\n".join(lines))
+
+
+class ScenarioDeprecationWarning(FutureWarning):
+    """A scenario file uses a key that has been renamed; the message names the new one."""
 
 
 class _Strict(BaseModel):
@@ -144,7 +149,7 @@ class Start(Point):
 
 class Hill(Point):
     height: Finite
-    width: Positive
+    area: Positive  # b of f += height * exp(-r^2 / b), in units^2
 
 
 class Terrain(_Strict):
@@ -167,13 +172,13 @@ class Terrain(_Strict):
 
 class Threat(Moving):
     height: Positive
-    width: Positive
+    area: Positive  # b of the penalty height * exp(-r^2 / b), in units^2
     appears_at: NonNegative = 0.0
 
 
 class Vortex(Point):
     strength: Positive
-    width: Positive
+    area: Positive  # b of the tangential speed strength * exp(-r^2 / b), in units^2
     direction: Literal["clockwise", "counterclockwise"]
 
 
@@ -323,6 +328,38 @@ def _georeference(sc: Scenario, data: dict, base_dir: Path, source: str) -> dict
     return data
 
 
+# keys renamed: (tables holding it, old name, new name)
+RENAMED_KEYS = ((("terrain", "hills"), "width", "area"), (("threats",), "width", "area"),
+                (("wind", "vortices"), "width", "area"))
+
+
+def _renamed(data: dict, source: str) -> list[tuple[str, str]]:
+    """Read the old names of renamed keys as the new ones, in place, with a
+    :class:`ScenarioDeprecationWarning` naming each; returns the problems (both names given)."""
+    problems = []
+    unit = data.get("units") if isinstance(data.get("units"), str) else "units"
+    for path, old, new in RENAMED_KEYS:
+        items = data
+        for part in path:
+            items = items.get(part) if isinstance(items, dict) else None
+        if not isinstance(items, list):
+            continue
+        for i, item in enumerate(items):
+            if not isinstance(item, dict) or old not in item:
+                continue
+            key = ".".join((*path, str(i)))
+            if new in item:
+                problems.append((f"{key}.{old}", f"given with {new!r}, its new name: give "
+                                 f"{new!r} only"))
+                continue
+            item[new] = item.pop(old)
+            warnings.warn(f"{source}: {key}.{old}: renamed {new!r} (it is the b of "
+                          f"exp(-r^2 / b), an area in {unit}^2); write {new} = "
+                          f"{item[new]!r}, the old name will stop being read",
+                          ScenarioDeprecationWarning, stacklevel=3)
+    return problems
+
+
 def _uses_latlon(data: dict) -> list[str]:
     return [key for key, p in _points(data) if p.get("lat") is not None and p.get("x") is None]
 
@@ -336,6 +373,9 @@ def scenario_from_dict(data: dict, source: str = "<scenario>", base_dir=None) ->
     import copy
 
     data = copy.deepcopy(data)
+    renamed = _renamed(data, source)
+    if renamed:
+        raise ScenarioError(source, renamed)
     try:
         sc = Scenario.model_validate(data)
     except ValidationError as err:
