@@ -72,15 +72,7 @@ def reproduce(outdir, quiet: bool = False, methods=("auto", "paper"),
     """
     from tqdm import tqdm
 
-    import tfopt
     from tfopt.methods import METHOD_NAMES
-    from tfopt.reproduce.figures import (  # matplotlib: only when drawing
-        fig2_terrain,
-        fig3_4_hill_wind,
-        fig5_wind_paths,
-        fig8_popup,
-        fig_moving,
-    )
 
     methods = tuple(methods)
     unknown = [m for m in methods if m not in METHOD_NAMES]
@@ -96,41 +88,57 @@ def reproduce(outdir, quiet: bool = False, methods=("auto", "paper"),
     rows = []
     with tqdm(total=n_steps, unit="step", disable=quiet or not sys.stderr.isatty(),
               desc="reproduce") as bar:
-
-        def run(case_list):
-            for case in case_list:
-                for m in methods:
-                    bar.set_postfix_str(f"{case.figure} {case.name} [{m}]")
-                    clock = time.perf_counter()
-                    r = tfopt.solve(case.scenario, method=m, seed=0)
-                    wall = time.perf_counter() - clock
-                    results[m][case.key] = r
-                    rows.append({"case": case.name, "figure": case.figure,
-                                 "eom": case.scenario.vehicle.eom, "method": m,
-                                 "cost": r.cost, "final_time_s": r.final_time,
-                                 "miss_distance": r.miss_distance,
-                                 "units": case.scenario.units, "success": r.success,
-                                 "wall_time_s": wall, "message": r.message})
-                    bar.update()
-
-        run(cases)
+        rows += _solve(cases, methods, results, bar)
+        # the pop-up times are fractions of the original flight's length
         popups = _popup_cases(results[methods[0]][cases[-1].key].final_time, examples)
-        run(popups)
-        cases += popups
-        shown = results[methods[0]]
-        by_fig = {f: [c for c in cases if c.figure == f]
-                  for f in ("fig5", "fig6", "fig7", "fig8")}
-        drawings = (
-            (fig2_terrain, _scenario(_example("jacksboro", examples), "jacksboro.toml",
-                                     examples)),
-            (fig3_4_hill_wind, by_fig["fig5"][0].scenario),
-            (fig5_wind_paths, by_fig["fig5"], shown),
-            (fig_moving, by_fig["fig6"], shown, 6),
-            (fig_moving, by_fig["fig7"], shown, 7),
-            (fig8_popup, by_fig["fig8"], shown))
-        for name, (draw, *args) in zip(FIGURES, drawings):
-            bar.set_postfix_str(name)
-            draw(outdir / name, *args)
-            bar.update()
+        rows += _solve(popups, methods, results, bar)
+        _draw(outdir, cases + popups, results[methods[0]], examples, bar)
         _write_tables(rows, outdir)
     return rows
+
+
+def _solve(cases, methods, results, bar) -> list[dict]:
+    """Solve each case by each method (seed 0) into ``results[method][case.key]``; the
+    table's rows."""
+    import tfopt
+
+    rows = []
+    for case in cases:
+        for m in methods:
+            bar.set_postfix_str(f"{case.figure} {case.name} [{m}]")
+            clock = time.perf_counter()
+            r = tfopt.solve(case.scenario, method=m, seed=0)
+            wall = time.perf_counter() - clock
+            results[m][case.key] = r
+            rows.append({"case": case.name, "figure": case.figure,
+                         "eom": case.scenario.vehicle.eom, "method": m,
+                         "cost": r.cost, "final_time_s": r.final_time,
+                         "miss_distance": r.miss_distance,
+                         "units": case.scenario.units, "success": r.success,
+                         "wall_time_s": wall, "message": r.message})
+            bar.update()
+    return rows
+
+
+def _draw(outdir, cases, shown, examples, bar) -> None:
+    """Draw :data:`FIGURES` into ``outdir`` from the solved ``cases`` (results ``shown``)."""
+    from tfopt.reproduce.figures import (  # matplotlib: only when drawing
+        fig2_terrain,
+        fig3_4_hill_wind,
+        fig5_wind_paths,
+        fig8_popup,
+        fig_moving,
+    )
+
+    by_fig = {f: [c for c in cases if c.figure == f] for f in ("fig5", "fig6", "fig7", "fig8")}
+    drawings = (
+        (fig2_terrain, _scenario(_example("jacksboro", examples), "jacksboro.toml", examples)),
+        (fig3_4_hill_wind, by_fig["fig5"][0].scenario),
+        (fig5_wind_paths, by_fig["fig5"], shown),
+        (fig_moving, by_fig["fig6"], shown, 6),
+        (fig_moving, by_fig["fig7"], shown, 7),
+        (fig8_popup, by_fig["fig8"], shown))
+    for name, (draw, *args) in zip(FIGURES, drawings, strict=True):
+        bar.set_postfix_str(name)
+        draw(outdir / name, *args)
+        bar.update()

@@ -32,8 +32,6 @@ class SweepInterrupted(KeyboardInterrupt):
         super().__init__(f"{rows} of {total} rows written to {output}")
 
 
-
-
 def _solve_task(index: int, data: dict, base_dir: str,
                 keep_json: bool) -> tuple[dict, str | None]:
     """Run on a worker: solve scenario ``index`` (a DEM path in it relative to ``base_dir``,
@@ -173,41 +171,17 @@ def run_sweep(path: str | Path, output: str | Path, workers: int | None = None,
     SweepInterrupted
         A ``KeyboardInterrupt`` during the run, after every finished row was written.
     """
-    from tqdm import tqdm
-
     if workers is not None and scheduler is not None:
         raise SweepError("run_sweep", [("", "give workers or scheduler, not both")])
     sweep = load_sweep(path)
     output = Path(output)
     keep = Path(keep_trajectories) if keep_trajectories is not None else None
-    for option, target in (("output", output), ("keep_trajectories", keep), ("plot", plot)):
-        if target is not None and (parent := missing_directory(target)) is not None:
-            raise SweepError(str(target), [("", f"{option}: directory {parent} does not exist")])
+    _check_output_directories({"output": output, "keep_trajectories": keep, "plot": plot})
     rows = _previous_rows(sweep, output, csv)
     todo = [i for i in range(len(sweep)) if i not in rows]
     if todo:
-        def checkpoint():
-            _write_table(to_table(sweep, rows), output, csv)
-
-        client, cluster = _connect(workers, scheduler)
-        try:
-            if keep is not None:
-                keep.mkdir(exist_ok=True)
-            journal = _Journal(journal_path(output), sweep, rows)
-            progress = tqdm(total=len(sweep), initial=len(rows), unit="scenario",
-                            desc="sweep", disable=quiet or not sys.stderr.isatty())
-            try:
-                _compute(sweep, todo, rows, journal, client, keep, progress, checkpoint)
-            except KeyboardInterrupt:
-                checkpoint()  # every finished row on disk before the slow shutdown
-                raise SweepInterrupted(output, len(rows), len(sweep)) from None
-            finally:
-                progress.close()
-                journal.close()
-        finally:
-            client.close()
-            if cluster is not None:
-                cluster.close()
+        _solve_missing(sweep, todo, rows, output, csv, workers=workers, scheduler=scheduler,
+                       keep=keep, quiet=quiet)
     elif not journal_path(output).exists():
         _Journal(journal_path(output), sweep, rows).close()
     table = to_table(sweep, rows)
@@ -219,5 +193,38 @@ def run_sweep(path: str | Path, output: str | Path, workers: int | None = None,
     return table
 
 
-# --------------------------------------------------------------------------- the figure
+def _check_output_directories(targets: dict) -> None:
+    """Refuse, before any work, an output whose directory does not exist (``{option: path}``,
+    None where not asked for)."""
+    for option, target in targets.items():
+        if target is not None and (parent := missing_directory(target)) is not None:
+            raise SweepError(str(target), [("", f"{option}: directory {parent} does not exist")])
 
+
+def _solve_missing(sweep, todo, rows, output, csv, *, workers, scheduler, keep, quiet) -> None:
+    """Solve the scenarios ``todo`` on a cluster, adding their rows to ``rows`` and the
+    journal; on Ctrl-C every finished row is written before :class:`SweepInterrupted`."""
+    from tqdm import tqdm
+
+    def checkpoint():
+        _write_table(to_table(sweep, rows), output, csv)
+
+    client, cluster = _connect(workers, scheduler)
+    try:
+        if keep is not None:
+            keep.mkdir(exist_ok=True)
+        journal = _Journal(journal_path(output), sweep, rows)
+        progress = tqdm(total=len(sweep), initial=len(rows), unit="scenario",
+                        desc="sweep", disable=quiet or not sys.stderr.isatty())
+        try:
+            _compute(sweep, todo, rows, journal, client, keep, progress, checkpoint)
+        except KeyboardInterrupt:
+            checkpoint()  # every finished row on disk before the slow shutdown
+            raise SweepInterrupted(output, len(rows), len(sweep)) from None
+        finally:
+            progress.close()
+            journal.close()
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
