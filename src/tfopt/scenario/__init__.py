@@ -2,7 +2,7 @@
 
 - :mod:`~tfopt.scenario.schema`: the pydantic models, validation with key paths, loading TOML.
 - :mod:`~tfopt.scenario.dem`: reading DEM files (GeoTIFF, ``.npz``, ESRI ASCII), CRS rules,
-  the planning region.
+  the planning region (a package, one module per job).
 - :mod:`~tfopt.scenario.ground`: the raw, unsmoothed ground that mission files are checked on.
 - :mod:`~tfopt.scenario.model`: a validated scenario packed into the core's arrays.
 
