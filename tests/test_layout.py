@@ -100,3 +100,59 @@ def test_importing_a_layer_draws_nothing(module):
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True)
     assert out.stdout.strip() == "False", out.stdout + out.stderr
+
+
+# The floors, lowest first: a module imports only from its own floor or below (the issue's
+# order: command line -> planning, outputs, sweeps, reproduce -> results -> solvers -> problem
+# -> scenario -> core). Bare ``tfopt`` is the facade, whose ``solve`` is the planning floor.
+FLOORS = (
+    ("tfopt.core",),
+    ("tfopt.io", "tfopt.methods"),
+    ("tfopt.scenario",),
+    ("tfopt.problem", "tfopt.collocation"),
+    ("tfopt.verify",),
+    ("tfopt.solvers",),
+    ("tfopt.result",),
+    ("tfopt.flight",),
+    ("tfopt.planning", "tfopt.api", "tfopt.warmup", "tfopt", "tfopt.__init__"),
+    ("tfopt.outputs", "tfopt.sweep", "tfopt.reproduce", "tfopt.testing",
+     "tfopt.flight.comparison"),  # the flight table solves, then flies: a top-floor job
+    ("tfopt.cli",),
+)
+# upward imports made on purpose, inside a function: Result.plot hands off to the plotting
+# module (python-control's OptimalControlResult.plot does the same)
+UPWARD = {("tfopt.result", "tfopt.outputs.plotting")}
+
+
+PACKAGES = {m.rsplit(".", 1)[0] for m in MODULES} | set(MODULES)
+
+
+def floor(name: str) -> int:
+    """The floor of a module or of a name imported from one (the longest prefix listed;
+    ``tfopt`` itself only for the package and the names it exports, ``tfopt.solve``)."""
+    if name.count(".") == 1 and name not in PACKAGES:
+        name = "tfopt"  # from tfopt import solve
+    best, found = -1, None
+    for level, prefixes in enumerate(FLOORS):
+        for p in prefixes:
+            if p == "tfopt" and name != "tfopt":
+                continue
+            if (name == p or name.startswith(p + ".")) and len(p) > best:
+                best, found = len(p), level
+    assert found is not None, f"{name} is on no floor: add it to FLOORS"
+    return found
+
+
+@pytest.mark.parametrize("name", sorted(MODULES))
+def test_dependencies_run_one_way(name):
+    here = floor(name)
+    up = sorted(n for n in imports(MODULES[name])
+                if n.startswith("tfopt") and floor(n) > here
+                and not any(name == a and n.startswith(b) for a, b in UPWARD))
+    assert not up, f"{name} (floor {here}) reaches up to {up}"
+
+
+def test_the_floors_tell_up_from_down():
+    assert floor("tfopt.core.shooting.shoot") < floor("tfopt.scenario.model") < floor(
+        "tfopt.solvers.auto") < floor("tfopt.planning") < floor("tfopt.cli.solve")
+    assert floor("tfopt.solve") == floor("tfopt.planning")
