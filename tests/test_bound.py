@@ -58,15 +58,15 @@ SENSITIVE = {
     "target": {"x": 478.1687472741855, "y": 464.7258918958965, "speed": 10.270529490497543,
                "heading_deg": 245.76851550023304},
     "terrain": {"hills": [{"x": 680.434858226957, "y": 1337.9131659114375,
-                           "height": 216.7328250004534, "width": 175674.4194877839}]},
+                           "height": 216.7328250004534, "area": 175674.4194877839}]},
     "threats": [{"x": 207.01823044407342, "y": 514.4692136961482, "height": 587.5648633916182,
-                 "width": 19556.291432621605, "speed": 14.368378608011318,
+                 "area": 19556.291432621605, "speed": 14.368378608011318,
                  "heading_deg": 290.42253513974293},
                 {"x": 469.7416528629963, "y": 491.18011157714136, "height": 419.80370158923796,
-                 "width": 19871.113083752272, "speed": 6.6537138240089,
+                 "area": 19871.113083752272, "speed": 6.6537138240089,
                  "heading_deg": 319.2447034498779}],
     "wind": {"vortices": [{"x": 442.4005573263197, "y": 1050.963211028568,
-                           "strength": 21.057092569899424, "width": 258859.45863078604,
+                           "strength": 21.057092569899424, "area": 258859.45863078604,
                            "direction": "counterclockwise"}]},
 }
 
@@ -91,11 +91,11 @@ def test_direct_fallback_beats_the_missed_extremal_and_is_honest():
 
 
 def test_direct_plan_cut_at_a_popup_time():
-    from tfopt.api import _fly_until
+    from tfopt.planning import fly_until
 
     rows = np.column_stack([np.linspace(0, 10, 11), np.arange(11.0), np.zeros(11),
                             np.zeros(11), np.linspace(3.0, 3.4, 11), np.linspace(0, 5, 11)])
-    part = _fly_until(None, None, rows, True, 4.5)
+    part = fly_until(None, None, rows, True, 4.5)
     np.testing.assert_array_equal(part[:5], rows[:5])
     np.testing.assert_allclose(part[-1], [4.5, 4.5, 0.0, 0.0, 3.18, 2.25])
 

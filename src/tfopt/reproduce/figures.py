@@ -13,12 +13,11 @@ from PIL import Image
 
 from tfopt.io import atomic_path
 from tfopt.outputs.plotting import map_axes
+from tfopt.reproduce.cases import closest_approach
 
 DPI = 100
 # the paper's frame for the single-hill figures (Figs. 3-7): x (north) 0..1000, y (east) 0..2000
 HILL_BOX = (0.0, 1000.0, 0.0, 2000.0)
-FIGURES = ("fig2_terrain.png", "fig3_4_hill_wind.png", "fig5_wind_paths.png",
-           "fig6_moving_tangent.png", "fig7_moving_simplified.png", "fig8_popup.png")
 PATH_STYLES = ({"color": "tab:red", "ls": "--", "lw": 1.6, "zorder": 6},
                {"color": "tab:orange", "ls": "-.", "lw": 2.2, "zorder": 5},
                {"color": "darkred", "ls": "-", "lw": 3.4, "alpha": 0.55, "zorder": 4})
@@ -33,24 +32,6 @@ MARK_COLORS = ("red", "purple", "k", "white", "magenta", "darkviolet", "crimson"
                "tab:red", "tab:orange", "darkred", "gold", "limegreen", "tab:blue",
                "tab:cyan", "steelblue", "navy")
 PALETTE_SIZE = 256
-
-
-# --------------------------------------------------------------------------- geometry
-
-def closest_approach(traj: dict, threat) -> tuple[float, float, float, float]:
-    """``(t, x, y, distance)``: where the path comes closest to the threat's moving centre at
-    the same instant (exact on the piecewise-linear path between trajectory samples)."""
-    t, x, y = (np.asarray(traj[k], dtype=float) for k in ("t", "x", "y"))
-    cx, cy = threat.position(t)
-    rel = np.column_stack([x - cx, y - cy])
-    d = np.diff(rel, axis=0)
-    dd = np.einsum("ij,ij->i", d, d)
-    s = np.clip(-np.einsum("ij,ij->i", rel[:-1], d) / np.where(dd > 0, dd, 1.0), 0.0, 1.0)
-    gap = np.hypot(*(rel[:-1] + s[:, None] * d).T)
-    k = int(np.argmin(gap))
-    tk = t[k] + s[k] * (t[k + 1] - t[k])
-    return (float(tk), float(np.interp(tk, t, x)), float(np.interp(tk, t, y)),
-            float(gap[k]))
 
 
 # --------------------------------------------------------------------------- drawing helpers
@@ -250,7 +231,7 @@ def fig3_4_hill_wind(path: Path, sc) -> None:
     X, Y, Z = _terrain_grid(sc, HILL_BOX, 51, 101)
     _surface(ax, Y, X, Z, TERRAIN_CMAP, f"height ({u})", u)
     ax.set_title(f"Fig. 3: the hill, f = A exp(-r²/b), A = {hill.height:g} {u}, "
-                 f"b = {hill.width:g} {u}²", fontsize=10)
+                 f"b = {hill.area:g} {u}²", fontsize=10)
 
     ax = fig.add_subplot(2, 2, 2)
     cf = _hill_background(ax, sc, HILL_BOX, cmap=TERRAIN_CMAP, alpha=1.0)
@@ -263,7 +244,7 @@ def fig3_4_hill_wind(path: Path, sc) -> None:
     ax = fig.add_subplot(2, 2, 3, projection="3d")
     X, Y, U, V = _wind_grid(sc, HILL_BOX, 51, 101)
     _surface(ax, Y, X, np.hypot(U, V), "Blues", f"|w| ({u}/s)", u)
-    ax.set_title(f"Fig. 4: wind magnitude, A = {v.strength:g} {u}/s, b = {v.width:g} {u}²",
+    ax.set_title(f"Fig. 4: wind magnitude, A = {v.strength:g} {u}/s, b = {v.area:g} {u}²",
                  fontsize=10)
 
     ax = fig.add_subplot(2, 2, 4)
@@ -314,7 +295,7 @@ def fig_moving(path: Path, cases, results, number: int) -> None:
     xs = [*np.concatenate([r.trajectory["x"] for r in solved])]
     ys = [*np.concatenate([r.trajectory["y"] for r in solved])]
     for th in full.threats:
-        rad = math.sqrt(th.width)
+        rad = math.sqrt(th.area)
         for t in (0.0, tf_max):
             cx, cy = th.position(t)
             xs += [cx - rad, cx + rad]
@@ -330,9 +311,9 @@ def fig_moving(path: Path, cases, results, number: int) -> None:
         ax.plot(ty, tx, color=color, lw=2.5,
                 label=f"threat {i + 1} track ({th.speed:g} {full.units}/s)")
         ax.plot(th.y, th.x, "s", color=color, ms=6)
-        ax.add_patch(plt.Circle((th.y, th.x), math.sqrt(th.width), color=color, fill=False,
+        ax.add_patch(plt.Circle((th.y, th.x), math.sqrt(th.area), color=color, fill=False,
                                 lw=1.0))
-        ax.annotate(f"threat {i + 1}", (th.y, th.x + math.sqrt(th.width)), color=color,
+        ax.annotate(f"threat {i + 1}", (th.y, th.x + math.sqrt(th.area)), color=color,
                     fontsize=9, ha="center", va="bottom", fontweight="bold")
     _start_marker(ax, full)
     for k, (case, r, style) in enumerate(zip(cases, solved, PATH_STYLES)):
@@ -348,7 +329,7 @@ def fig_moving(path: Path, cases, results, number: int) -> None:
         tk, xk, yk, dist = closest_approach(tr, th)
         cx, cy = th.position(tk)
         ax.plot([yk, cy], [xk, cx], color=THREAT_COLORS[k], lw=0.8, ls=":")
-        ax.add_patch(plt.Circle((cy, cx), math.sqrt(th.width), color=THREAT_COLORS[k],
+        ax.add_patch(plt.Circle((cy, cx), math.sqrt(th.area), color=THREAT_COLORS[k],
                                 fill=False, lw=1.0, ls=":"))
         ax.plot(yk, xk, ls="", zorder=9, **MEET_MARKERS[k],
                 label=f"path {k + 1} nearest threat {k + 1}: {dist:.0f} {full.units} at "
@@ -360,7 +341,7 @@ def fig_moving(path: Path, cases, results, number: int) -> None:
     fig.legend(*ax.get_legend_handles_labels(), loc="outside lower center", ncols=3,
                fontsize=8)
     ax.set_title(f"Fig. {number}: paths with a moving target and two moving threats, "
-                 f"{full.vehicle.eom} EOM\nthreat circles: radius sqrt(width), at t = 0 and "
+                 f"{full.vehicle.eom} EOM\nthreat circles: radius sqrt(area), at t = 0 and "
                  "(dotted) at the nearest approach; purple X: where each path meets the target",
                  fontsize=10)
     _save(fig, path)
@@ -375,7 +356,7 @@ def fig8_popup(path: Path, cases, results) -> None:
     grid = model.dem_grid(sc)
     north, east, z = _trimmed_dem(grid)
     th = sc.threats[0]
-    r_th = math.sqrt(th.width)
+    r_th = math.sqrt(th.area)
     xs = [sc.start.x, sc.target.x, th.x - r_th, th.x + r_th]
     ys = [sc.start.y, sc.target.y, th.y - r_th, th.y + r_th]
     for c in cases:
@@ -396,7 +377,7 @@ def fig8_popup(path: Path, cases, results) -> None:
     ax.add_patch(plt.Circle((th.y - offset[1], th.x - offset[0]), r_th, color="red",
                             alpha=0.3, ec="darkred", lw=1.5,
                             label=f"pop-up threat: a {th.height:g} {sc.units} hill (circle: "
-                                  "radius sqrt(width))"))
+                                  "radius sqrt(area))"))
     r0 = results[original.key]
     if len(r0.trajectory["t"]):
         ax.plot(r0.trajectory["y"] - offset[1], r0.trajectory["x"] - offset[0], color="k",
