@@ -11,10 +11,10 @@ from tfopt.core.fields import heights
 from tfopt.core.layout import STATUS_MESSAGES
 from tfopt.core.shooting import arrival
 from tfopt.flight.summary import flyability
+from tfopt.methods import get_method  # imports only the method used
 from tfopt.problem import ShootingProblem
 from tfopt.result import STATUS_DIRECT, STATUS_EXTREMAL, TRAJECTORY_KEYS, Plan, Result
 from tfopt.scenario import model
-from tfopt.solvers import get_method
 from tfopt.solvers.fallback import fall_back
 
 
