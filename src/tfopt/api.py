@@ -61,7 +61,6 @@ def _bank_limit(scenario, problem, outcome, rows, heading_deg):
     with H NaN: not an extremal), or the plan's own rows when the limit is not needed."""
     from types import SimpleNamespace
 
-    from tfopt.flight.bank import bank_limited
     from tfopt.flight.kinematics import bank_deg, heading_rate
 
     limit = scenario.vehicle.max_bank_deg
@@ -72,6 +71,8 @@ def _bank_limit(scenario, problem, outcome, rows, heading_deg):
         return rows, {"limit_deg": limit, "active": False, "needed_deg": needed,
                       "cost_increase": 0.0}
     plan = SimpleNamespace(trajectory=traj, cost=float(rows[-1, 5]))
+    from tfopt.flight.bank import bank_limited  # CasADi: only when the limit is needed
+
     b = bank_limited(scenario, plan, limit, initial_heading_deg=heading_deg)
     info = {"limit_deg": limit, "active": bool(b.active), "needed_deg": needed,
             "cost_increase": float(b.limit_cost), "initial_heading_deg": heading_deg,
