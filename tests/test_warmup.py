@@ -1,39 +1,60 @@
 """tfopt.warmup: after it, solving the shipped examples compiles no kernel.
 
-numba compiles one specialisation per distinct tuple of argument types; a dispatcher's
-``signatures`` lists those compiled (numba docs, "Dispatcher objects"). A solve that needs a
-type the warm-up did not use would add a signature, i.e. compile during that solve.
+A numba dispatcher with ``cache=True`` looks each new signature up in its disk cache first;
+``dispatcher.stats.cache_misses`` counts, per signature, the lookups that found nothing, i.e.
+the compilations (numba docs, "Cache sharing" / ``Dispatcher.stats``). A solve that needs a
+kernel the warm-up did not compile would add a miss.
 """
 
+import sys
 from pathlib import Path
 
 import pytest
 
 import tfopt
-from tfopt.core import eom, fields, optimality, paths, shooting
-from tfopt.solvers import auto
-from tfopt.warmup import warmup
+from tfopt.warmup import PARTS, default_processes, run_part, warmup
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 
 
-def _signatures():
+def _misses() -> dict[str, int]:
+    """Cache misses of every compiled function of every loaded tfopt module."""
     out = {}
-    for mod in (shooting, paths, optimality, fields, eom, auto):
-        for name in dir(mod):
-            f = getattr(mod, name)
-            if hasattr(f, "signatures") and hasattr(f, "py_func"):
-                out[f"{mod.__name__}.{name}"] = set(f.signatures)
+    for name, mod in list(sys.modules.items()):
+        if not name.startswith("tfopt"):
+            continue
+        for f in list(vars(mod).values()):
+            if hasattr(f, "stats") and hasattr(f, "py_func"):
+                key = f"{f.py_func.__module__}.{f.py_func.__qualname__}"
+                out[key] = sum(f.stats.cache_misses.values())
     return out
 
 
+@pytest.fixture(scope="module")
+def warmed():
+    return warmup()
+
+
+def test_warmup_times_its_parts(warmed):
+    expected = {*PARTS, "total"} | ({"load"} if default_processes() > 1 else set())
+    assert set(warmed) == expected
+    assert all(v >= 0.0 for v in warmed.values())
+    assert warmed["total"] >= max(warmed[p] for p in PARTS)
+
+
 @pytest.mark.parametrize("example", ["hill.toml", "moving_target_tangent.toml",
-                                     "jacksboro_popup.toml"])
-def test_examples_compile_nothing_after_warmup(example):
-    times = warmup()
-    assert set(times) == {"analytic", "dem", "total"}
-    before = _signatures()
-    tfopt.solve(tfopt.load_scenario(EXAMPLES / example))
-    after = _signatures()
-    grown = {k: after[k] - before[k] for k in after if after[k] - before[k]}
+                                     "jacksboro_popup.toml", "hill_wind_clockwise.toml"])
+def test_examples_compile_nothing_after_warmup(warmed, example):
+    sc = tfopt.load_scenario(EXAMPLES / example)
+    before = _misses()
+    tfopt.solve(sc)
+    after = _misses()
+    grown = {k: v - before.get(k, 0) for k, v in after.items() if v > before.get(k, 0)}
     assert not grown, f"{example} compiled after the warm-up: {grown}"
+
+
+def test_bad_arguments_are_refused():
+    with pytest.raises(ValueError, match="processes=0"):
+        warmup(processes=0)
+    with pytest.raises(ValueError, match="unknown warm-up part 'maps'"):
+        run_part("maps")

@@ -7,10 +7,18 @@ seconds in all. :func:`warmup` solves two small scenarios in memory, one of each
 moving target, moving threats and a pop-up threat, so that both the one-unknown and the
 two-unknown searches, the re-plan, the direct fallback and the maps' field evaluations are
 compiled; afterwards the first solve of any scenario only loads the cache.
+
+The work is cut into :data:`PARTS` that compile independently. With more than one processor
+they compile at the same time: this process takes the longest part and worker processes the
+others. Then this process runs every part itself: each kernel a worker compiled is loaded
+from the disk cache, and one a worker's cache write lost (two processes adding different
+specialisations of one function to its cache index at the same instant, which numba does not
+lock against) is compiled here, so the cache ends complete either way.
 """
 
 from __future__ import annotations
 
+import os
 import tempfile
 import time
 from pathlib import Path
@@ -20,6 +28,11 @@ import numpy as np
 # the small DEM written for the warm-up: cells, spacing (m), and a smooth bump on it
 _DEM_CELLS = 24
 _DEM_SPACING_M = 100.0
+
+# the independent parts, longest first (measured: about 60 %, 25 % and 15 % of the compile
+# time): the DEM scenario's solve (search, re-plan at the pop-up, the two-leg bound), the
+# analytic scenario's solve, fallback and maps, and the DEM scenario's fallback and maps
+PARTS = ("dem", "analytic", "dem extras")
 
 
 def _analytic_scenario() -> dict:
@@ -63,29 +76,86 @@ def _fields_for_maps(problem) -> None:
     penalties(x, y, np.zeros(4), problem.fields, 3)
 
 
-def warmup() -> dict[str, float]:
-    """Compile (or load from numba's disk cache) every kernel a solve needs.
-
-    Meant to run once after installing tfopt (later calls only load the cache, about a
-    second). Returns the wall time (s) of each part: ``"analytic"`` (hills, threats, wind)
-    and ``"dem"`` (a gridded DEM), and ``"total"``.
-    """
-    import tfopt
+def _fallback_and_maps(sc) -> None:
+    """The two-leg bound's, the direct fallback's and the maps' kernels for ``sc``."""
     from tfopt.problem import ShootingProblem
     from tfopt.solvers.fallback import direct_plan
 
-    times = {}
+    problem = ShootingProblem.from_scenario(sc)
+    problem.cost_bound  # noqa: B018 (the two-leg bound's kernels)
+    direct_plan(problem)  # the fallback's kernels
+    _fields_for_maps(problem)
+
+
+def run_part(name: str) -> float:
+    """Compile (or load) the kernels of one of :data:`PARTS`; its wall time (s)."""
+    import tfopt
+
+    if name not in PARTS:
+        raise ValueError(f"unknown warm-up part {name!r}; choose one of: {', '.join(PARTS)}")
     start = time.perf_counter()
     with tempfile.TemporaryDirectory(prefix="tfopt-warmup-") as tmp:
-        for name, data in (("analytic", _analytic_scenario()),
-                           ("dem", _dem_scenario(Path(tmp) / "warmup_dem.npz"))):
-            t = time.perf_counter()
-            sc = tfopt.scenario_from_dict(data, f"<{data['name']}>")
+        if name == "analytic":
+            data = _analytic_scenario()
+        else:
+            data = _dem_scenario(Path(tmp) / "warmup_dem.npz")
+        sc = tfopt.scenario_from_dict(data, f"<{data['name']}>")
+        if name in ("analytic", "dem"):
             tfopt.solve(sc)
-            problem = ShootingProblem.from_scenario(sc)
-            problem.cost_bound  # noqa: B018 (the two-leg bound's kernels)
-            direct_plan(problem)  # the fallback's kernels
-            _fields_for_maps(problem)
-            times[name] = time.perf_counter() - t
+        if name in ("analytic", "dem extras"):
+            _fallback_and_maps(sc)
+    return time.perf_counter() - start
+
+
+def default_processes() -> int:
+    """How many processes compile at once by default: the processors this process may run
+    on, at most one per part."""
+    try:
+        cpus = len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        cpus = os.cpu_count() or 1
+    return max(1, min(cpus, len(PARTS)))
+
+
+def warmup(processes: int | None = None) -> dict[str, float]:
+    """Compile (or load from numba's disk cache) every kernel a solve needs.
+
+    Meant to run once after installing tfopt (later calls only load the cache, a second or
+    two). With ``processes`` > 1 (default :func:`default_processes`) the parts compile in
+    that many processes at once (this one and ``processes - 1`` workers, started fresh), then
+    this process loads them all, so that afterwards every kernel is in the disk cache and in
+    this process.
+
+    Returns the wall time (s) of each part where it compiled (``"analytic"`` (hills, threats,
+    wind), ``"dem"`` (a gridded DEM's solve) and ``"dem extras"`` (its fallback and maps)),
+    ``"load"`` (this process loading what the workers compiled; absent with one process) and
+    ``"total"``.
+    """
+    processes = default_processes() if processes is None else int(processes)
+    if processes < 1:
+        raise ValueError(f"processes={processes}: need at least 1")
+    start = time.perf_counter()
+    if processes == 1:
+        times = {name: run_part(name) for name in PARTS}
+    else:
+        times = _parallel(processes)
+        t = time.perf_counter()
+        for name in PARTS:  # loads what the workers cached; compiles what a race lost
+            run_part(name)
+        times["load"] = time.perf_counter() - t
     times["total"] = time.perf_counter() - start
     return times
+
+
+def _parallel(processes: int) -> dict[str, float]:
+    """The parts compiled in this process (the first) and ``processes - 1`` fresh workers."""
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    # spawn: a fresh interpreter, not a fork of one that may hold numba's locks and threads
+    context = multiprocessing.get_context("spawn")
+    with ProcessPoolExecutor(min(processes, len(PARTS)) - 1, mp_context=context) as pool:
+        futures = {name: pool.submit(run_part, name) for name in PARTS[1:]}
+        times = {PARTS[0]: run_part(PARTS[0])}
+        times.update({name: f.result() for name, f in futures.items()})
+    return {name: times[name] for name in PARTS}
