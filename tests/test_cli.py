@@ -171,3 +171,18 @@ direction = "clockwise"
     assert sc.name == "n" and sc.units == "ft" and sc.wind.uniform == (0.0, 0.0)
     assert (sc.terrain.hills[0].height, sc.vehicle.eom, sc.cost.K) == (300.0, "simplified",
                                                                       0.01)
+
+
+def test_warmup_refuses_a_bad_process_count(tmp_path):
+    res = run(["warmup", "--processes", "0"], tmp_path)
+    assert res.exit_code == 2
+    assert "--processes 0: need at least 1" in res.output
+
+
+def test_python_m_tfopt_cli_warmup_with_a_worker():
+    # the warm-up's worker is a spawned interpreter (Python docs, multiprocessing, "Contexts
+    # and start methods"): it must start from the command line's process and report back
+    out = subprocess.run([sys.executable, "-m", "tfopt.cli", "warmup", "--processes", "2"],
+                         capture_output=True, text=True, timeout=600)
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert "load" in out.stdout and "dem extras" in out.stdout
