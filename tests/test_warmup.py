@@ -36,7 +36,7 @@ def warmed():
 
 
 def test_warmup_times_its_parts(warmed):
-    expected = {*PARTS, "total"} | ({"load"} if default_processes() > 1 else set())
+    expected = {*PARTS, "bytecode", "total"} | ({"load"} if default_processes() > 1 else set())
     assert set(warmed) == expected
     assert all(v >= 0.0 for v in warmed.values())
     assert warmed["total"] >= max(warmed[p] for p in PARTS)
@@ -58,3 +58,15 @@ def test_bad_arguments_are_refused():
         warmup(processes=0)
     with pytest.raises(ValueError, match="unknown warm-up part 'maps'"):
         run_part("maps")
+
+
+def test_warmup_writes_every_modules_bytecode(warmed):
+    import importlib.util
+
+    package = Path(tfopt.__file__).parent
+    sources = sorted(package.rglob("*.py"))
+    assert len(sources) > 20
+    stale = [str(p.relative_to(package)) for p in sources
+             if not Path(importlib.util.cache_from_source(p)).is_file()
+             or Path(importlib.util.cache_from_source(p)).stat().st_mtime < p.stat().st_mtime]
+    assert not stale, f"no bytecode after the warm-up: {stale}"

@@ -8,6 +8,10 @@ moving target, moving threats and a pop-up threat, so that both the one-unknown 
 two-unknown searches, the re-plan, the direct fallback and the maps' field evaluations are
 compiled; afterwards the first solve of any scenario only loads the cache.
 
+It also byte-compiles tfopt's Python modules (``compileall``, as pip does when it installs a
+package, but not for an editable install), so that no command compiles them from source; with
+``PYTHONDONTWRITEBYTECODE`` set, Python itself would never cache them.
+
 The work is cut into :data:`PARTS` that compile independently. With more than one processor
 they compile at the same time: this process takes the longest part and worker processes the
 others. Then this process runs every part itself: each kernel a worker compiled is loaded
@@ -128,13 +132,14 @@ def warmup(processes: int | None = None) -> dict[str, float]:
 
     Returns the wall time (s) of each part where it compiled (``"analytic"`` (hills, threats,
     wind), ``"dem"`` (a gridded DEM's solve) and ``"dem extras"`` (its fallback and maps)),
-    ``"load"`` (this process loading what the workers compiled; absent with one process) and
-    ``"total"``.
+    ``"load"`` (this process loading what the workers compiled; absent with one process),
+    ``"bytecode"`` (byte-compiling tfopt's modules) and ``"total"``.
     """
     processes = default_processes() if processes is None else int(processes)
     if processes < 1:
         raise ValueError(f"processes={processes}: need at least 1")
     start = time.perf_counter()
+    bytecode = _byte_compile()
     if processes == 1:
         times = {name: run_part(name) for name in PARTS}
     else:
@@ -143,8 +148,21 @@ def warmup(processes: int | None = None) -> dict[str, float]:
         for name in PARTS:  # loads what the workers cached; compiles what a race lost
             run_part(name)
         times["load"] = time.perf_counter() - t
+    times["bytecode"] = bytecode
     times["total"] = time.perf_counter() - start
     return times
+
+
+def _byte_compile() -> float:
+    """Write the bytecode of every tfopt module beside it (where it can: an unwritable
+    install is left as it is); the wall time (s)."""
+    import compileall
+
+    import tfopt
+
+    start = time.perf_counter()
+    compileall.compile_dir(Path(tfopt.__file__).parent, quiet=2)
+    return time.perf_counter() - start
 
 
 def _parallel(processes: int) -> dict[str, float]:
