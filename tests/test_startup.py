@@ -37,11 +37,16 @@ print(json.dumps({"exit": code, "modules": sorted(m for m in %r if m in sys.modu
 """
 
 
-def imported(tmp_path, *args):
-    """``(exit status, the HEAVY modules imported)`` of ``tfopt ARGS`` in a fresh process."""
+def run_probe(tmp_path, *args):
+    """The stdout lines of ``tfopt ARGS`` run by the probe in a fresh process."""
     out = subprocess.run([sys.executable, "-c", _PROBE % (HEAVY,), *map(str, args)],
                          capture_output=True, text=True, check=True, cwd=tmp_path)
-    answer = json.loads(out.stdout.strip().splitlines()[-1])
+    return out.stdout.strip().splitlines()
+
+
+def imported(tmp_path, *args):
+    """``(exit status, the HEAVY modules imported)`` of ``tfopt ARGS`` in a fresh process."""
+    answer = json.loads(run_probe(tmp_path, *args)[-1])
     return answer["exit"], set(answer["modules"])
 
 
@@ -54,9 +59,36 @@ def with_bank_limit(tmp_path, limit_deg):
 
 
 def test_a_plain_solve_imports_nothing_it_does_not_use(tmp_path):
-    code, found = imported(tmp_path, "solve", EXAMPLES / "hill.toml", "-o", tmp_path / "r.json")
-    assert code == 0 and (tmp_path / "r.json").exists()
-    assert not found, f"tfopt solve examples/hill.toml imported {sorted(found)}"
+    lines = run_probe(tmp_path, "solve", EXAMPLES / "hill.toml", "-o", tmp_path / "r.json")
+    answer = json.loads(lines[-1])
+    assert answer["exit"] == 0
+    assert not answer["modules"], f"tfopt solve examples/hill.toml imported {answer['modules']}"
+    # everything written and printed, though the process skips the collector at exit
+    assert lines[0].startswith("success: ") and "cost J = 21.64" in lines[1]
+    assert json.loads((tmp_path / "r.json").read_text())["cost"] == pytest.approx(21.6425,
+                                                                                 abs=1e-4)
+
+
+def test_importing_tfopt_and_its_command_line_loads_no_dependency():
+    code = ("import sys, tfopt, tfopt.cli; "
+            "print(sorted(m for m in ('numpy', 'pydantic', 'numba', 'scipy', 'tfopt.scenario')"
+            " if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True)
+    assert out.stdout.strip() == "[]"
+    assert tfopt.load_scenario.__module__ == "tfopt.scenario.schema"
+    with pytest.raises(AttributeError, match="no attribute 'solver'"):
+        tfopt.solver  # noqa: B018
+
+
+def test_the_library_leaves_the_garbage_collector_alone():
+    # only the command line's process entry tunes it (tfopt.cli.main.tune_gc_for_a_command)
+    code = ("import gc, sys, tfopt, tfopt.cli.main; before = gc.get_threshold(); "
+            "tfopt.solve(tfopt.load_scenario(sys.argv[1])); "
+            "print(before == gc.get_threshold() and gc.isenabled() and not gc.get_freeze_count())")
+    out = subprocess.run([sys.executable, "-c", code, str(EXAMPLES / "hill.toml")],
+                         capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "True"
 
 
 def test_plotting_imports_matplotlib_only(tmp_path):

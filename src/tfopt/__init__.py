@@ -6,18 +6,21 @@ The public surface::
     result = tfopt.solve(scenario, method="auto", seed=0)
     result.to_json("result.json"); result.plot("result.png")
 
-``solve`` and the result types load on first use, so that reading and validating a scenario
-compiles nothing (no numba, matplotlib or dask).
+Every name but the method names loads on first use: importing tfopt (as the command line
+does before it knows its command) costs nothing, reading and validating a scenario imports
+pydantic but compiles nothing (no numba, matplotlib or dask), and ``solve`` brings in the
+compiled kernels.
 """
 
 from tfopt.methods import METHOD_NAMES
-from tfopt.scenario import Scenario, ScenarioError, load_scenario, scenario_from_dict
 
 __all__ = ["solve", "load_scenario", "scenario_from_dict", "Scenario", "ScenarioError",
            "Result", "Plan", "METHOD_NAMES"]
 __version__ = "0.1.0"
 
-_LAZY = {"solve": "tfopt.api", "Result": "tfopt.result", "Plan": "tfopt.result"}
+_LAZY = {"solve": "tfopt.api", "Result": "tfopt.result", "Plan": "tfopt.result",
+         "load_scenario": "tfopt.scenario", "scenario_from_dict": "tfopt.scenario",
+         "Scenario": "tfopt.scenario", "ScenarioError": "tfopt.scenario"}
 
 
 def __getattr__(name):
