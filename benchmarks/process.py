@@ -13,8 +13,8 @@ fills it if needed). Reported: the median and IQR of the wall time, the median C
 
 ``--baseline SRC`` times another tfopt source tree (``PYTHONPATH=SRC``) too, alternating
 run by run with this one, so that both see the same load; ``--stages`` adds one in-process
-breakdown (imports, scenario, solve, writing) of this tree's command. Nothing here is a
-test.
+breakdown (imports, scenario, solve, writing) of this tree's command, with the command's
+garbage-collector settings. Nothing here is a test.
 """
 
 from __future__ import annotations
@@ -37,15 +37,15 @@ import sys, time
 t0 = time.perf_counter(); last = [t0]
 def stamp(label):
     t = time.perf_counter(); print(f"  {label:34s} {1e3 * (t - last[0]):7.1f} ms"); last[0] = t
-import click; stamp("import click")
-import tfopt.cli.main; stamp("import tfopt (scenario schema)")
-import tfopt; sc = tfopt.load_scenario(sys.argv[1]); stamp("load the scenario (numpy)")
+import click; import tfopt.cli.main; stamp("import click, tfopt.cli")
+from tfopt.cli.main import tune_gc_for_a_command; tune_gc_for_a_command()  # as the command
+import tfopt; sc = tfopt.load_scenario(sys.argv[1]); stamp("load the scenario (pydantic, numpy)")
 import numba; stamp("import numba")
 import tfopt.api; stamp("import tfopt.api (solver modules)")
 import scipy.linalg; stamp("import scipy.linalg (numba's BLAS)")
 r = tfopt.solve(sc); stamp("first solve (numba init, cache loads)")
 r.to_json(sys.argv[2]); stamp("write the result JSON")
-print(f"  {'total':34s} {1e3 * (time.perf_counter() - t0):7.1f} ms; modules:",
+print(f"  {'total (no start, no exit)':34s} {1e3 * (time.perf_counter() - t0):7.1f} ms; modules:",
       ", ".join(m for m in ("scipy.optimize", "matplotlib", "casadi", "pyproj", "rasterio",
                              "dask", "jsbsim", "plotly", "pydantic") if m in sys.modules))
 """
