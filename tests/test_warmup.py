@@ -6,6 +6,7 @@ the compilations (numba docs, "Cache sharing" / ``Dispatcher.stats``). A solve t
 kernel the warm-up did not compile would add a miss.
 """
 
+import subprocess
 import sys
 from pathlib import Path
 
@@ -70,3 +71,22 @@ def test_warmup_writes_every_modules_bytecode(warmed):
              if not Path(importlib.util.cache_from_source(p)).is_file()
              or Path(importlib.util.cache_from_source(p)).stat().st_mtime < p.stat().st_mtime]
     assert not stale, f"no bytecode after the warm-up: {stale}"
+
+
+def test_warmup_from_a_script_without_a_main_guard(tmp_path):
+    # multiprocessing's spawned workers re-import the caller's main script (Python docs,
+    # multiprocessing, "Safe importing of main module"); the warm-up's workers must not
+    script = tmp_path / "install.py"
+    script.write_text("from tfopt.warmup import warmup\nprint(sorted(warmup(2)))\n")
+    out = subprocess.run([sys.executable, str(script)], capture_output=True, text=True,
+                         timeout=600)
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert out.stdout.count("[") == 1 and "'load'" in out.stdout
+
+
+def test_a_failed_worker_only_moves_its_parts_here(monkeypatch):
+    import tfopt.warmup as wu
+
+    monkeypatch.setattr(wu, "_WORKER", "import sys; sys.exit(3)")
+    times = wu.warmup(2)
+    assert set(PARTS) <= set(times) and "load" in times

@@ -13,8 +13,8 @@ package, but not for an editable install), so that no command compiles them from
 ``PYTHONDONTWRITEBYTECODE`` set, Python itself would never cache them.
 
 The work is cut into :data:`PARTS` that compile independently. With more than one processor
-they compile at the same time: this process takes the longest part and worker processes the
-others. Then this process runs every part itself: each kernel a worker compiled is loaded
+they compile at the same time: this process takes the longest part and worker interpreters
+the others. Then this process runs every part itself: each kernel a worker compiled is loaded
 from the disk cache, and one a worker's cache write lost (two processes adding different
 specialisations of one function to its cache index at the same instant, which numba does not
 lock against) is compiled here, so the cache ends complete either way.
@@ -126,9 +126,11 @@ def warmup(processes: int | None = None) -> dict[str, float]:
 
     Meant to run once after installing tfopt (later calls only load the cache, a second or
     two). With ``processes`` > 1 (default :func:`default_processes`) the parts compile in
-    that many processes at once (this one and ``processes - 1`` workers, started fresh), then
-    this process loads them all, so that afterwards every kernel is in the disk cache and in
-    this process.
+    that many processes at once (this one and ``processes - 1`` fresh interpreters running
+    :func:`run_part`; unlike multiprocessing's workers they do not re-import the caller's
+    main script), then this process runs every part, so that afterwards every kernel is in
+    the disk cache and in this process. A worker that fails only costs time: its parts are
+    compiled here.
 
     Returns the wall time (s) of each part where it compiled (``"analytic"`` (hills, threats,
     wind), ``"dem"`` (a gridded DEM's solve) and ``"dem extras"`` (its fallback and maps)),
@@ -146,11 +148,13 @@ def warmup(processes: int | None = None) -> dict[str, float]:
         times = _parallel(processes)
         t = time.perf_counter()
         for name in PARTS:  # loads what the workers cached; compiles what a race lost
-            run_part(name)
+            took = run_part(name)
+            times.setdefault(name, took)  # a part whose worker failed compiled here
         times["load"] = time.perf_counter() - t
     times["bytecode"] = bytecode
     times["total"] = time.perf_counter() - start
-    return times
+    return {name: times[name] for name in (*PARTS, "load", "bytecode", "total")
+            if name in times}
 
 
 def _byte_compile() -> float:
@@ -165,15 +169,38 @@ def _byte_compile() -> float:
     return time.perf_counter() - start
 
 
-def _parallel(processes: int) -> dict[str, float]:
-    """The parts compiled in this process (the first) and ``processes - 1`` fresh workers."""
-    import multiprocessing
-    from concurrent.futures import ProcessPoolExecutor
+# a worker: run the parts named on its command line, print their times as JSON
+_WORKER = ("import json, sys; from tfopt.warmup import run_part; "
+           "print(json.dumps({p: run_part(p) for p in sys.argv[1:]}))")
 
-    # spawn: a fresh interpreter, not a fork of one that may hold numba's locks and threads
-    context = multiprocessing.get_context("spawn")
-    with ProcessPoolExecutor(min(processes, len(PARTS)) - 1, mp_context=context) as pool:
-        futures = {name: pool.submit(run_part, name) for name in PARTS[1:]}
+
+def _parallel(processes: int) -> dict[str, float]:
+    """The first part compiled in this process, the others shared among ``processes - 1``
+    worker interpreters started at the same time; the times of the parts that compiled."""
+    import json
+    import subprocess
+    import sys
+
+    import tfopt
+
+    n = min(processes, len(PARTS)) - 1
+    shares = [list(PARTS[1 + k::n]) for k in range(n)]
+    # the same tfopt as this process's, whatever put it on this process's path
+    env = dict(os.environ)
+    env["PYTHONPATH"] = os.pathsep.join(
+        [str(Path(tfopt.__file__).resolve().parents[1]), *filter(None, [env.get("PYTHONPATH")])])
+    workers = [subprocess.Popen([sys.executable, "-c", _WORKER, *share], env=env,
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+               for share in shares]
+    try:
         times = {PARTS[0]: run_part(PARTS[0])}
-        times.update({name: f.result() for name, f in futures.items()})
-    return {name: times[name] for name in PARTS}
+    except BaseException:  # interrupted or failed here: the workers' work is moot
+        for w in workers:
+            w.kill()
+            w.communicate()
+        raise
+    outputs = [w.communicate() for w in workers]
+    for w, (out, _) in zip(workers, outputs):
+        if w.returncode == 0:
+            times.update(json.loads(out.strip().splitlines()[-1]))
+    return times
