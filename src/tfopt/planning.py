@@ -20,10 +20,10 @@ from tfopt.core.fields import FieldArrays, heights
 from tfopt.core.layout import NROW, ROW, STATUS_MESSAGES
 from tfopt.core.shooting import arrival
 from tfopt.flight.summary import flyability
+from tfopt.methods import get_method  # imports only the method used
 from tfopt.problem import ShootingProblem
 from tfopt.result import STATUS_DIRECT, STATUS_EXTREMAL, TRAJECTORY_KEYS, Plan, Result
 from tfopt.scenario import model
-from tfopt.solvers import get_method
 from tfopt.solvers.fallback import fall_back
 
 
@@ -137,7 +137,6 @@ def bank_limit(scenario, problem, outcome, rows, heading_deg):
     extremal), or the plan's own rows when the limit is not needed."""
     from types import SimpleNamespace
 
-    from tfopt.flight.bank import bank_limited
     from tfopt.flight.kinematics import bank_deg, heading_rate
 
     limit = scenario.vehicle.max_bank_deg
@@ -147,6 +146,8 @@ def bank_limit(scenario, problem, outcome, rows, heading_deg):
     if needed <= limit and heading_deg is None:
         return rows, {"limit_deg": limit, "active": False, "needed_deg": needed,
                       "cost_increase": 0.0}
+    from tfopt.flight.bank import bank_limited  # CasADi: only when the limit binds
+
     plan = SimpleNamespace(trajectory=traj, cost=float(rows[-1, ROW.J]))
     b = bank_limited(scenario, plan, limit, initial_heading_deg=heading_deg)
     info = {"limit_deg": limit, "active": bool(b.active), "needed_deg": needed,

@@ -9,7 +9,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from tfopt.methods import METHOD_NAMES
 from tfopt.problem import Evaluation
 
 # an extremal meets the target when its miss is below this fraction of the start-target
@@ -43,10 +42,3 @@ def methods() -> dict:
     from tfopt.solvers.paper import solve_paper
 
     return {"auto": solve_auto, "paper": solve_paper}
-
-
-def get_method(name: str):
-    """The method called ``name``; unknown names are refused with the valid ones."""
-    if name not in METHOD_NAMES:
-        raise ValueError(f"unknown method {name!r}; choose one of: {', '.join(METHOD_NAMES)}")
-    return methods()[name]
