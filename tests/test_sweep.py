@@ -278,8 +278,12 @@ def test_killed_worker_mid_sweep_loses_nothing_and_repeats_nothing(cluster, tmp_
 
 def test_interrupt_then_resume_skips_finished_rows(cluster, tmp_path):
     local, _ = cluster
-    path = write_sweep(tmp_path, '[axes]\n"cost.K" = [0.005, 0.01, 0.02, 0.03]\n'
-                                 '"terrain.hills.0.height" = [150.0, 450.0]\n')
+    # 40 points, so that the interrupt lands long before the last row even on a loaded
+    # machine (with 8 a busy test process once saw the sweep finish first)
+    path = write_sweep(tmp_path, '[axes]\n"cost.K" = [0.005, 0.0075, 0.01, 0.0125, 0.015, '
+                                 '0.0175, 0.02, 0.0225, 0.025, 0.03]\n'
+                                 '"terrain.hills.0.height" = [150.0, 250.0, 350.0, 450.0]\n')
+    n = 40
     out = tmp_path / "out.parquet"
     journal = sw.journal_path(out)
     env = {k: v for k, v in os.environ.items() if k != sw.CRASH_ENV}
@@ -303,17 +307,17 @@ def test_interrupt_then_resume_skips_finished_rows(cluster, tmp_path):
     assert "interrupted" in stderr and "Traceback" not in stderr
     first = pq.read_table(out).to_pylist()
     done = {r["index"]: r for r in first}
-    assert 2 <= len(done) < 8 and len(first) == len(done)
+    assert 2 <= len(done) < n and len(first) == len(done)
     assert sorted(done) == sorted(r["index"] for r in journal_rows(journal))
 
     # a write cut short by a crash leaves half a line: that row is simply not done
     with open(journal, "a") as f:
-        f.write('{"index": 7, "cost.K": 0.0')
+        f.write(f'{{"index": {n - 1}, "cost.K": 0.0')
     res = invoke([path, "-o", out, "--scheduler", local.scheduler_address, "-q"])
     assert res.exit_code == 0, res.output
     rows = pq.read_table(out).to_pylist()
-    assert [r["index"] for r in rows] == list(range(8))
-    assert sorted(r["index"] for r in journal_rows(journal)) == list(range(8))
+    assert [r["index"] for r in rows] == list(range(n))
+    assert sorted(r["index"] for r in journal_rows(journal)) == list(range(n))
     for r in rows:
         if r["index"] in done:  # not recomputed: the very same row, wall time and all
             assert r == done[r["index"]]
@@ -321,7 +325,7 @@ def test_interrupt_then_resume_skips_finished_rows(cluster, tmp_path):
     # finished: running it again computes nothing and changes nothing
     res = invoke([path, "-o", out, "--scheduler", "tcp://127.0.0.1:1", "-q"])
     assert res.exit_code == 0, res.output
-    assert pq.read_table(out).to_pylist() == rows and len(journal_rows(journal)) == 8
+    assert pq.read_table(out).to_pylist() == rows and len(journal_rows(journal)) == n
 
     # a different sweep to the same output is refused, and nothing is touched
     before, before_journal = out.read_bytes(), journal.read_bytes()
