@@ -10,6 +10,7 @@ from tfopt.core.eom import EOM_CODES
 from tfopt.core.fields import make_fields
 from tfopt.core.layout import STATUS_ARRIVED
 from tfopt.problem import ShootingProblem
+from tfopt.solvers import auto
 from tfopt.solvers.auto import solve_auto
 
 from .conftest import PAPER_HILL, scenario
@@ -165,13 +166,25 @@ def test_wind_direction_picks_the_side():
     assert cw.cost < no_wind.cost
 
 
-def test_default_method_escapes_the_straight_line_trap():
+def test_default_method_escapes_the_straight_line_trap(monkeypatch):
     problem = ShootingProblem.from_scenario(scenario())
     straight = problem.evaluate(0.0, -math.pi / 2)
     assert straight.status == STATUS_ARRIVED and abs(straight.miss) < 1e-9  # an extremal
     out = solve_auto(problem)
     assert out.best.cost < 0.7 * straight.cost
-    assert len(out.candidates) == 3  # over the top, and around either side
+    # the straight extremal costs more than a two-leg path: it is cut short, and the two
+    # around either side are left
+    assert straight.cost > problem.cost_bound * (1 + auto.CUT_SLACK)
+    assert len(out.candidates) == 2
+    monkeypatch.setattr(auto, "CUT_SLACK", math.inf)  # without the cut, all three are found
+    uncut = solve_auto(ShootingProblem.from_scenario(scenario()))
+    assert uncut.info["extremals_found"] == 3  # over the top, and around either side
+    # ... and the straight one, far costlier at the scan's step, is not re-solved
+    assert uncut.info["extremals_not_resolved"] == 1 and len(uncut.candidates) == 2
+    monkeypatch.setattr(auto, "COARSE_COST_ERROR", math.inf)  # unless every root is
+    every = solve_auto(ShootingProblem.from_scenario(scenario()))
+    assert len(every.candidates) == 3
+    assert every.best.cost == pytest.approx(out.best.cost, rel=1e-9)
 
 
 def test_paper_method_reproducible_from_seed():

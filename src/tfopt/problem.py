@@ -14,6 +14,7 @@ dimensionless by the start-target distance and by the running cost L at the star
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import math
 from dataclasses import dataclass, field
@@ -142,8 +143,9 @@ class ShootingProblem:
         return (T if np.any(vt) else time), cost
 
     # an upper bound of the optimal J, independent of the extremals: an extremal costing more
-    # is not the optimum, whatever the scan says (computed when first asked for; not used to
-    # cut extremals short: that loses roots whose neighbours are costly)
+    # is not the optimum, whatever the scan says (computed when first asked for; solve_auto
+    # cuts extremals short a slack above it, with cost_limit: right at it would lose roots
+    # whose neighbours are costly)
     @functools.cached_property
     def _two_leg(self):
         """The cheapest path start -> waypoint -> target among waypoints spread along and
@@ -179,6 +181,21 @@ class ShootingProblem:
         """Whether a two-leg path is cheaper than ``cost`` by more than :data:`BOUND_SLACK`
         (so that a plan costing that much is certainly not the global optimum)."""
         return cost > self.cost_bound * (1.0 + BOUND_SLACK)
+
+    @contextlib.contextmanager
+    def cost_limit(self, j_max: float):
+        """Within this context extremals are followed only while they may still cost less
+        than ``j_max`` (and for the time that cost allows), if that is tighter than
+        :attr:`j_max`; yields whether it is. The limits are restored afterwards."""
+        saved = self.j_max, self.t_max
+        tighter = j_max < self.j_max
+        if tighter:
+            self.t_max = self.t0 + (self.t_max - self.t0) * j_max / self.j_max
+            self.j_max = j_max
+        try:
+            yield tighter
+        finally:
+            self.j_max, self.t_max = saved
 
     # -- integration ----------------------------------------------------------------------
     def _args(self, step=1, t_max=None):

@@ -13,8 +13,11 @@ nearest; this method finds them all and keeps the cheapest.
   Newton iteration on both unknowns starts.
 
 Scans run at a coarser integration step; a root is accepted only if it truly meets the
-terminal conditions (a sign change across a jump of the miss is rejected). Every root is
-then re-solved at the full step, and the cheapest is the answer.
+terminal conditions (a sign change across a jump of the miss is rejected). Every root that
+may be the cheapest (its scan-step cost within :data:`COARSE_COST_ERROR` of the cheapest
+re-solved one's) is then re-solved at the full step, and the cheapest is the answer; the
+outcome's ``candidates`` are the re-solved extremals, by increasing cost (``info`` counts
+the roots not re-solved, ``extremals_not_resolved``).
 
 The parts, one job a module: :mod:`tfopt.solvers.roots` (batched Illinois and Newton),
 :mod:`tfopt.solvers.scan` (the scan of psi0 and its refinement), :mod:`tfopt.solvers.levels`
@@ -33,6 +36,14 @@ from tfopt.solvers.scan import bracketed_roots, scan
 
 HEADING_SAMPLES = 180  # the scan of psi0 when H0 = 0 is known
 DISTINCT_TOLERANCE = 1e-6  # roots closer than this (rad, and relative in H0) are one
+# extremals are cut once they must cost more than the two-leg bound by this fraction: the
+# optimum costs at most the bound at the full step, and its neighbours in the scan (which
+# must arrive for its root to be bracketed) and its cost at the scan's coarser step a little
+# more
+CUT_SLACK = 0.05
+# the full-step and the scan-step costs of one extremal differ by at most this fraction (the
+# largest difference over the 1468 roots of the reliability sample's 400 cases: 4.2e-3)
+COARSE_COST_ERROR = 0.02
 
 
 def _heading_roots(problem):
@@ -51,18 +62,37 @@ def _distinct(evs, tol=DISTINCT_TOLERANCE):
     return out
 
 
-def _full_step(problem, scan_roots):
-    """The scan's roots re-solved at the full step (the coarser step ranks sensitive
-    extremals poorly), by increasing cost."""
+def _resolved(problem, scan_roots):
+    """The scan's roots ``scan_roots`` re-solved at the full step (those that converge)."""
     if problem.hamiltonian_known:
-        full = polish_headings(problem, scan_roots)
-    else:
-        h_scale = max(abs(c.h0) for c in scan_roots) + problem.L0
-        starts = np.array([(ev.h0, ev.psi0) for ev in scan_roots])
-        full = [ev for ev in solve_pairs(problem, starts, h_scale, step=1,
-                                         branch=[ev.branch for ev in scan_roots])
-                if ev is not None and converged(problem, ev)]
-    return _distinct(full)
+        return polish_headings(problem, scan_roots)
+    h_scale = max(abs(c.h0) for c in scan_roots) + problem.L0
+    starts = np.array([(ev.h0, ev.psi0) for ev in scan_roots])
+    return [ev for ev in solve_pairs(problem, starts, h_scale, step=1,
+                                     branch=[ev.branch for ev in scan_roots])
+            if ev is not None and converged(problem, ev)]
+
+
+def _full_step(problem, scan_roots):
+    """The scan's roots that may be the cheapest, re-solved at the full step (the coarser
+    step ranks sensitive extremals poorly): ``(re-solved by increasing cost, the scan's
+    roots not re-solved)``.
+
+    The costs at the two steps differ by at most :data:`COARSE_COST_ERROR` (relative), so
+    a root whose scan cost exceeds the cheapest re-solved one's by more cannot be the
+    cheapest. Roots are re-solved by increasing scan cost, in batches: those that may beat
+    the cheapest scan root, then any that may still beat the cheapest re-solved one."""
+    todo = sorted(scan_roots, key=lambda ev: ev.cost)
+    full = []
+    while todo:
+        reach = (min(ev.cost for ev in full) * (1.0 + COARSE_COST_ERROR) if full
+                 else todo[0].cost * (1.0 + COARSE_COST_ERROR) ** 2)
+        n = sum(ev.cost <= reach for ev in todo)
+        if n == 0:
+            break
+        full += _resolved(problem, todo[:n])
+        todo = todo[n:]
+    return _distinct(full), todo
 
 
 def _outcome(problem, full, info):
@@ -79,14 +109,8 @@ def _outcome(problem, full, info):
     return SolverOutcome(True, message, full[0], full, info)
 
 
-def solve_auto(problem, rng=None, options=None):
-    """Global scan + refinement; see the module docstring. A static route longer than
-    :data:`tfopt.solvers.corridor.LONG_ROUTE_FEATURES` feature lengths goes to
-    :func:`tfopt.solvers.corridor.solve_corridor` instead."""
-    from tfopt.solvers.corridor import is_long_route, solve_corridor
-
-    if is_long_route(problem):
-        return solve_corridor(problem, rng, options)
+def _solve(problem):
+    """Scan, refine and re-solve (see the module docstring): the outcome."""
     if problem.hamiltonian_known:
         roots, info = _heading_roots(problem)
     else:
@@ -97,9 +121,35 @@ def solve_auto(problem, rng=None, options=None):
         seen = "; ".join(f"{n} {what}" for what, n in info["scan_status"].items())
         return SolverOutcome(False, "no extremal meeting the target was found by the global "
                              f"scan (of its trajectories: {seen})", None, [], info)
-    full = _full_step(problem, found)
+    full, rest = _full_step(problem, found)
     info["extremals_confirmed"] = len(full)
+    info["extremals_not_resolved"] = len(rest)  # (costlier at the scan's step)
     if not full:
         return SolverOutcome(False, "the extremals found by the scan did not converge at the "
                              "full integration step", None, found, info)
     return _outcome(problem, full, info)
+
+
+def solve_auto(problem, rng=None, options=None):
+    """Global scan + refinement; see the module docstring. A static route longer than
+    :data:`tfopt.solvers.corridor.LONG_ROUTE_FEATURES` feature lengths goes to
+    :func:`tfopt.solvers.corridor.solve_corridor` instead.
+
+    Extremals are followed only while they may cost less than the two-leg bound
+    (:attr:`tfopt.problem.ShootingProblem.cost_bound`) plus :data:`CUT_SLACK`: the optimum
+    costs no more than the bound. If that finds no extremal, or none the bound does not beat
+    (:meth:`~tfopt.problem.ShootingProblem.beaten_by_bound`), the search is run again
+    without the cut, so that the costlier extremals the fallback is measured against are
+    the same as without it.
+    """
+    from tfopt.solvers.corridor import is_long_route, solve_corridor
+
+    if is_long_route(problem):
+        return solve_corridor(problem, rng, options)
+    with problem.cost_limit(problem.cost_bound * (1.0 + CUT_SLACK)) as tighter:
+        out = _solve(problem)
+    if tighter and (out.best is None or problem.beaten_by_bound(out.best.cost)):
+        first = out.info
+        out = _solve(problem)
+        out.info["cut_search"] = first
+    return out
