@@ -37,10 +37,13 @@ from tfopt.solvers.scan import bracketed_roots, scan
 HEADING_SAMPLES = 180  # the scan of psi0 when H0 = 0 is known
 DISTINCT_TOLERANCE = 1e-6  # roots closer than this (rad, and relative in H0) are one
 # extremals are cut once they must cost more than the two-leg bound by this fraction: the
-# optimum costs at most the bound at the full step, and its neighbours in the scan (which
-# must arrive for its root to be bracketed) and its cost at the scan's coarser step a little
-# more
-CUT_SLACK = 0.05
+# optimum costs at most the bound at the full step, its cost at the scan's coarser step a
+# little more (by at most 4.2e-3 relative over the 1468 roots of the reliability sample's
+# 400 cases), and its neighbours in the scan, which must arrive for its root to be
+# bracketed, more again (at 0.05, 4 of the 200 fixed-target cases found no root under the
+# cut and were searched again without it; at 0.1, 1; at 0.2, none, for 9 % more extremals
+# on the moving-target cases than at 0.05; 0.1 costs 4 % more)
+CUT_SLACK = 0.1
 # the full-step and the scan-step costs of one extremal differ by at most this fraction (the
 # largest difference over the 1468 roots of the reliability sample's 400 cases: 4.2e-3)
 COARSE_COST_ERROR = 0.02
