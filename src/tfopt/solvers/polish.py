@@ -15,6 +15,7 @@ from tfopt.solvers import MISS_TOLERANCE, converged
 from tfopt.solvers.roots import illinois_batch, wrap
 
 MISS = SUMMARY_COLUMNS.index("miss")
+COST = SUMMARY_COLUMNS.index("J")
 
 # a root re-solved at the full step may move this far (rad) from the scan's root, no further;
 # secant iterations are trusted this far, and only so many are taken
@@ -26,6 +27,12 @@ POLISH_MISS = 1e-3 * MISS_TOLERANCE  # the full-step roots' miss, relative to th
 BRACKET_DOUBLINGS = 64  # the first secant step is doubled at most this often (to the reach)
 # ... which is first tried this much longer, to bracket the root despite the slope's error
 BRACKET_OVERSHOOT = 1.5
+# a root is re-solved only if its predicted full-step cost, less PREDICTION_SAFETY times the
+# prediction's correction, may be below the best (see polish_headings)
+PREDICTION_SAFETY = 4.0
+# ... and less this fraction of it (the prediction's second-order error: the first step is at
+# most SECANT_REACH)
+PREDICTION_FLOOR = 1e-6
 
 
 class _FullStep:
@@ -47,12 +54,24 @@ class _FullStep:
         return self.rows(psi, idx)[:, MISS]
 
 
+class _Subset:
+    """The full-step miss of the roots ``idx`` of a :class:`_FullStep`, numbered from 0."""
+
+    def __init__(self, fs, idx):
+        self.fs, self.idx = fs, idx
+
+    def miss(self, psi, i):
+        return self.fs.miss(psi, self.idx[i])
+
+
 def _coarse_slopes(problem, a, branch):
-    """d miss / d psi0 at the headings ``a``, by a forward difference at the scan's step (a
-    fraction of the cost of one full-step extremal; the secant corrects it)."""
+    """``(d miss / d psi0, d J / d psi0)`` at the headings ``a``, by forward differences at
+    the scan's step (a fraction of the cost of one full-step extremal; the secant corrects
+    them)."""
     both = problem.evaluate_batch(0.0, np.concatenate([a, a + SLOPE_STEP]), COARSE_STEP,
-                                  np.tile(branch, 2))[:, MISS]
-    return (both[a.size:] - both[:a.size]) / SLOPE_STEP
+                                  np.tile(branch, 2))
+    d = (both[a.size:] - both[:a.size]) / SLOPE_STEP
+    return d[:, MISS], d[:, COST]
 
 
 def _secant(fs, a, fa, slope, tol):
@@ -114,8 +133,22 @@ def _bracketed(fs, a, fa, step, todo):
     return root
 
 
+def _solve(fs, a, fa, slope, idx, tol):
+    """The full-step roots near ``a[idx]`` (NaN where none is found), see
+    :func:`polish_headings`."""
+    root = np.full(a.size, np.nan)
+    if idx.size:
+        root[idx] = _secant(_Subset(fs, idx), a[idx], fa[idx], slope[idx], tol)
+    todo = idx[np.isnan(root[idx])]
+    if todo.size:
+        step = -BRACKET_OVERSHOOT * fa[todo] / slope[todo]
+        root[todo] = _bracketed(fs, a[todo], fa[todo], step, todo)
+    return root
+
+
 def polish_headings(problem, evs):
-    """The scan's roots ``evs`` (H = 0) re-solved at the full step, all at once.
+    """The scan's roots ``evs`` (H = 0) that may be the cheapest, re-solved at the full
+    step, at once.
 
     Secant iterations from each root (the first slope a difference at the scan's step)
     converge in a few full-step evaluations. Where they do not (a step beyond
@@ -123,18 +156,45 @@ def polish_headings(problem, evs):
     :data:`POLISH_REACH`) until it brackets the root, which the Illinois method then finds.
     Returns the evaluations that meet the target; a root with no counterpart nearby is
     dropped.
+
+    The full-step cost at the scan's root, corrected along the first secant step by the
+    scan-step slope of the cost, predicts the full-step root's cost. A root whose
+    prediction, less :data:`PREDICTION_SAFETY` times its correction and
+    :data:`PREDICTION_FLOOR` of itself, exceeds the cheapest prediction plus as much, is
+    re-solved only if no cheaper root converges; nor is it then if it exceeds the cheapest
+    converged root's cost. Roots whose first step is beyond the
+    secant's reach (the prediction does not hold) are always re-solved.
     """
     branch = np.array([ev.branch for ev in evs], np.int64)
     tol = POLISH_MISS * problem.distance
     fs = _FullStep(problem, branch)
     a = np.array([ev.psi0 for ev in evs])
-    fa = fs.miss(a, np.arange(a.size))
-    slope = _coarse_slopes(problem, a, branch)
-    root = _secant(fs, a, fa, slope, tol)
-    todo = np.flatnonzero(np.isnan(root))
-    if todo.size:
-        step = -BRACKET_OVERSHOOT * fa[todo] / slope[todo]
-        root[todo] = _bracketed(fs, a[todo], fa[todo], step, todo)
+    rows = fs.rows(a, np.arange(a.size))
+    fa = rows[:, MISS]
+    slope, cost_slope = _coarse_slopes(problem, a, branch)
+    # the predicted cost of each full-step root and the uncertainty of that prediction
+    with np.errstate(divide="ignore", invalid="ignore"):  # (not finite: not sure)
+        move = -fa / slope
+        spread = (PREDICTION_SAFETY * np.abs(cost_slope * move)
+                  + PREDICTION_FLOOR * np.abs(rows[:, COST]))
+        low = rows[:, COST] + cost_slope * move - spread
+        high = low + 2 * spread
+    sure = np.isfinite(low) & np.isfinite(high) & (np.abs(move) <= SECANT_REACH)
+    low[~sure], high[~sure] = -np.inf, np.inf
+    first = np.flatnonzero(low <= high.min())
+    root = _solve(fs, a, fa, slope, first, tol)
+    best = np.inf
+    ok = first[np.isfinite(root[first])]
+    if ok.size:
+        again = ok[root[ok] != fs.last_psi[ok]]
+        if again.size:
+            fs.rows(root[again], again)
+        met = [i for i in ok if converged(problem, Evaluation.from_summary(
+            0.0, root[i], fs.last_rows[i], branch[i]))]
+        best = min((fs.last_rows[i, COST] for i in met), default=np.inf)
+    rest = np.setdiff1d(np.flatnonzero(low <= best), first)
+    if rest.size:
+        root[rest] = _solve(fs, a, fa, slope, rest, tol)[rest]
     k = np.flatnonzero(np.isfinite(root))
     if k.size == 0:
         return []
