@@ -107,3 +107,29 @@ def test_paper_method_keeps_its_own_answer():
     r = tfopt.solve(scenario(), method="paper", seed=0)
     assert r.cost > p.cost_bound  # a two-leg path is cheaper ...
     assert "direct transcription" not in r.message  # ... and still no fallback
+
+
+def test_cost_limit_cuts_extremals_and_is_restored():
+    # the kernel stops an extremal once its cost so far plus a lower bound of the cost to
+    # come exceeds j_max (tfopt.core.shooting.shoot): an arrival costing J is cut below J
+    problem = ShootingProblem.from_scenario(scenario())
+    ev = problem.evaluate(0.0, -np.pi / 2)
+    assert ev.arrived
+    limits = problem.j_max, problem.t_max
+    with problem.cost_limit(0.9 * ev.cost) as tighter:
+        assert tighter and problem.j_max == pytest.approx(0.9 * ev.cost)
+        assert not problem.evaluate(0.0, -np.pi / 2).arrived
+    assert (problem.j_max, problem.t_max) == limits
+    with problem.cost_limit(2.0 * problem.j_max) as tighter:  # looser: nothing changes
+        assert not tighter and (problem.j_max, problem.t_max) == limits
+    assert problem.evaluate(0.0, -np.pi / 2).cost == pytest.approx(ev.cost, rel=1e-12)
+
+
+def test_a_cut_below_the_optimum_is_searched_again_without_it(monkeypatch):
+    from tfopt.solvers import auto
+
+    best = solve_auto(ShootingProblem.from_scenario(scenario())).best
+    monkeypatch.setattr(auto, "CUT_SLACK", -0.5)  # cuts every extremal meeting the target
+    out = solve_auto(ShootingProblem.from_scenario(scenario()))
+    assert out.info["cut_search"]["extremals_found"] == 0
+    assert out.best.cost == pytest.approx(best.cost, rel=1e-12)
