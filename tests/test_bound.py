@@ -5,7 +5,7 @@ import pytest
 
 import tfopt
 from tfopt.problem import ShootingProblem
-from tfopt.solvers.auto import solve_auto
+from tfopt.solvers.auto import global_search, solve_auto
 
 from .conftest import PAPER_HILL, scenario
 
@@ -40,11 +40,12 @@ def test_bound_is_flyable_and_not_below_the_optimum(base):
 
 
 def test_answer_costlier_than_a_flyable_path_is_flagged():
+    # the global search alone (solve_auto would then fall back to the corridor search)
     p = ShootingProblem.from_scenario(scenario())
-    honest = solve_auto(p)
+    honest = global_search(p, None, None)
     assert "WARNING" not in honest.message
     p.cost_bound = 0.9 * honest.best.cost  # pretend a flyable path were cheaper
-    flagged = solve_auto(p)
+    flagged = global_search(p, None, None)
     assert flagged.best.cost == pytest.approx(honest.best.cost)
     assert "WARNING" in flagged.message and "not the global optimum" in flagged.message
 
@@ -76,11 +77,15 @@ def test_direct_fallback_beats_the_missed_extremal_and_is_honest():
 
     sc = tfopt.scenario_from_dict(SENSITIVE)
     p = ShootingProblem.from_scenario(sc)
-    scan = solve_auto(p)
+    scan = global_search(p, None, None)
     assert scan.best.cost > 1.2 * p.cost_bound  # the premise: shooting misses this one
     r = tfopt.solve(sc)
     assert r.success and "direct transcription" in r.message
     assert r.cost < p.cost_bound
+    # the fallback is the auto method's own: the method returns the flown direct path
+    own = solve_auto(ShootingProblem.from_scenario(sc))
+    assert own.direct and own.success and "direct transcription" in own.message
+    assert own.trajectory[-1, 5] == pytest.approx(r.cost, rel=1e-12)
     check_honest(r)  # flown through the EOM, meets the target, J is the path's integral
     # an independent, finer transcription from the same start agrees with the flown path
     from tfopt.verify import direct_transcription

@@ -24,7 +24,6 @@ from tfopt.methods import get_method  # imports only the method used
 from tfopt.problem import ShootingProblem
 from tfopt.result import STATUS_DIRECT, STATUS_EXTREMAL, TRAJECTORY_KEYS, Plan, Result
 from tfopt.scenario import model
-from tfopt.solvers.fallback import fall_back
 
 
 def solve(scenario, method: str = "auto", seed: int = 0) -> Result:
@@ -53,7 +52,7 @@ def solve(scenario, method: str = "auto", seed: int = 0) -> Result:
     solver = get_method(method)
     rng = np.random.default_rng(seed)
     start_clock = time.perf_counter()
-    flight = fly(scenario, solver, rng, fallback=method == "auto")
+    flight = fly(scenario, solver, rng)
     wall_time_s = time.perf_counter() - start_clock
     return assemble(scenario, flight, method=method, seed=seed, wall_time_s=wall_time_s)
 
@@ -72,7 +71,7 @@ class Flight:
     fields: FieldArrays | None = None  # the last plan's fields (every threat known by then)
 
 
-def fly(scenario, method, rng, fallback: bool) -> Flight:
+def fly(scenario, method, rng) -> Flight:
     """Plan from the start, fly the plan until the next pop-up threat appears, re-plan from
     where the vehicle is then with the threats known by then; until a plan reaches the
     target or fails."""
@@ -81,8 +80,7 @@ def fly(scenario, method, rng, fallback: bool) -> Flight:
     heading_deg = scenario.start.heading_deg  # the aircraft's, when known
     flight = Flight()
     while True:
-        problem, outcome, rows, direct = plan_stretch(scenario, method, rng, t0, position,
-                                                      fallback)
+        problem, outcome, rows, direct = plan_stretch(scenario, method, rng, t0, position)
         if rows is not None and scenario.vehicle.max_bank_deg is not None:
             limited, bank_info = bank_limit(scenario, problem, outcome, rows, heading_deg)
             flight.banks.append(bank_info)
@@ -109,15 +107,15 @@ def fly(scenario, method, rng, fallback: bool) -> Flight:
     return flight
 
 
-def plan_stretch(scenario, method, rng, t0, position, fallback: bool):
+def plan_stretch(scenario, method, rng, t0, position):
     """Solve one planning problem; returns the problem, the outcome, the recorded path and
-    whether that path is a direct transcription's (:func:`tfopt.solvers.fallback.fall_back`,
-    tried when ``fallback``)."""
+    whether that path is a direct transcription's (the ``auto`` method's fallback,
+    :func:`tfopt.solvers.fallback.fall_back`)."""
     problem = ShootingProblem.from_scenario(scenario, t0=t0, position=position)
     outcome = method(problem, rng=rng, options=scenario.solver)
+    if outcome.trajectory is not None:  # a path the method recorded (multiple shooting,
+        return problem, outcome, outcome.trajectory, outcome.direct  # or its fallback's)
     rows = None
-    if outcome.trajectory is not None:  # an extremal the method recorded (multiple shooting)
-        return problem, outcome, outcome.trajectory, False
     if outcome.best is not None:
         status, rows = problem.trajectory(outcome.best.h0, outcome.best.psi0,
                                           outcome.best.branch)
@@ -125,9 +123,6 @@ def plan_stretch(scenario, method, rng, t0, position, fallback: bool):
             outcome.success = False
             outcome.message += f"; the recorded extremal {STATUS_MESSAGES[status]}"
             rows = None
-    if fallback:
-        rows, direct = fall_back(problem, outcome, rows)
-        return problem, outcome, rows, direct
     return problem, outcome, rows, False
 
 

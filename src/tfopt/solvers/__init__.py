@@ -27,6 +27,8 @@ class SolverOutcome:
     # the recorded answer, rows [t, x, y, H, psi, J], when it cannot be re-integrated from
     # best's (H0, psi0) (a multiple-shooting extremal); None: integrate best
     trajectory: np.ndarray | None = None
+    # whether ``trajectory`` is a direct transcription's path (not an extremal)
+    direct: bool = False
 
 
 def converged(problem, ev: Evaluation, miss_tol=MISS_TOLERANCE, h_tol=HAMILTONIAN_TOLERANCE):

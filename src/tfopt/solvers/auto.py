@@ -30,6 +30,7 @@ from __future__ import annotations
 import numpy as np
 
 from tfopt.solvers import SolverOutcome, converged
+from tfopt.solvers.fallback import fall_back
 from tfopt.solvers.levels import grid_roots, hamiltonian_range, solve_pairs  # noqa: F401
 from tfopt.solvers.polish import polish_headings
 from tfopt.solvers.scan import bracketed_roots, scan
@@ -144,7 +145,20 @@ def solve_auto(problem, rng=None, options=None):
     (:meth:`~tfopt.problem.ShootingProblem.beaten_by_bound`), the search is run again
     without the cut, so that the costlier extremals the fallback is measured against are
     the same as without it.
+
+    When a flyable two-leg path is cheaper than every extremal found, the method falls back
+    (:func:`tfopt.solvers.fallback.fall_back`): to the corridor search's extremal for a
+    static problem, else to a direct transcription started from that path, flown; the
+    outcome's ``trajectory`` is then that path (``direct`` says whether it is a direct
+    transcription's) and its message says so.
     """
+    outcome = global_search(problem, rng, options)
+    fall_back(problem, outcome)
+    return outcome
+
+
+def global_search(problem, rng, options):
+    """The scan (or, for a long static route, the corridor search), before the fallback."""
     from tfopt.solvers.corridor import is_long_route, solve_corridor
 
     if is_long_route(problem):

@@ -18,6 +18,7 @@ import math
 import numpy as np
 
 from tfopt.core.fields import penalties
+from tfopt.core.layout import ROW
 from tfopt.core.optimality import terminal_hamiltonian
 from tfopt.core.paths import fly_headings
 from tfopt.solvers.corridor import is_static, solve_corridor
@@ -30,38 +31,42 @@ DIRECT_MISS = 1e-3
 DIRECT_CORRECTIONS = 8
 
 
-def fall_back(problem, outcome, rows):
-    """``(rows, direct)``: when the two-leg bound beats the recorded extremal ``rows`` (None
-    if there is none), the corridor method's extremal (static problems; also put in
-    ``outcome.trajectory``) or the direct plan, whichever is found and beats both; otherwise
-    ``rows`` unchanged. ``outcome`` (a :class:`SolverOutcome`) is updated to say
-    which."""
-    cost = rows[-1, 5] if rows is not None else math.inf
+def fall_back(problem, outcome) -> None:
+    """When the two-leg bound beats the outcome's answer (its recorded ``trajectory``, else
+    its ``best`` extremal; nothing found counts as infinitely costly), put in
+    ``outcome.trajectory`` the corridor method's extremal (static problems) or the direct
+    plan (``outcome.direct``), whichever is found and beats both; the message says which.
+    Otherwise ``outcome`` is left as it is."""
+    if outcome.trajectory is not None:
+        cost = float(outcome.trajectory[-1, ROW.J])
+    else:
+        cost = outcome.best.cost if outcome.best is not None else math.inf
     if problem.bound_path is None or not problem.beaten_by_bound(cost):
-        return rows, False
+        return
     found = (f"the cheapest extremal the scan found costs {cost:.6g}" if math.isfinite(cost)
              else "the scan found no extremal meeting the target")
     if is_static(problem) and "corridors" not in outcome.info:  # (not tried yet)
         alt = solve_corridor(problem)
-        if alt.trajectory is not None and alt.trajectory[-1, 5] < cost:
+        if alt.trajectory is not None and alt.trajectory[-1, ROW.J] < cost:
             outcome.success, outcome.best, outcome.trajectory = (alt.success, alt.best,
                                                                  alt.trajectory)
             outcome.message = f"{alt.message}; {found}"
             outcome.info["corridor"] = alt.info
-            return alt.trajectory, False  # an extremal (recorded in the outcome)
+            return  # an extremal, recorded
     direct, d = direct_plan(problem)
-    if direct is None or direct[-1, 5] >= cost:
-        return rows, False
-    miss = math.hypot(*(direct[-1, 1:3] - problem.target_position(direct[-1, 0])))
+    if direct is None or direct[-1, ROW.J] >= cost:
+        return
+    end = direct[-1]
+    miss = math.hypot(*(end[ROW.x:ROW.y + 1] - problem.target_position(end[ROW.t])))
     outcome.success = miss <= DIRECT_MISS * problem.distance
     outcome.message = (f"local direct path: direct transcription ({d.t.size} knots) "
                        "started from a two-leg path "
-                       f"costing {problem.cost_bound:.6g}, flown: J {direct[-1, 5]:.6g}, "
+                       f"costing {problem.cost_bound:.6g}, flown: J {end[ROW.J]:.6g}, "
                        f"miss {miss:.3g}; {found} (a local optimum of the direct method, "
                        "not an extremal of the global scan)")
     outcome.info["direct_fallback"] = {"cost": d.cost, "knots": int(d.t.size),
                                        "max_defect": d.max_defect, "wall_time_s": d.wall_time}
-    return direct, True
+    outcome.trajectory, outcome.direct = direct, True
 
 
 def direct_plan(problem):
