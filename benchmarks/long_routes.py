@@ -77,7 +77,12 @@ def measure(sc, repeats):
         parts = [f"lattice {c['lattice']['wall_time_s']:.2f} s "
                  f"({c['lattice']['shape'][0]}x{c['lattice']['shape'][1]})"]
         for e in c["corridors"]:
-            parts.append(f"IPOPT {e['transcription_s']:.2f} s ({e['intervals']} int, "
+            if e.get("dropped"):
+                parts.append(f"corridor dropped (lattice J {e['lattice_cost']:.6g})")
+                continue
+            parts.append(f"IPOPT {e['transcription_s']:.2f} s ({e['intervals']}"
+                         + (f"+{e['refined_intervals']}" if "refined_intervals" in e else "")
+                         + " int, "
                          f"{e['ipopt_iterations']} it, {e['trust_rounds']} rounds)"
                          + (f" + shooting {e['shooting_s']:.2f} s ({e['segments']} seg)"
                             if "shooting_s" in e else ""))

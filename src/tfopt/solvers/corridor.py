@@ -8,11 +8,17 @@ global answer another way, and still returns an extremal of the paper's system:
 1. :func:`tfopt.solvers.lattice.corridors`: a wide-stencil Dijkstra over the whole planning
    region gives the best lattice path and competing corridors through other valleys;
 2. :func:`tfopt.solvers.transcription.transcribe`: each is refined by a Hermite-Simpson
-   transcription with one interval per DEM cell, solved by IPOPT (the DEM exactly);
+   transcription solved by IPOPT with one interval per four DEM cells, first on the DEM
+   averaged over four cells, then on the DEM exactly;
 3. :func:`tfopt.solvers.multishoot.polish`: each transcription is polished into an extremal
    of the reduced-order system (x, y, H, psi) by multiple shooting, started from its
-   positions and headings and from H(t) given by transversality and H' = K g_t;
-4. the cheapest extremal is the answer, with the residuals of the necessary conditions along
+   positions and headings and from H(t) given by transversality and H' = K g_t; where the
+   coarse mesh is not close enough for Newton, the transcription is refined once to one
+   interval per DEM cell (warm, on the DEM) and polished again;
+4. corridors are refined in order of their lattice cost, and one costing more than
+   :data:`LATTICE_ERROR` above the best extremal so far is dropped unrefined (a lattice path
+   is flyable and its cost came within 0.16-0.5 % above the extremal refined from it);
+   the cheapest extremal is the answer, with the residuals of the necessary conditions along
    it (:func:`tfopt.solvers.multishoot.necessary_conditions`) in ``info["necessary_conditions"]``.
 
 Static problems only (a fixed target, no moving threats): the lattice costs an edge without
@@ -34,6 +40,10 @@ CORRIDORS = 3  # the best lattice path and up to two competitors
 # a static route longer than this many feature lengths goes straight to this method (the
 # scan's extremals are too sensitive there; on the Jacksboro DEM, 100 features = 15 km)
 LONG_ROUTE_FEATURES = 100.0
+# a corridor whose lattice cost exceeds the best extremal's by more than this cannot win: the
+# lattice paths' costs came 0.16-0.5 % above the extremals refined from them (Jacksboro 28 km,
+# fractal 10-100 km), and a 48-direction stencil costs a straight line at most 0.76 % more
+LATTICE_ERROR = 0.01
 KIND = "multiple-shooting extremal seeded by the global search"
 
 
@@ -58,6 +68,38 @@ def _on_edge(problem, tr, cells=0.01) -> bool:
                 or np.any(tr.y <= b[2] + tol) or np.any(tr.y >= b[3] - tol))
 
 
+def _refine(problem, path, entry):
+    """One corridor transcribed (coarse mesh, then once on the cells if Newton needs it)
+    and polished; ``(rows or None, shooting info, transcript)``, ``entry`` filled in."""
+    from tfopt.solvers.multishoot import polish
+    from tfopt.solvers.transcription import transcribe
+
+    tr = transcribe(problem, path)
+    entry.update({"transcription_cost": tr.cost, "intervals": tr.intervals,
+                  "ipopt_status": tr.status, "ipopt_iterations": tr.iterations,
+                  "trust_rounds": tr.rounds, "transcription_s": tr.wall_time,
+                  "on_region_edge": _on_edge(problem, tr)})
+    if not tr.success:
+        return None, {}, tr
+    rows, ms = polish(problem, tr.t, tr.x, tr.y, tr.psi, retries=0)
+    shooting_s = ms["wall_time_s"]
+    if rows is None and problem.fields.dem is not None:
+        tr = transcribe(problem, tr, cells_per_interval=1, coarse_stage=False)
+        entry.update({"refined_intervals": tr.intervals, "refined_cost": tr.cost,
+                      "ipopt_status": tr.status,
+                      "ipopt_iterations": entry["ipopt_iterations"] + tr.iterations,
+                      "trust_rounds": entry["trust_rounds"] + tr.rounds,
+                      "transcription_s": entry["transcription_s"] + tr.wall_time,
+                      "on_region_edge": _on_edge(problem, tr)})
+        if not tr.success:
+            return None, ms, tr
+        rows, ms = polish(problem, tr.t, tr.x, tr.y, tr.psi)
+        shooting_s += ms["wall_time_s"]
+    entry.update({"segments": ms["segments"], "newton_iterations": ms["newton_iterations"],
+                  "shooting_residual": ms["residual"], "shooting_s": shooting_s})
+    return rows, ms, tr
+
+
 def solve_corridor(problem, rng=None, options=None) -> SolverOutcome:
     """The cheapest extremal over the competing corridors (see the module docstring).
 
@@ -65,8 +107,7 @@ def solve_corridor(problem, rng=None, options=None) -> SolverOutcome:
     it cannot be re-integrated from (H0, psi0) alone, being too sensitive to them.
     """
     from tfopt.solvers.lattice import corridors
-    from tfopt.solvers.multishoot import necessary_conditions, polish
-    from tfopt.solvers.transcription import transcribe
+    from tfopt.solvers.multishoot import necessary_conditions
 
     wall = time.perf_counter()
     found, lattice = corridors(problem, CORRIDORS)
@@ -75,17 +116,12 @@ def solve_corridor(problem, rng=None, options=None) -> SolverOutcome:
             "corridors": []}
     best = None
     for c in found:
-        tr = transcribe(problem, c.path)
-        entry = {"lattice_cost": c.cost, "transcription_cost": tr.cost,
-                 "intervals": tr.intervals, "ipopt_status": tr.status,
-                 "ipopt_iterations": tr.iterations, "trust_rounds": tr.rounds,
-                 "transcription_s": tr.wall_time, "on_region_edge": _on_edge(problem, tr)}
-        info["corridors"].append(entry)
-        if not tr.success:
+        if best is not None and c.cost > (1.0 + LATTICE_ERROR) * best[0][-1, 5]:
+            info["corridors"].append({"lattice_cost": c.cost, "dropped": True})
             continue
-        rows, ms = polish(problem, tr.t, tr.x, tr.y, tr.psi)
-        entry.update({"segments": ms["segments"], "newton_iterations": ms["newton_iterations"],
-                      "shooting_residual": ms["residual"], "shooting_s": ms["wall_time_s"]})
+        entry = {"lattice_cost": c.cost}
+        info["corridors"].append(entry)
+        rows, ms, tr = _refine(problem, c.path, entry)
         if rows is None:
             continue
         entry["cost"] = float(rows[-1, 5])
@@ -97,7 +133,8 @@ def solve_corridor(problem, rng=None, options=None) -> SolverOutcome:
         why = ("; the transcribed path runs along the planning region's edge, where the "
                "optimum is not an extremal: enlarge terrain.margin" if edge else "")
         return SolverOutcome(False, f"{KIND}: no corridor gave an extremal (transcriptions: "
-                             + ", ".join(e["ipopt_status"] for e in info["corridors"]) + ")"
+                             + ", ".join(e.get("ipopt_status", "dropped")
+                                         for e in info["corridors"]) + ")"
                              + why, None, [], info)
     rows, ms, tr = best
     nc = necessary_conditions(problem, rows, ms["junction_rows"])

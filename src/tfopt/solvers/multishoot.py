@@ -292,9 +292,10 @@ def segments_for(problem, duration) -> int:
     return max(1, math.ceil(max(by_feature, by_steps)))
 
 
-def polish(problem, t, x, y, psi):
+def polish(problem, t, x, y, psi, retries: int = RETRIES):
     """The extremal nearest a path sampled at times ``t`` (positions, headings), by
-    multiple shooting. Returns ``(rows, info)``; rows None if Newton did not converge."""
+    multiple shooting, on twice as many segments after each failure (``retries`` times).
+    Returns ``(rows, info)``; rows None if Newton did not converge."""
     wall = time.perf_counter()
     t, x, y, psi = (np.asarray(a, float) for a in (t, x, y, psi))
     psi = np.unwrap(psi)
@@ -302,7 +303,7 @@ def polish(problem, t, x, y, psi):
     duration = float(t[-1] - problem.t0)
     S = segments_for(problem, duration)
     info = {}
-    for attempt in range(RETRIES + 1):
+    for attempt in range(retries + 1):
         seg = _Segments(problem, S, duration)
         tk = problem.t0 + duration * np.arange(S) / S
         states = np.column_stack([np.interp(tk, t, x), np.interp(tk, t, y),

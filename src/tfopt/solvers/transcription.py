@@ -37,17 +37,24 @@ import numpy as np
 from tfopt.collocation import initial_guess, scaled_start_and_bounds
 from tfopt.core.symbolic import point_expressions
 
+# mesh intervals of this many DEM cells, first on the DEM averaged over as many (measured, 30 km
+# fractal route: IPOPT 1.0 s instead of 8.0 s, and the extremal polished from it 0.008 %
+# cheaper: the wider windows let the path settle in a better valley)
+CELLS_PER_INTERVAL = 4
 MESH_QUANTUM = 32  # intervals are rounded up to a multiple of this (shared NLPs)
 MIN_INTERVALS = 32
 MAX_INTERVALS = 4096
 WINDOW = 3  # cells a side of each point's window of polynomials (odd)
 WINDOW_NUMBERS = 2 * (WINDOW + 1) + 16 * WINDOW * WINDOW  # NLP parameters per point
+HELD_FRACTION = 1e-3  # a point this close (of its window's width) to the window's edge is held
 MAX_ROUNDS = 16  # trust-region rounds (re-assignments of points to cells)
 # every round but the first starts next to its answer, and the first starts on a lattice path
 # inside the trust region: a small barrier parameter serves both (measured: the same answer
-# in 35 IPOPT iterations instead of 37 with mu_init = 0.1 on a 10 km fractal route)
+# in 35 IPOPT iterations instead of 37 with mu_init = 0.1 on a 10 km fractal route). The
+# transcription only seeds multiple shooting, which solves for the extremal itself: tol 1e-6
+# (instead of 1e-9: 33 iterations instead of 57 on a 30 km fractal route, the same extremal)
 IPOPT_OPTIONS = {"ipopt.print_level": 0, "ipopt.sb": "yes", "print_time": False,
-                 "ipopt.tol": 1e-9, "ipopt.max_iter": 500, "ipopt.mu_init": 1e-5,
+                 "ipopt.tol": 1e-6, "ipopt.max_iter": 500, "ipopt.mu_init": 1e-5,
                  "ipopt.warm_start_init_point": "yes", "ipopt.warm_start_bound_push": 1e-9,
                  "ipopt.warm_start_mult_bound_push": 1e-9,
                  "ipopt.warm_start_slack_bound_push": 1e-9}
@@ -79,11 +86,11 @@ class Transcript:
         return np.column_stack([self.x, self.y])
 
 
-def intervals_for(problem, length: float) -> int:
-    """Mesh intervals for a path of ``length``: one per DEM cell (half a feature length),
-    rounded up to :data:`MESH_QUANTUM`."""
-    cell = 0.5 * problem.feature_length if math.isfinite(problem.feature_length) else (
-        problem.distance / MIN_INTERVALS)
+def intervals_for(problem, length: float, cells_per_interval: float = 1.0) -> int:
+    """Mesh intervals for a path of ``length``: one per ``cells_per_interval`` DEM cells
+    (a cell: half a feature length), rounded up to :data:`MESH_QUANTUM`."""
+    cell = cells_per_interval * 0.5 * problem.feature_length if math.isfinite(
+        problem.feature_length) else problem.distance / MIN_INTERVALS
     n = math.ceil(length / cell)
     n = MESH_QUANTUM * math.ceil(n / MESH_QUANTUM)
     return int(min(max(n, MIN_INTERVALS), MAX_INTERVALS))
@@ -206,20 +213,79 @@ def _guess(problem, path, M):
     return xs, ys, np.unwrap(psi), T
 
 
-def _held(w, lo, hi, domain_lo, domain_hi, slack=1e-9):
-    """Unknowns at a window's bound that is not the domain's."""
-    at_lo = (w - lo <= slack * np.maximum(1.0, np.abs(lo))) & (lo > domain_lo)
-    at_hi = (hi - w <= slack * np.maximum(1.0, np.abs(hi))) & (hi < domain_hi)
+def _resampled(tr, M):
+    """A transcript's positions, headings and duration at M points evenly spaced in time."""
+    s = np.linspace(0.0, 1.0, M)
+    s_old = np.linspace(0.0, 1.0, tr.x.size)
+    return (np.interp(s, s_old, tr.x), np.interp(s, s_old, tr.y),
+            np.interp(s, s_old, np.unwrap(tr.psi)), tr.duration)
+
+
+def _held(w, lo, hi, domain_lo, domain_hi, fraction=None):
+    """Unknowns within ``fraction`` of their window's width of a bound of the window that
+    is not the domain's."""
+    slack = (HELD_FRACTION if fraction is None else fraction) * (hi - lo)
+    at_lo = (w - lo <= slack) & (lo > domain_lo)
+    at_hi = (hi - w <= slack) & (hi < domain_hi)
     return at_lo | at_hi
 
 
-def transcribe(problem, path, n_intervals: int | None = None) -> Transcript:
+def coarse_dem(dem, factor: int):
+    """The DEM ``(bx, by, c)`` averaged over blocks of ``factor`` x ``factor`` cells and
+    fitted again by a bicubic spline on every ``factor``-th breakpoint (its ends the fine
+    DEM's), in the same per-cell form: the terrain as a mesh of ``factor`` cells per
+    interval resolves it, and windows ``factor`` times as wide."""
+    from scipy.interpolate import RectBivariateSpline
+    from scipy.ndimage import uniform_filter
+
+    from tfopt.core.pieces import piecewise_from_spline
+
+    bx, by, c = dem
+    z = uniform_filter(c[:, :, 0, 0], size=factor, mode="nearest")  # heights at (bx, by)
+
+    def nodes(b, n):
+        k = np.unique(np.round(np.linspace(0, n - 1, max((n - 1) // factor, 3) + 1)).astype(int))
+        at = b[k].copy()
+        at[-1] = b[-1]
+        return k, at
+
+    i, xs = nodes(bx, c.shape[0])
+    j, ys = nodes(by, c.shape[1])
+    return piecewise_from_spline(RectBivariateSpline(xs, ys, z[np.ix_(i, j)], kx=3, ky=3, s=0))
+
+
+_COARSE: dict = {}  # id of a fine DEM's coefficients -> (the fine array, its coarse DEM)
+
+
+def _coarse_for(dem):
+    hit = _COARSE.get(id(dem[2]))
+    if hit is None or hit[0] is not dem[2]:
+        if len(_COARSE) >= 4:
+            _COARSE.clear()
+        hit = (dem[2], coarse_dem(dem, CELLS_PER_INTERVAL))
+        _COARSE[id(dem[2])] = hit
+    return hit[1]
+
+
+def transcribe(problem, path, cells_per_interval: float | None = None,
+               coarse_stage: bool = True, n_intervals: int | None = None) -> Transcript:
     """Solve the collocation NLP of the static ``problem`` started from ``path`` ((n, 2)
-    points, start to target); ``n_intervals`` defaults to :func:`intervals_for`."""
+    points, start to target, or a :class:`Transcript` to refine); the mesh has
+    ``n_intervals``, by default :func:`intervals_for` at ``cells_per_interval``
+    (:data:`CELLS_PER_INTERVAL` over a DEM, 1 over analytic terrain).
+
+    Over a DEM, with ``coarse_stage``, the trust-region rounds run first on
+    :func:`coarse_dem` (windows :data:`CELLS_PER_INTERVAL` times as wide: the path crosses
+    to its valley in few rounds), then on the DEM itself, each stage until no point is held
+    by its window."""
     wall = time.perf_counter()
-    path = np.asarray(path, float)
+    start = path if isinstance(path, Transcript) else None
+    path = start.path if start is not None else np.asarray(path, float)
+    if cells_per_interval is None:
+        cells_per_interval = CELLS_PER_INTERVAL if problem.fields.dem is not None else 1
     if n_intervals is None:
-        n_intervals = intervals_for(problem, float(np.sum(np.hypot(*np.diff(path, axis=0).T))))
+        n_intervals = intervals_for(problem, float(np.sum(np.hypot(*np.diff(path, axis=0).T))),
+                                    cells_per_interval)
     N = int(n_intervals)
     M = 2 * N + 1
     fld = problem.fields
@@ -231,41 +297,48 @@ def transcribe(problem, path, n_intervals: int | None = None) -> Transcript:
     Jref = max(problem.direct_cost, 1e-300)
     tx, ty = (float(v) for v in problem.target[:2])
     g = np.array([problem.x0, problem.y0, tx, ty, D, Tref, Jref])
-    xs, ys, psi, T = _guess(problem, path, M)
+    xs, ys, psi, T = _guess(problem, path, M) if start is None else _resampled(start, M)
     w, lbx, ubx = scaled_start_and_bounds(problem, xs, ys, psi, T)
     lam_g = lam_x = None
     iterations = rounds = 0
     status, success = "not solved", False
     windows = np.zeros((WINDOW_NUMBERS, M))
-    while rounds < MAX_ROUNDS:
-        rounds += 1
-        lo, hi = lbx.copy(), ubx.copy()
-        if dem is not None:
-            _, _, (x0w, x1w, y0w, y1w), windows = _windows(
-                dem, problem.x0 + D * w[:M], problem.y0 + D * w[M:2 * M])
-            lo[:M] = np.maximum(lo[:M], (x0w - problem.x0) / D)
-            hi[:M] = np.minimum(hi[:M], (x1w - problem.x0) / D)
-            lo[M:2 * M] = np.maximum(lo[M:2 * M], (y0w - problem.y0) / D)
-            hi[M:2 * M] = np.minimum(hi[M:2 * M], (y1w - problem.y0) / D)
-            w = np.clip(w, lo, hi)
-        args = {"x0": w, "p": np.concatenate([windows.ravel(order="F"), g]), "lbg": 0.0,
-                "ubg": 0.0, "lbx": lo, "ubx": hi}
-        if lam_g is not None:
-            args.update(lam_g0=lam_g, lam_x0=lam_x)
-        solver = _solver(*key)
-        sol = solver(**args)
-        stats = solver.stats()
-        iterations += int(stats.get("iter_count", 0))
-        status = str(stats.get("return_status", "?"))
-        success = bool(stats.get("success", False))
-        w = np.asarray(sol["x"]).ravel()
-        lam_g, lam_x = np.asarray(sol["lam_g"]).ravel(), np.asarray(sol["lam_x"]).ravel()
-        cost = float(sol["f"]) * Jref
-        if dem is None or not success:
-            break
-        # a point on its window's edge (and not on the domain's) is held there: re-centre
-        held = _held(w[:2 * M], lo[:2 * M], hi[:2 * M], lbx[:2 * M], ubx[:2 * M])
-        if not held.any():
+    stages = [None] if dem is None else (
+        [_coarse_for(dem), dem] if coarse_stage and CELLS_PER_INTERVAL > 1 else [dem])
+    for stage in stages:
+        stage_rounds = 0
+        while stage_rounds < MAX_ROUNDS:
+            stage_rounds += 1
+            rounds += 1
+            lo, hi = lbx.copy(), ubx.copy()
+            if stage is not None:
+                _, _, (x0w, x1w, y0w, y1w), windows = _windows(
+                    stage, problem.x0 + D * w[:M], problem.y0 + D * w[M:2 * M])
+                lo[:M] = np.maximum(lo[:M], (x0w - problem.x0) / D)
+                hi[:M] = np.minimum(hi[:M], (x1w - problem.x0) / D)
+                lo[M:2 * M] = np.maximum(lo[M:2 * M], (y0w - problem.y0) / D)
+                hi[M:2 * M] = np.minimum(hi[M:2 * M], (y1w - problem.y0) / D)
+                w = np.clip(w, lo, hi)
+            args = {"x0": w, "p": np.concatenate([windows.ravel(order="F"), g]), "lbg": 0.0,
+                    "ubg": 0.0, "lbx": lo, "ubx": hi}
+            if lam_g is not None:
+                args.update(lam_g0=lam_g, lam_x0=lam_x)
+            solver = _solver(*key)
+            sol = solver(**args)
+            stats = solver.stats()
+            iterations += int(stats.get("iter_count", 0))
+            status = str(stats.get("return_status", "?"))
+            success = bool(stats.get("success", False))
+            w = np.asarray(sol["x"]).ravel()
+            lam_g, lam_x = np.asarray(sol["lam_g"]).ravel(), np.asarray(sol["lam_x"]).ravel()
+            cost = float(sol["f"]) * Jref
+            if stage is None or not success:
+                break
+            # a point on its window's edge (and not on the domain's) is held there: re-centre
+            held = _held(w[:2 * M], lo[:2 * M], hi[:2 * M], lbx[:2 * M], ubx[:2 * M])
+            if not held.any():
+                break
+        if not success:
             break
     T = w[-1] * Tref
     return Transcript(cost=cost, duration=float(T),
