@@ -77,11 +77,13 @@ def write_fractal_geotiff(path: str | Path, north_km: float, east_km: float,
 
 def long_route_scenario(dem_path: str | Path, length_km: float, eom: str = "tangent",
                         margin_m: float = 3000.0, speed: float = 60.0, K: float = 0.005,
-                        smoothing: float = 1.0, origin_m: tuple[float, float] = ORIGIN_M):
+                        smoothing: float = 1.0, origin_m: tuple[float, float] = ORIGIN_M,
+                        threats: list[dict] | None = None):
     """A scenario flying ``length_km`` north along the middle of a DEM written by
     :func:`write_fractal_geotiff` (at ``origin_m``, at least ``length_km`` + 2 margins
     long), starting one margin in from its southern edge; ``smoothing`` (cells) as in the
-    Jacksboro example."""
+    Jacksboro example; ``threats``: the scenario's threat tables, with ``along_km`` (from the
+    start, on the route) in place of the position."""
     import rasterio
 
     from tfopt.scenario import scenario_from_dict
@@ -89,9 +91,12 @@ def long_route_scenario(dem_path: str | Path, length_km: float, eom: str = "tang
     with rasterio.open(dem_path) as src:
         east_mid = 0.5 * (src.bounds.left + src.bounds.right)
     north0 = origin_m[0] + margin_m
+    placed = [{"x": north0 + 1000.0 * th["along_km"], "y": east_mid,
+               **{k: v for k, v in th.items() if k != "along_km"}} for th in threats or []]
     return scenario_from_dict({
         "name": f"synthetic fractal DEM, {length_km:g} km", "units": "m",
         "vehicle": {"speed": speed, "eom": eom}, "cost": {"K": K},
         "start": {"x": north0, "y": east_mid},
         "target": {"x": north0 + 1000.0 * length_km, "y": east_mid},
-        "terrain": {"dem": str(dem_path), "margin": margin_m, "smoothing": smoothing}})
+        "terrain": {"dem": str(dem_path), "margin": margin_m, "smoothing": smoothing},
+        "threats": placed})

@@ -18,7 +18,9 @@ derivatives, no interpolation node), exact over the window. Each IPOPT solve kee
 point inside its window (a trust region); where a point ends on its window's edge, the
 windows are re-centred on the cells reached and the NLP is solved again, warm-started, until
 no point is held by its window: the answer is then the NLP's optimum on the spline itself.
-Hills, base height, static threats and the wind are written into the SX graph as constants.
+Hills, base height and the wind are written into the SX graph as constants; the (static)
+threats are NLP parameters, in :func:`threat_slots` slots, so that a re-plan at a pop-up
+threat reuses the NLP.
 
 One NLP (and its IPOPT instance) is built per mesh size and field structure and cached; the
 mesh size is rounded up to a multiple of :data:`MESH_QUANTUM` so that routes of similar
@@ -41,6 +43,10 @@ from tfopt.core.symbolic import point_expressions
 # fractal route: IPOPT 1.0 s instead of 8.0 s, and the extremal polished from it 0.008 %
 # cheaper: the wider windows let the path settle in a better valley)
 CELLS_PER_INTERVAL = 4
+THREAT_QUANTUM = 2  # threat parameters come in blocks of this many threats
+# a re-plan (shorter route) reuses an NLP already built with up to this many times the
+# intervals it needs instead of building one (seconds) for its own mesh
+REUSE_MESH_FACTOR = 2.0
 MESH_QUANTUM = 32  # intervals are rounded up to a multiple of this (shared NLPs)
 MIN_INTERVALS = 32
 MAX_INTERVALS = 4096
@@ -137,21 +143,39 @@ def _dem_window(ca, x, y, win):
     return f
 
 
-def _point_function(ca, eom, V, K, fld, with_dem):
-    """SX function (x, y, psi, window) -> (x', y', L) (threats at their fixed positions)."""
+def _point_function(ca, eom, V, K, fld, with_dem, slots):
+    """SX function (x, y, psi, window, threats) -> (x', y', L); ``threats``: ``slots`` rows
+    [x, y, height, width, vx, vy] (at t = 0: the problem is static), parameters so that a
+    pop-up threat changes the numbers, not the NLP."""
     x, y, psi = ca.SX.sym("x"), ca.SX.sym("y"), ca.SX.sym("psi")
     win = ca.SX.sym("window", WINDOW_NUMBERS)
+    thr = ca.SX.sym("threats", 6 * slots)
     dem = _dem_window(ca, x, y, win) if with_dem else 0
-    out = point_expressions(ca, x, y, psi, 0.0, eom, V, K, fld, dem)
-    return ca.Function("point", [x, y, psi, win], list(out))
+    rows = [tuple(thr[6 * k + c] for c in range(6)) for k in range(slots)]
+    out = point_expressions(ca, x, y, psi, 0.0, eom, V, K, fld._replace(threats=rows), dem)
+    return ca.Function("point", [x, y, psi, win, thr], list(out))
 
 
-@functools.lru_cache(maxsize=8)
-def _solver(n_intervals, eom, V, K, fields_key, with_dem):
+def threat_slots(count: int) -> int:
+    """Threat parameters of the NLP for ``count`` threats: none without threats (an unused
+    slot costs as much as a used one: 4 of them doubled a solve's time), else a multiple of
+    :data:`THREAT_QUANTUM` (so that a pop-up threat often reuses the NLP)."""
+    return THREAT_QUANTUM * math.ceil(count / THREAT_QUANTUM)
+
+
+def _threat_numbers(threats, slots):
+    out = np.zeros((slots, 6))
+    out[:, 3] = 1.0  # unused slots: height 0, any positive width
+    out[:len(threats)] = threats
+    return out.ravel()
+
+
+@functools.lru_cache(maxsize=16)
+def _solver(n_intervals, eom, V, K, fields_key, with_dem, slots):
     """The IPOPT instance of the NLP on ``n_intervals`` intervals (see the module docstring).
 
     NLP parameters: the windows' WINDOW_NUMBERS numbers per point, then ``[x0, y0, xT, yT,
-    D, Tref, Jref]``. Unknowns: X, Y (positions relative to the start, over D), P
+    D, Tref, Jref]``, then ``slots`` threats (:func:`_point_function`). Unknowns: X, Y (positions relative to the start, over D), P
     (headings), T / Tref.
     """
     import casadi as ca
@@ -159,13 +183,14 @@ def _solver(n_intervals, eom, V, K, fields_key, with_dem):
     fld = _FIELDS[fields_key]
     N = n_intervals
     M = 2 * N + 1
-    point = _point_function(ca, eom, V, K, fld, with_dem)
+    point = _point_function(ca, eom, V, K, fld, with_dem, slots)
     X, Y, P = ca.MX.sym("X", M), ca.MX.sym("Y", M), ca.MX.sym("P", M)
     Ts = ca.MX.sym("T")
     cells = ca.MX.sym("windows", WINDOW_NUMBERS, M)
     g = ca.MX.sym("globals", 7)
+    thr = ca.MX.sym("threats", 6 * slots)
     x0, y0, xT, yT, D, Tref, Jref = (g[i] for i in range(7))
-    F1, F2, L = point.map(M)(x0 + D * X.T, y0 + D * Y.T, P.T, cells)
+    F1, F2, L = point.map(M)(x0 + D * X.T, y0 + D * Y.T, P.T, cells, ca.repmat(thr, 1, M))
     F1, F2, L = F1.T * Tref / D, F2.T * Tref / D, L.T
     h = Ts / N
     k, m, k1 = slice(0, 2 * N - 1, 2), slice(1, 2 * N, 2), slice(2, 2 * N + 1, 2)
@@ -175,20 +200,22 @@ def _solver(n_intervals, eom, V, K, fields_key, with_dem):
         cons.append(Z[k1] - Z[k] - h / 6 * (F[k] + 4 * F[m] + F[k1]))
     cons.append(ca.vertcat(X[0], Y[0], X[-1] - (xT - x0) / D, Y[-1] - (yT - y0) / D))
     J = Tref * h / 6 * ca.sum1(L[k] + 4 * L[m] + L[k1])
-    nlp = {"x": ca.vertcat(X, Y, P, Ts), "p": ca.vertcat(ca.vec(cells), g), "f": J / Jref,
+    nlp = {"x": ca.vertcat(X, Y, P, Ts), "p": ca.vertcat(ca.vec(cells), g, thr), "f": J / Jref,
            "g": ca.vertcat(*cons)}
     return ca.nlpsol("transcription", "ipopt", nlp, {**IPOPT_OPTIONS, "expand": EXPAND})
 
 
-# the field arrays behind a cache key (FieldArrays holds unhashable arrays)
+# the field arrays behind a cache key (FieldArrays holds unhashable arrays); the threats are
+# NLP parameters, not part of it
 _FIELDS: dict = {}
+_BUILT: set = set()  # the keys of the NLPs built
 
 
 def _fields_key(fld):
-    parts = (fld.base, fld.hills, fld.threats, fld.wind_affine, fld.vortices)
+    parts = (fld.base, fld.hills, fld.wind_affine, fld.vortices)
     key = b"".join(np.ascontiguousarray(a).tobytes() + bytes(str(a.shape), "ascii")
                    for a in parts)
-    _FIELDS.setdefault(key, fld._replace(dem=None))
+    _FIELDS.setdefault(key, fld._replace(dem=None, threats=np.zeros((0, 6))))
     return key
 
 
@@ -286,17 +313,23 @@ def transcribe(problem, path, cells_per_interval: float | None = None,
     if n_intervals is None:
         n_intervals = intervals_for(problem, float(np.sum(np.hypot(*np.diff(path, axis=0).T))),
                                     cells_per_interval)
-    N = int(n_intervals)
-    M = 2 * N + 1
     fld = problem.fields
     dem = fld.dem
-    key = (N, problem.eom, float(problem.V), float(problem.K), _fields_key(fld),
-           dem is not None)
+    slots = threat_slots(fld.threats.shape[0])
+    rest = (problem.eom, float(problem.V), float(problem.K), _fields_key(fld), dem is not None,
+            slots)
+    built = [k[0] for k in _BUILT if k[1:] == rest
+             and int(n_intervals) <= k[0] <= REUSE_MESH_FACTOR * int(n_intervals)]
+    N = min(built) if built else int(n_intervals)
+    key = (N, *rest)
+    _BUILT.add(key)
+    M = 2 * N + 1
     D = max(problem.distance, 1e-12)
     Tref = D / problem.V
     Jref = max(problem.direct_cost, 1e-300)
     tx, ty = (float(v) for v in problem.target[:2])
-    g = np.array([problem.x0, problem.y0, tx, ty, D, Tref, Jref])
+    g = np.concatenate([[problem.x0, problem.y0, tx, ty, D, Tref, Jref],
+                        _threat_numbers(fld.threats, slots)])
     xs, ys, psi, T = _guess(problem, path, M) if start is None else _resampled(start, M)
     w, lbx, ubx = scaled_start_and_bounds(problem, xs, ys, psi, T)
     lam_g = lam_x = None
