@@ -134,6 +134,47 @@ def plot(series, path):
     fig.savefig(path, dpi=110)
 
 
+TILE_CELLS = 3601  # an SRTM 1-arc-second tile's size, here at 30 m: 108 km a side
+MEMORY_ROUTE_KM = 100.0
+MEMORY_LIMIT_GB = 2.0
+
+
+def memory_route():
+    """Solve a 100 km route (north-east across a 3601 x 3601 fractal tile, 3 km margin) in
+    this process; print the peak resident memory (``ru_maxrss``) and the solve's result."""
+    import resource
+
+    import tfopt
+    from tfopt.testing import CELL_M, ORIGIN_M, write_fractal_geotiff
+
+    DEM_DIR.mkdir(parents=True, exist_ok=True)
+    km = TILE_CELLS * CELL_M / 1000.0
+    tile = DEM_DIR / f"fractal_tile_{TILE_CELLS}_seed{SEED}.tif"
+    if not tile.exists():
+        write_fractal_geotiff(tile, km, km, seed=SEED)
+    side = MEMORY_ROUTE_KM * 1000.0 / 2 ** 0.5
+    x0, y0 = ORIGIN_M[0] + 3000.0, ORIGIN_M[1] + 3000.0
+    sc = tfopt.scenario_from_dict({
+        "units": "m", "vehicle": {"speed": 60.0, "eom": "tangent"}, "cost": {"K": 0.005},
+        "start": {"x": x0, "y": y0}, "target": {"x": x0 + side, "y": y0 + side},
+        "terrain": {"dem": str(tile), "margin": 3000.0, "smoothing": 1.0}})
+    t = time.perf_counter()
+    r = tfopt.solve(sc)
+    wall = time.perf_counter() - t
+    peak_gb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024 ** 2  # KiB on Linux
+    print(f"peak {peak_gb:.2f} GB; {r.message.split(';')[0]}; J {r.cost:.6g}; {wall:.1f} s")
+
+
+def measure_memory():
+    """:func:`memory_route` in a fresh process; its printed line."""
+    import subprocess
+
+    out = subprocess.run([sys.executable, "-c",
+                          "from benchmarks.long_routes import memory_route; memory_route()"],
+                         capture_output=True, text=True, check=True)
+    return out.stdout.strip().splitlines()[-1]
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=3)
@@ -141,7 +182,12 @@ def main(argv=None):
     ap.add_argument("--no-jacksboro", action="store_true")
     ap.add_argument("--output", default="benchmarks/long_routes.md")
     ap.add_argument("--plot", default="benchmarks/long_routes.png")
+    ap.add_argument("--memory", action="store_true",
+                    help="only the peak memory of a 100 km route over a 3601 x 3601 tile")
     args = ap.parse_args(argv)
+    if args.memory:
+        print(measure_memory())
+        return
     from tfopt.io import write_text_atomic
     from tfopt.testing import long_route_scenario, write_fractal_geotiff
 

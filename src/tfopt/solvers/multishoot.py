@@ -14,7 +14,7 @@ fixed) so that
 
 4 S - 1 equations in 4 S - 1 unknowns, by damped Newton with the block-bidiagonal Jacobian
 from finite differences (one perturbed integration per unknown, all segments at once). Each
-segment is integrated by RK4 at the problem's step (:mod:`tfopt.core.shooting`), so the answer is
+segment is integrated by RK4 at the problem's step (:mod:`tfopt.core.segments`), so the answer is
 an extremal of the paper's system up to the junction defects, which are driven to ~1e-10.
 
 :func:`necessary_conditions` measures how well a recorded answer satisfies the conditions,
@@ -43,7 +43,7 @@ from tfopt.core.optimality import (
     reduced_rhs,
     terminal_hamiltonian,
 )
-from tfopt.core.shooting import _rk4_step
+from tfopt.core.segments import fly_arc, fly_arcs
 
 SEGMENT_FEATURES = 8.0  # segment length in feature lengths (DEM: 16 cells)
 MAX_SEGMENT_STEPS = 400  # ... and at most this many RK4 steps (analytic terrain)
@@ -51,65 +51,6 @@ NEWTON_ITERATIONS = 30
 TOLERANCE = 1e-10  # on the scaled residual (positions / segment length, H / L0, psi)
 FD_STEP = 1e-7  # finite-difference step on the scaled unknowns
 RETRIES = 2  # on failure, the segments are halved this many times
-
-
-@kernel()
-def _fly_segments(starts, t_starts, durations, steps, V, K, eom, fld, box, ends):
-    """Integrate many segments: row i from ``starts[i]`` ([x, y, H, psi]) at ``t_starts[i]``
-    over ``durations[i]`` in ``steps[i]`` RK4 steps. Writes [x, y, H, psi, J] at the end to
-    ``ends[i]`` (NaN if the segment left the box or the reduced formulation's domain)."""
-    st = np.empty(NSTATE)
-    new = np.empty(NSTATE)
-    k1 = np.empty(NSTATE)
-    k2 = np.empty(NSTATE)
-    k3 = np.empty(NSTATE)
-    k4 = np.empty(NSTATE)
-    tmp = np.empty(NSTATE)
-    dnew = np.empty(NSTATE)
-    for i in range(starts.shape[0]):
-        for c in range(4):
-            st[c] = starts[i, c]
-        st[4] = 0.0
-        n = steps[i]
-        h = durations[i] / n
-        t = t_starts[i]
-        ok = reduced_rhs(t, st, V, K, eom, fld, k1) > 0.0
-        for _ in range(n):
-            if not ok:
-                break
-            m = _rk4_step(t, st, h, V, K, eom, fld, k1, k2, k3, k4, tmp, new, dnew)
-            ok = m > 0.0 and box[0] <= new[0] <= box[1] and box[2] <= new[1] <= box[3]
-            st[:] = new
-            k1[:] = dnew
-            t += h
-        for c in range(NSTATE):
-            ends[i, c] = st[c] if ok else np.nan
-
-
-@kernel()
-def _record_segment(start, t_start, duration, n, V, K, eom, fld, rows):
-    """One segment's RK4 steps as rows [t, x, y, H, psi, J] (n + 1 of them)."""
-    st = np.empty(NSTATE)
-    new = np.empty(NSTATE)
-    k1 = np.empty(NSTATE)
-    k2 = np.empty(NSTATE)
-    k3 = np.empty(NSTATE)
-    k4 = np.empty(NSTATE)
-    tmp = np.empty(NSTATE)
-    dnew = np.empty(NSTATE)
-    st[:] = start
-    h = duration / n
-    t = t_start
-    reduced_rhs(t, st, V, K, eom, fld, k1)
-    rows[0, 0] = t
-    rows[0, 1:] = st
-    for s in range(n):
-        _rk4_step(t, st, h, V, K, eom, fld, k1, k2, k3, k4, tmp, new, dnew)
-        st[:] = new
-        k1[:] = dnew
-        t = t_start + (s + 1) * h
-        rows[s + 1, 0] = t
-        rows[s + 1, 1:] = st
 
 
 class _Segments:
@@ -152,8 +93,8 @@ class _Segments:
         p = self.p
         ends = np.empty((self.S, NSTATE))
         t_starts = p.t0 + T * np.arange(self.S) / self.S
-        _fly_segments(np.ascontiguousarray(states), t_starts, np.full(self.S, T / self.S),
-                      self.steps, p.V, p.K, p.eom, p.fields, p.box, ends)
+        fly_arcs(np.ascontiguousarray(states), t_starts, np.full(self.S, T / self.S),
+                 self.steps, p.V, p.K, p.eom, p.fields, p.box, ends)
         return ends
 
     def end_residuals(self, T, states, ends):
@@ -227,11 +168,12 @@ class _Segments:
         once: the next segment's start), and the indices of the junction rows."""
         p = self.p
         pieces, joins, offset, J = [], [], 0, 0.0
+        end = np.empty(NSTATE)
         for k in range(self.S):
             n = int(self.steps[k])
-            rows = np.empty((n + 1, 6))
-            _record_segment(np.concatenate([states[k], [J]]), p.t0 + T * k / self.S,
-                            T / self.S, n, p.V, p.K, p.eom, p.fields, rows)
+            rows = np.empty((n + 1, NSTATE + 1))
+            fly_arc(np.concatenate([states[k], [J]]), p.t0 + T * k / self.S, T / self.S, n,
+                    p.V, p.K, p.eom, p.fields, p.box, end, rows)
             J = rows[-1, 5]
             if k < self.S - 1:
                 rows = rows[:-1]
@@ -392,14 +334,14 @@ def necessary_conditions(problem, rows, joins=None) -> dict:
                                  p.eom, p.fields)
     miss = math.hypot(*(e[1:3] - p.target_position(e[0])))
     jumps = np.zeros((max(joins.size, 1), 3))
-    ends = np.empty((1, NSTATE))
+    end = np.empty(NSTATE)
+    none = np.empty((0, NSTATE + 1))
     for q, r in enumerate(joins):
         prev = rows[r - 1]
-        _fly_segments(np.ascontiguousarray(prev[None, 1:5]), np.array([prev[0]]),
-                      np.array([rows[r, 0] - prev[0]]), np.array([1], np.int64), p.V, p.K,
-                      p.eom, p.fields, p.box, ends)
-        jumps[q] = (math.hypot(*(ends[0, :2] - rows[r, 1:3])), abs(ends[0, 2] - rows[r, 3]),
-                    abs(math.remainder(ends[0, 3] - rows[r, 4], 2 * math.pi)))
+        fly_arc(np.ascontiguousarray(prev[1:6]), prev[0], rows[r, 0] - prev[0], 1, p.V, p.K,
+                p.eom, p.fields, p.box, end, none)
+        jumps[q] = (math.hypot(*(end[:2] - rows[r, 1:3])), abs(end[2] - rows[r, 3]),
+                    abs(math.remainder(end[3] - rows[r, 4], 2 * math.pi)))
     L0 = max(abs(p.L0), 1e-300)
     return {"heading_rad": float(dpsi), "hamiltonian_full": float(dh / L0),
             "hamiltonian_rate": float(np.max(np.abs(rows[:, 3] - H_expected)) / L0),
