@@ -33,9 +33,8 @@ JACKSBORO_BOX = (36.50, 36.68, -84.36, -84.14)  # lat, lat, lon, lon of the rout
 
 def fractal_route(rng, dem):
     """A route of random length and direction inside the fractal DEM's usable strip."""
-    from tfopt.testing import ORIGIN_M
-
     from benchmarks.long_routes import DEM_KM, MARGIN_M
+    from tfopt.testing import ORIGIN_M
 
     north_m, east_m = (1000.0 * v for v in DEM_KM)
     while True:
@@ -95,10 +94,9 @@ def main(argv=None):
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--output", default="benchmarks/long_reliability.md")
     args = ap.parse_args(argv)
+    from benchmarks.long_routes import DEM_DIR, DEM_KM, SEED
     from tfopt.io import write_text_atomic
     from tfopt.testing import write_fractal_geotiff
-
-    from benchmarks.long_routes import DEM_DIR, DEM_KM, SEED
 
     DEM_DIR.mkdir(parents=True, exist_ok=True)
     dem = DEM_DIR / f"fractal_{DEM_KM[0]:g}x{DEM_KM[1]:g}km_seed{SEED}.tif"

@@ -40,7 +40,6 @@ from tfopt.core.optimality import (
     costates,
     full_rhs,
     optimal_heading,
-    reduced_rhs,
     terminal_hamiltonian,
 )
 from tfopt.core.segments import fly_arc, fly_arcs

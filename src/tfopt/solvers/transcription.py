@@ -175,8 +175,8 @@ def _solver(n_intervals, eom, V, K, fields_key, with_dem, slots):
     """The IPOPT instance of the NLP on ``n_intervals`` intervals (see the module docstring).
 
     NLP parameters: the windows' WINDOW_NUMBERS numbers per point, then ``[x0, y0, xT, yT,
-    D, Tref, Jref]``, then ``slots`` threats (:func:`_point_function`). Unknowns: X, Y (positions relative to the start, over D), P
-    (headings), T / Tref.
+    D, Tref, Jref]``, then ``slots`` threats (:func:`_point_function`). Unknowns: X, Y
+    (positions relative to the start, over D), P (headings), T / Tref.
     """
     import casadi as ca
 
