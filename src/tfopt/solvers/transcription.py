@@ -268,16 +268,25 @@ def coarse_dem(dem, factor: int):
     from tfopt.core.pieces import piecewise_from_spline
 
     bx, by, c = dem
-    z = uniform_filter(c[:, :, 0, 0], size=factor, mode="nearest")  # heights at (bx, by)
+    m, n = c.shape[:2]
+    z = np.empty((m + 1, n + 1))  # the heights at the breakpoints: u, v = 0 or 1 in a cell
+    z[:m, :n] = c[:, :, 0, 0]
+    z[m, :n] = c[m - 1, :, :, 0].sum(axis=1)
+    z[:m, n] = c[:, n - 1, 0, :].sum(axis=1)
+    z[m, n] = c[m - 1, n - 1].sum()
+    # averaged over a centred window (odd: an even one would shift them by half a cell),
+    # beyond the edges extended by odd reflection (a plane stays a plane)
+    size = factor + 1 - factor % 2
+    pad = size // 2
+    z = np.pad(z, pad, mode="reflect", reflect_type="odd")
+    z = uniform_filter(z, size=size)[pad:-pad, pad:-pad]
 
-    def nodes(b, n):
-        k = np.unique(np.round(np.linspace(0, n - 1, max((n - 1) // factor, 3) + 1)).astype(int))
-        at = b[k].copy()
-        at[-1] = b[-1]
-        return k, at
+    def nodes(b):
+        last = b.size - 1
+        return np.unique(np.round(np.linspace(0, last, max(last // factor, 3) + 1)).astype(int))
 
-    i, xs = nodes(bx, c.shape[0])
-    j, ys = nodes(by, c.shape[1])
+    i, j = nodes(bx), nodes(by)
+    xs, ys = bx[i], by[j]
     return piecewise_from_spline(RectBivariateSpline(xs, ys, z[np.ix_(i, j)], kx=3, ky=3, s=0))
 
 
@@ -299,7 +308,8 @@ def transcribe(problem, path, cells_per_interval: float | None = None,
     """Solve the collocation NLP of the static ``problem`` started from ``path`` ((n, 2)
     points, start to target, or a :class:`Transcript` to refine); the mesh has
     ``n_intervals``, by default :func:`intervals_for` at ``cells_per_interval``
-    (:data:`CELLS_PER_INTERVAL` over a DEM, 1 over analytic terrain).
+    (:data:`CELLS_PER_INTERVAL` over a DEM, 1 over analytic terrain), or the mesh of an NLP
+    already built for up to :data:`REUSE_MESH_FACTOR` times as many.
 
     Over a DEM, with ``coarse_stage``, the trust-region rounds run first on
     :func:`coarse_dem` (windows :data:`CELLS_PER_INTERVAL` times as wide: the path crosses
@@ -308,19 +318,20 @@ def transcribe(problem, path, cells_per_interval: float | None = None,
     wall = time.perf_counter()
     start = path if isinstance(path, Transcript) else None
     path = start.path if start is not None else np.asarray(path, float)
-    if cells_per_interval is None:
-        cells_per_interval = CELLS_PER_INTERVAL if problem.fields.dem is not None else 1
-    if n_intervals is None:
-        n_intervals = intervals_for(problem, float(np.sum(np.hypot(*np.diff(path, axis=0).T))),
-                                    cells_per_interval)
     fld = problem.fields
     dem = fld.dem
     slots = threat_slots(fld.threats.shape[0])
     rest = (problem.eom, float(problem.V), float(problem.K), _fields_key(fld), dem is not None,
             slots)
-    built = [k[0] for k in _BUILT if k[1:] == rest
-             and int(n_intervals) <= k[0] <= REUSE_MESH_FACTOR * int(n_intervals)]
-    N = min(built) if built else int(n_intervals)
+    if n_intervals is None:
+        if cells_per_interval is None:
+            cells_per_interval = CELLS_PER_INTERVAL if dem is not None else 1
+        needed = intervals_for(problem, float(np.sum(np.hypot(*np.diff(path, axis=0).T))),
+                               cells_per_interval)
+        built = [k[0] for k in _BUILT
+                 if k[1:] == rest and needed <= k[0] <= REUSE_MESH_FACTOR * needed]
+        n_intervals = min(built) if built else needed
+    N = int(n_intervals)
     key = (N, *rest)
     _BUILT.add(key)
     M = 2 * N + 1
