@@ -15,7 +15,11 @@ extremal seeded by the global search, local direct path), its J, the first solve
 costate system. Writes a markdown table (``--output``, default ``benchmarks/long_routes.md``)
 and a PNG plot of time and cost per km against length (``--plot``).
 
+A pop-up threat on the 30 km route times the re-plan, and a 100 km route across a 3601 x 3601
+tile the peak memory (in a fresh process; ``--memory`` alone runs only that).
+
     python -m benchmarks.long_routes [--repeats 3] [--lengths 1 3 10 30 100] [--no-jacksboro]
+        [--no-popup] [--no-memory] [--memory]
 """
 
 from __future__ import annotations
@@ -93,6 +97,33 @@ def measure(sc, repeats):
     return {"km": distance_km, "kind": kind_of(r.message), "J": r.cost, "success": r.success,
             "cold_s": cold, "warm_s": statistics.median(warm) if warm else float("nan"),
             "stages": stages, "heading_rad": heading}
+
+
+POPUP_KM = 30.0
+POPUP_THREAT = {"along_km": 15.0, "height": 300.0, "width": 9.0e4, "appears_at": 100.0}
+POPUP_TARGET_S = 0.2  # the issue's target for the re-plan (warm)
+
+
+def measure_popup(dem, repeats):
+    """The 30 km fractal route with a threat over its middle appearing 100 s (6 km) in:
+    the whole solve and the re-plan's share (its plan's wall time), warm medians."""
+    import tfopt
+    from tfopt.testing import long_route_scenario
+
+    sc = long_route_scenario(dem, POPUP_KM, margin_m=MARGIN_M, threats=[POPUP_THREAT])
+    tfopt.solve(sc)  # builds the NLPs
+    total, replan = [], []
+    for _ in range(max(repeats, 1)):
+        t = time.perf_counter()
+        r = tfopt.solve(sc)
+        total.append(time.perf_counter() - t)
+        replan.append(r.solver["plans"][-1]["wall_time_s"])
+    info = r.solver["plans"][-1]
+    return {"plans": len(r.plans), "J": r.cost, "success": r.success,
+            "kinds": [kind_of(p.message) for p in r.plans],
+            "total_s": statistics.median(total), "replan_s": statistics.median(replan),
+            "replan_lattice_s": info["lattice"]["wall_time_s"],
+            "replan_ipopt_s": sum(e.get("transcription_s", 0.0) for e in info["corridors"])}
 
 
 def table(title, rows):
@@ -182,6 +213,8 @@ def main(argv=None):
     ap.add_argument("--no-jacksboro", action="store_true")
     ap.add_argument("--output", default="benchmarks/long_routes.md")
     ap.add_argument("--plot", default="benchmarks/long_routes.png")
+    ap.add_argument("--no-popup", action="store_true")
+    ap.add_argument("--no-memory", action="store_true")
     ap.add_argument("--memory", action="store_true",
                     help="only the peak memory of a 100 km route over a 3601 x 3601 tile")
     args = ap.parse_args(argv)
@@ -205,6 +238,8 @@ def main(argv=None):
         for f in JACKSBORO_FRACTIONS:
             print(f"Jacksboro {f:g} of the diagonal ...", file=sys.stderr, flush=True)
             series["Jacksboro"].append(measure(jacksboro(f), args.repeats))
+    popup = None if args.no_popup else measure_popup(dem, args.repeats)
+    memory = None if args.no_memory else measure_memory()
     load = os.getloadavg()[0]
     lines = ["# Long routes: solve time and cost against route length", "",
              f"{time.strftime('%Y-%m-%d %H:%M')}, {os.cpu_count()} cores, load average at the "
@@ -214,6 +249,19 @@ def main(argv=None):
     if "Jacksboro" in series:
         lines += [""] + table("Jacksboro DEM diagonal (75 m cells after reprojection)",
                               series["Jacksboro"])
+    if popup is not None:
+        lines += ["", f"### Pop-up threat on the {POPUP_KM:g} km fractal route", "",
+                  f"A 300 m threat over the route's middle appears 100 s in: {popup['plans']} "
+                  f"plans ({', '.join(popup['kinds'])}), J {popup['J']:.6g}"
+                  f"{'' if popup['success'] else ' (FAILED)'}; whole solve "
+                  f"{popup['total_s']:.2f} s, the re-plan {popup['replan_s']:.2f} s (lattice "
+                  f"{popup['replan_lattice_s']:.2f} s, IPOPT {popup['replan_ipopt_s']:.2f} s; "
+                  f"target {POPUP_TARGET_S:g} s)."]
+    if memory is not None:
+        lines += ["", "### Peak memory", "",
+                  f"A {MEMORY_ROUTE_KM:g} km route across a {TILE_CELLS} x {TILE_CELLS} fractal "
+                  f"tile (30 m cells), fresh process (`--memory`): {memory} (limit "
+                  f"{MEMORY_LIMIT_GB:g} GB)."]
     write_text_atomic(args.output, "\n".join(lines) + "\n")
     plot(series, args.plot)
     print("\n".join(lines))

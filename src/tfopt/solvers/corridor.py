@@ -59,6 +59,24 @@ def is_long_route(problem) -> bool:
             and problem.distance > LONG_ROUTE_FEATURES * problem.feature_length)
 
 
+def unsupported_note(problem) -> str | None:
+    """What a long route that this method cannot take (a moving target or moving threats)
+    gets instead, for the solver's message; None when the route is not such a case.
+
+    The lattice costs an edge without knowing when it is flown, so the corridor search needs
+    a static problem; such a route is left to the scan, whose extremals are too sensitive to
+    their initial conditions past :data:`LONG_ROUTE_FEATURES` feature lengths, and so to the
+    direct fallback when the scan finds none."""
+    if is_static(problem) or not math.isfinite(problem.feature_length):
+        return None
+    if problem.distance <= LONG_ROUTE_FEATURES * problem.feature_length:
+        return None
+    return (f"; a route of {problem.distance / problem.feature_length:.0f} feature lengths with "
+            "a moving target or moving threats: the global corridor search covers static "
+            "routes only, so this is the scan's answer (or the direct fallback's), without the "
+            "global check of a static long route")
+
+
 def _on_edge(problem, tr, cells=0.01) -> bool:
     """Whether a transcription touches the planning region's edge (within ``cells`` of a
     DEM cell, or of a metre over analytic terrain)."""
