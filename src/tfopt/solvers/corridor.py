@@ -14,7 +14,7 @@ global answer another way, and still returns an extremal of the paper's system:
    of the reduced-order system (x, y, H, psi) by multiple shooting, started from its
    positions and headings and from H(t) given by transversality and H' = K g_t; where the
    coarse mesh is not close enough for Newton, the transcription is refined once to one
-   interval per DEM cell (warm, on the DEM) and polished again;
+   interval per DEM cell (warm, on the DEM, to a tighter tolerance) and polished again;
 4. corridors are refined in order of their lattice cost, and one costing more than
    :data:`LATTICE_ERROR` above the best extremal so far is dropped unrefined (a lattice path
    is flyable and its cost came within 0.16-0.5 % above the extremal refined from it);
@@ -90,7 +90,7 @@ def _refine(problem, path, entry):
     """One corridor transcribed (coarse mesh, then once on the cells if Newton needs it)
     and polished; ``(rows or None, shooting info, transcript)``, ``entry`` filled in."""
     from tfopt.solvers.multishoot import polish
-    from tfopt.solvers.transcription import transcribe
+    from tfopt.solvers.transcription import REFINE_TOL, transcribe
 
     tr = transcribe(problem, path)
     entry.update({"transcription_cost": tr.cost, "intervals": tr.intervals,
@@ -102,7 +102,7 @@ def _refine(problem, path, entry):
     rows, ms = polish(problem, tr.t, tr.x, tr.y, tr.psi, retries=0)
     shooting_s = ms["wall_time_s"]
     if rows is None and problem.fields.dem is not None:
-        tr = transcribe(problem, tr, cells_per_interval=1, coarse_stage=False)
+        tr = transcribe(problem, tr, cells_per_interval=1, coarse_stage=False, tol=REFINE_TOL)
         entry.update({"refined_intervals": tr.intervals, "refined_cost": tr.cost,
                       "ipopt_status": tr.status,
                       "ipopt_iterations": entry["ipopt_iterations"] + tr.iterations,

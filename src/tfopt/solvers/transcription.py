@@ -58,7 +58,10 @@ MAX_ROUNDS = 16  # trust-region rounds (re-assignments of points to cells)
 # inside the trust region: a small barrier parameter serves both (measured: the same answer
 # in 35 IPOPT iterations instead of 37 with mu_init = 0.1 on a 10 km fractal route). The
 # transcription only seeds multiple shooting, which solves for the extremal itself: tol 1e-6
-# (instead of 1e-9: 33 iterations instead of 57 on a 30 km fractal route, the same extremal)
+# (instead of 1e-9: 33 iterations instead of 57 on a 30 km fractal route, the same extremal).
+# A refinement on the cells is solved to REFINE_TOL: Newton did not converge from a refinement
+# at 1e-6 on the 100 km fractal route, and did at 1e-9
+REFINE_TOL = 1e-9
 IPOPT_OPTIONS = {"ipopt.print_level": 0, "ipopt.sb": "yes", "print_time": False,
                  "ipopt.tol": 1e-6, "ipopt.max_iter": 500, "ipopt.mu_init": 1e-5,
                  "ipopt.warm_start_init_point": "yes", "ipopt.warm_start_bound_push": 1e-9,
@@ -171,7 +174,7 @@ def _threat_numbers(threats, slots):
 
 
 @functools.lru_cache(maxsize=16)
-def _solver(n_intervals, eom, V, K, fields_key, with_dem, slots):
+def _solver(n_intervals, eom, V, K, fields_key, with_dem, slots, tol):
     """The IPOPT instance of the NLP on ``n_intervals`` intervals (see the module docstring).
 
     NLP parameters: the windows' WINDOW_NUMBERS numbers per point, then ``[x0, y0, xT, yT,
@@ -202,7 +205,8 @@ def _solver(n_intervals, eom, V, K, fields_key, with_dem, slots):
     J = Tref * h / 6 * ca.sum1(L[k] + 4 * L[m] + L[k1])
     nlp = {"x": ca.vertcat(X, Y, P, Ts), "p": ca.vertcat(ca.vec(cells), g, thr), "f": J / Jref,
            "g": ca.vertcat(*cons)}
-    return ca.nlpsol("transcription", "ipopt", nlp, {**IPOPT_OPTIONS, "expand": EXPAND})
+    return ca.nlpsol("transcription", "ipopt", nlp,
+                     {**IPOPT_OPTIONS, "ipopt.tol": tol, "expand": EXPAND})
 
 
 # the field arrays behind a cache key (FieldArrays holds unhashable arrays); the threats are
@@ -304,7 +308,8 @@ def _coarse_for(dem):
 
 
 def transcribe(problem, path, cells_per_interval: float | None = None,
-               coarse_stage: bool = True, n_intervals: int | None = None) -> Transcript:
+               coarse_stage: bool = True, n_intervals: int | None = None,
+               tol: float = IPOPT_OPTIONS["ipopt.tol"]) -> Transcript:
     """Solve the collocation NLP of the static ``problem`` started from ``path`` ((n, 2)
     points, start to target, or a :class:`Transcript` to refine); the mesh has
     ``n_intervals``, by default :func:`intervals_for` at ``cells_per_interval``
@@ -314,7 +319,7 @@ def transcribe(problem, path, cells_per_interval: float | None = None,
     Over a DEM, with ``coarse_stage``, the trust-region rounds run first on
     :func:`coarse_dem` (windows :data:`CELLS_PER_INTERVAL` times as wide: the path crosses
     to its valley in few rounds), then on the DEM itself, each stage until no point is held
-    by its window."""
+    by its window. ``tol``: IPOPT's tolerance (one NLP is built per tolerance)."""
     wall = time.perf_counter()
     start = path if isinstance(path, Transcript) else None
     path = start.path if start is not None else np.asarray(path, float)
@@ -322,7 +327,7 @@ def transcribe(problem, path, cells_per_interval: float | None = None,
     dem = fld.dem
     slots = threat_slots(fld.threats.shape[0])
     rest = (problem.eom, float(problem.V), float(problem.K), _fields_key(fld), dem is not None,
-            slots)
+            slots, float(tol))
     if n_intervals is None:
         if cells_per_interval is None:
             cells_per_interval = CELLS_PER_INTERVAL if dem is not None else 1
