@@ -3,9 +3,10 @@ NLP parameters, a pop-up threat re-planned through the corridor search.
 
 References: a cubic spline reproduces linear data exactly (de Boor, A Practical Guide to
 Splines, ch. IV), and so does a centred moving average (with odd reflection at the edges), so
-a planar DEM coarsened is the same plane; the long-route transcription against the sparse verifier (the same separated
-Hermite-Simpson NLP, built independently with the threats as constants); the re-plan against
-a fine wide-stencil lattice (flyable: an upper bound of the optimum).
+a planar DEM coarsened is the same plane; the long-route transcription against the sparse
+verifier (the same separated Hermite-Simpson NLP, built independently with the threats as
+constants); the re-plan against a fine wide-stencil lattice (flyable: an upper bound of the
+optimum).
 """
 
 from __future__ import annotations
