@@ -5,12 +5,15 @@ Routes of 10-30 km in random directions over the fractal DEM of :mod:`benchmarks
 For each: ``tfopt.solve``'s J against
 
 * the best path of a fine wide-stencil lattice (:func:`tfopt.verify.grid_search`, 240 cells
-  a side: flyable, so an upper bound of the optimum up to its quadrature error), and
+  a side), its cost evaluated again on edges cut to a quarter of a DEM cell (the lattice's
+  own three-point Simpson rule over edges of several 30 m cells undercut the fractal routes'
+  optima by up to 0.8 %): a flyable path, so an upper bound of the optimum, and
 * a 401-knot IPOPT collocation (:func:`tfopt.verify.sparse_refine`, the DEM as one B-spline)
   started from that lattice path, the better of starting directly and after a 101-knot mesh.
 
-A route passes when it succeeds, J <= grid J (1 + 1e-4) and |J / reference - 1| <= 1e-3 (the
-issue's 0.1 %). Writes a markdown table (``--output``).
+A route passes when it succeeds, J <= grid J (1 + 1e-4) and J <= reference J (1 + 1e-3) (the
+issue's 0.1 %; the reference is a local method started from the grid path, and can end in a
+dearer local optimum than the corridor search's). Writes a markdown table (``--output``).
 
     python -m benchmarks.long_reliability [--routes 10] [--seed 1]
 """
@@ -67,6 +70,19 @@ def jacksboro_route(rng):
                         "smoothing": 1.0, "margin": 1000.0}}
 
 
+def fine_cost(problem, path, pieces_per_cell=4):
+    """J along ``path`` flown straight between its points, each edge cut into pieces of a
+    ``1 / pieces_per_cell`` DEM cell (Simpson on each)."""
+    from tfopt.solvers.lattice import _path_cost
+
+    step = 0.5 * problem.feature_length / pieces_per_cell
+    points = [path[:1]]
+    for a, b in zip(path[:-1], path[1:], strict=True):
+        n = max(1, math.ceil(math.hypot(*(b - a)) / step))
+        points.append(a + (b - a) * (np.arange(1, n + 1) / n)[:, None])
+    return _path_cost(problem, np.vstack(points))
+
+
 def check(spec):
     """Solve one route and its references; a row of the table."""
     import tfopt
@@ -79,12 +95,13 @@ def check(spec):
     r = tfopt.solve(sc)
     solve_s = time.perf_counter() - t
     grid = grid_search(p, cells=240)
+    grid_cost = fine_cost(p, grid.path)
     refs = [sparse_refine(p, grid.path, nodes=n)[-1] for n in ((401,), (101, 401))]
     good = [d for d in refs if d.success]
     ref = min(good, key=lambda d: d.cost).cost if good else math.nan
-    ok = bool(r.success and r.cost <= grid.cost * (1.0 + GRID_UNDERCUT)
-              and abs(r.cost / ref - 1.0) <= REFERENCE_RTOL)
-    return {"km": p.distance / 1000.0, "J": r.cost, "grid": grid.cost, "ref": ref,
+    ok = bool(r.success and r.cost <= grid_cost * (1.0 + GRID_UNDERCUT)
+              and r.cost <= ref * (1.0 + REFERENCE_RTOL))
+    return {"km": p.distance / 1000.0, "J": r.cost, "grid": grid_cost, "ref": ref,
             "solve_s": solve_s, "kind": r.message.split(":")[0], "ok": ok}
 
 
@@ -105,8 +122,8 @@ def main(argv=None):
     rng = np.random.default_rng(args.seed)
     specs = [("fractal", fractal_route(rng, dem)) for _ in range(args.routes)]
     specs += [("Jacksboro", jacksboro_route(rng)) for _ in range(args.routes)]
-    lines = ["| DEM | route (km) | answer | J | grid J | reference J | J / ref - 1 | solve (s) "
-             "| pass |", "|---|---|---|---|---|---|---|---|---|"]
+    lines = ["| DEM | route (km) | answer | J | grid path J (fine) | reference J | J / ref - 1 "
+             "| solve (s) | pass |", "|---|---|---|---|---|---|---|---|---|"]
     passed = 0
     for name, spec in specs:
         print(f"{name} route {len(lines) - 1} ...", file=sys.stderr, flush=True)
@@ -119,7 +136,7 @@ def main(argv=None):
             f"{time.strftime('%Y-%m-%d %H:%M')}, load average {os.getloadavg()[0]:.1f}; "
             f"`python -m benchmarks.long_reliability --routes {args.routes} --seed "
             f"{args.seed}`: {passed} of {len(specs)} pass (J <= grid J (1 + {GRID_UNDERCUT:g}), "
-            f"within {REFERENCE_RTOL:g} of the reference).", ""]
+            f"J <= reference J (1 + {REFERENCE_RTOL:g})).", ""]
     write_text_atomic(args.output, "\n".join(head + lines) + "\n")
     print("\n".join(head + lines))
 
