@@ -18,7 +18,9 @@ derivatives, no interpolation node), exact over the window. Each IPOPT solve kee
 point inside its window (a trust region); where a point ends on its window's edge, the
 windows are re-centred on the cells reached and the NLP is solved again, warm-started, until
 no point is held by its window: the answer is then the NLP's optimum on the spline itself.
-Hills, base height, static threats and the wind are written into the SX graph as constants.
+Hills, base height and the wind are written into the SX graph as constants; the (static)
+threats are NLP parameters, in :func:`threat_slots` slots, so that a re-plan at a pop-up
+threat reuses the NLP.
 
 One NLP (and its IPOPT instance) is built per mesh size and field structure and cached; the
 mesh size is rounded up to a multiple of :data:`MESH_QUANTUM` so that routes of similar
@@ -37,17 +39,31 @@ import numpy as np
 from tfopt.collocation import initial_guess, scaled_start_and_bounds
 from tfopt.core.symbolic import point_expressions
 
+# mesh intervals of this many DEM cells, first on the DEM averaged over as many (measured, 30 km
+# fractal route: IPOPT 1.0 s instead of 8.0 s, and the extremal polished from it 0.008 %
+# cheaper: the wider windows let the path settle in a better valley)
+CELLS_PER_INTERVAL = 4
+THREAT_QUANTUM = 2  # threat parameters come in blocks of this many threats
+# a re-plan (shorter route) reuses an NLP already built with up to this many times the
+# intervals it needs instead of building one (seconds) for its own mesh
+REUSE_MESH_FACTOR = 2.0
 MESH_QUANTUM = 32  # intervals are rounded up to a multiple of this (shared NLPs)
 MIN_INTERVALS = 32
 MAX_INTERVALS = 4096
 WINDOW = 3  # cells a side of each point's window of polynomials (odd)
 WINDOW_NUMBERS = 2 * (WINDOW + 1) + 16 * WINDOW * WINDOW  # NLP parameters per point
+HELD_FRACTION = 1e-3  # a point this close (of its window's width) to the window's edge is held
 MAX_ROUNDS = 16  # trust-region rounds (re-assignments of points to cells)
 # every round but the first starts next to its answer, and the first starts on a lattice path
 # inside the trust region: a small barrier parameter serves both (measured: the same answer
-# in 35 IPOPT iterations instead of 37 with mu_init = 0.1 on a 10 km fractal route)
+# in 35 IPOPT iterations instead of 37 with mu_init = 0.1 on a 10 km fractal route). The
+# transcription only seeds multiple shooting, which solves for the extremal itself: tol 1e-6
+# (instead of 1e-9: 33 iterations instead of 57 on a 30 km fractal route, the same extremal).
+# A refinement on the cells is solved to REFINE_TOL: Newton did not converge from a refinement
+# at 1e-6 on the 100 km fractal route, and did at 1e-9
+REFINE_TOL = 1e-9
 IPOPT_OPTIONS = {"ipopt.print_level": 0, "ipopt.sb": "yes", "print_time": False,
-                 "ipopt.tol": 1e-9, "ipopt.max_iter": 500, "ipopt.mu_init": 1e-5,
+                 "ipopt.tol": 1e-6, "ipopt.max_iter": 500, "ipopt.mu_init": 1e-5,
                  "ipopt.warm_start_init_point": "yes", "ipopt.warm_start_bound_push": 1e-9,
                  "ipopt.warm_start_mult_bound_push": 1e-9,
                  "ipopt.warm_start_slack_bound_push": 1e-9}
@@ -79,11 +95,11 @@ class Transcript:
         return np.column_stack([self.x, self.y])
 
 
-def intervals_for(problem, length: float) -> int:
-    """Mesh intervals for a path of ``length``: one per DEM cell (half a feature length),
-    rounded up to :data:`MESH_QUANTUM`."""
-    cell = 0.5 * problem.feature_length if math.isfinite(problem.feature_length) else (
-        problem.distance / MIN_INTERVALS)
+def intervals_for(problem, length: float, cells_per_interval: float = 1.0) -> int:
+    """Mesh intervals for a path of ``length``: one per ``cells_per_interval`` DEM cells
+    (a cell: half a feature length), rounded up to :data:`MESH_QUANTUM`."""
+    cell = cells_per_interval * 0.5 * problem.feature_length if math.isfinite(
+        problem.feature_length) else problem.distance / MIN_INTERVALS
     n = math.ceil(length / cell)
     n = MESH_QUANTUM * math.ceil(n / MESH_QUANTUM)
     return int(min(max(n, MIN_INTERVALS), MAX_INTERVALS))
@@ -130,35 +146,54 @@ def _dem_window(ca, x, y, win):
     return f
 
 
-def _point_function(ca, eom, V, K, fld, with_dem):
-    """SX function (x, y, psi, window) -> (x', y', L) (threats at their fixed positions)."""
+def _point_function(ca, eom, V, K, fld, with_dem, slots):
+    """SX function (x, y, psi, window, threats) -> (x', y', L); ``threats``: ``slots`` rows
+    [x, y, height, width, vx, vy] (at t = 0: the problem is static), parameters so that a
+    pop-up threat changes the numbers, not the NLP."""
     x, y, psi = ca.SX.sym("x"), ca.SX.sym("y"), ca.SX.sym("psi")
     win = ca.SX.sym("window", WINDOW_NUMBERS)
+    thr = ca.SX.sym("threats", 6 * slots)
     dem = _dem_window(ca, x, y, win) if with_dem else 0
-    out = point_expressions(ca, x, y, psi, 0.0, eom, V, K, fld, dem)
-    return ca.Function("point", [x, y, psi, win], list(out))
+    rows = [tuple(thr[6 * k + c] for c in range(6)) for k in range(slots)]
+    out = point_expressions(ca, x, y, psi, 0.0, eom, V, K, fld._replace(threats=rows), dem)
+    return ca.Function("point", [x, y, psi, win, thr], list(out))
 
 
-@functools.lru_cache(maxsize=8)
-def _solver(n_intervals, eom, V, K, fields_key, with_dem):
+def threat_slots(count: int) -> int:
+    """Threat parameters of the NLP for ``count`` threats: none without threats (an unused
+    slot costs as much as a used one: 4 of them doubled a solve's time), else a multiple of
+    :data:`THREAT_QUANTUM` (so that a pop-up threat often reuses the NLP)."""
+    return THREAT_QUANTUM * math.ceil(count / THREAT_QUANTUM)
+
+
+def _threat_numbers(threats, slots):
+    out = np.zeros((slots, 6))
+    out[:, 3] = 1.0  # unused slots: height 0, any positive width
+    out[:len(threats)] = threats
+    return out.ravel()
+
+
+@functools.lru_cache(maxsize=16)
+def _solver(n_intervals, eom, V, K, fields_key, with_dem, slots, tol):
     """The IPOPT instance of the NLP on ``n_intervals`` intervals (see the module docstring).
 
     NLP parameters: the windows' WINDOW_NUMBERS numbers per point, then ``[x0, y0, xT, yT,
-    D, Tref, Jref]``. Unknowns: X, Y (positions relative to the start, over D), P
-    (headings), T / Tref.
+    D, Tref, Jref]``, then ``slots`` threats (:func:`_point_function`). Unknowns: X, Y
+    (positions relative to the start, over D), P (headings), T / Tref.
     """
     import casadi as ca
 
     fld = _FIELDS[fields_key]
     N = n_intervals
     M = 2 * N + 1
-    point = _point_function(ca, eom, V, K, fld, with_dem)
+    point = _point_function(ca, eom, V, K, fld, with_dem, slots)
     X, Y, P = ca.MX.sym("X", M), ca.MX.sym("Y", M), ca.MX.sym("P", M)
     Ts = ca.MX.sym("T")
     cells = ca.MX.sym("windows", WINDOW_NUMBERS, M)
     g = ca.MX.sym("globals", 7)
+    thr = ca.MX.sym("threats", 6 * slots)
     x0, y0, xT, yT, D, Tref, Jref = (g[i] for i in range(7))
-    F1, F2, L = point.map(M)(x0 + D * X.T, y0 + D * Y.T, P.T, cells)
+    F1, F2, L = point.map(M)(x0 + D * X.T, y0 + D * Y.T, P.T, cells, ca.repmat(thr, 1, M))
     F1, F2, L = F1.T * Tref / D, F2.T * Tref / D, L.T
     h = Ts / N
     k, m, k1 = slice(0, 2 * N - 1, 2), slice(1, 2 * N, 2), slice(2, 2 * N + 1, 2)
@@ -168,20 +203,23 @@ def _solver(n_intervals, eom, V, K, fields_key, with_dem):
         cons.append(Z[k1] - Z[k] - h / 6 * (F[k] + 4 * F[m] + F[k1]))
     cons.append(ca.vertcat(X[0], Y[0], X[-1] - (xT - x0) / D, Y[-1] - (yT - y0) / D))
     J = Tref * h / 6 * ca.sum1(L[k] + 4 * L[m] + L[k1])
-    nlp = {"x": ca.vertcat(X, Y, P, Ts), "p": ca.vertcat(ca.vec(cells), g), "f": J / Jref,
+    nlp = {"x": ca.vertcat(X, Y, P, Ts), "p": ca.vertcat(ca.vec(cells), g, thr), "f": J / Jref,
            "g": ca.vertcat(*cons)}
-    return ca.nlpsol("transcription", "ipopt", nlp, {**IPOPT_OPTIONS, "expand": EXPAND})
+    return ca.nlpsol("transcription", "ipopt", nlp,
+                     {**IPOPT_OPTIONS, "ipopt.tol": tol, "expand": EXPAND})
 
 
-# the field arrays behind a cache key (FieldArrays holds unhashable arrays)
+# the field arrays behind a cache key (FieldArrays holds unhashable arrays); the threats are
+# NLP parameters, not part of it
 _FIELDS: dict = {}
+_BUILT: set = set()  # the keys of the NLPs built
 
 
 def _fields_key(fld):
-    parts = (fld.base, fld.hills, fld.threats, fld.wind_affine, fld.vortices)
+    parts = (fld.base, fld.hills, fld.wind_affine, fld.vortices)
     key = b"".join(np.ascontiguousarray(a).tobytes() + bytes(str(a.shape), "ascii")
                    for a in parts)
-    _FIELDS.setdefault(key, fld._replace(dem=None))
+    _FIELDS.setdefault(key, fld._replace(dem=None, threats=np.zeros((0, 6))))
     return key
 
 
@@ -206,66 +244,150 @@ def _guess(problem, path, M):
     return xs, ys, np.unwrap(psi), T
 
 
-def _held(w, lo, hi, domain_lo, domain_hi, slack=1e-9):
-    """Unknowns at a window's bound that is not the domain's."""
-    at_lo = (w - lo <= slack * np.maximum(1.0, np.abs(lo))) & (lo > domain_lo)
-    at_hi = (hi - w <= slack * np.maximum(1.0, np.abs(hi))) & (hi < domain_hi)
+def _resampled(tr, M):
+    """A transcript's positions, headings and duration at M points evenly spaced in time."""
+    s = np.linspace(0.0, 1.0, M)
+    s_old = np.linspace(0.0, 1.0, tr.x.size)
+    return (np.interp(s, s_old, tr.x), np.interp(s, s_old, tr.y),
+            np.interp(s, s_old, np.unwrap(tr.psi)), tr.duration)
+
+
+def _held(w, lo, hi, domain_lo, domain_hi, fraction=None):
+    """Unknowns within ``fraction`` of their window's width of a bound of the window that
+    is not the domain's."""
+    slack = (HELD_FRACTION if fraction is None else fraction) * (hi - lo)
+    at_lo = (w - lo <= slack) & (lo > domain_lo)
+    at_hi = (hi - w <= slack) & (hi < domain_hi)
     return at_lo | at_hi
 
 
-def transcribe(problem, path, n_intervals: int | None = None) -> Transcript:
+def coarse_dem(dem, factor: int):
+    """The DEM ``(bx, by, c)`` averaged over blocks of ``factor`` x ``factor`` cells and
+    fitted again by a bicubic spline on every ``factor``-th breakpoint (its ends the fine
+    DEM's), in the same per-cell form: the terrain as a mesh of ``factor`` cells per
+    interval resolves it, and windows ``factor`` times as wide."""
+    from scipy.interpolate import RectBivariateSpline
+    from scipy.ndimage import uniform_filter
+
+    from tfopt.core.pieces import piecewise_from_spline
+
+    bx, by, c = dem
+    m, n = c.shape[:2]
+    z = np.empty((m + 1, n + 1))  # the heights at the breakpoints: u, v = 0 or 1 in a cell
+    z[:m, :n] = c[:, :, 0, 0]
+    z[m, :n] = c[m - 1, :, :, 0].sum(axis=1)
+    z[:m, n] = c[:, n - 1, 0, :].sum(axis=1)
+    z[m, n] = c[m - 1, n - 1].sum()
+    # averaged over a centred window (odd: an even one would shift them by half a cell),
+    # beyond the edges extended by odd reflection (a plane stays a plane)
+    size = factor + 1 - factor % 2
+    pad = size // 2
+    z = np.pad(z, pad, mode="reflect", reflect_type="odd")
+    z = uniform_filter(z, size=size)[pad:-pad, pad:-pad]
+
+    def nodes(b):
+        last = b.size - 1
+        return np.unique(np.round(np.linspace(0, last, max(last // factor, 3) + 1)).astype(int))
+
+    i, j = nodes(bx), nodes(by)
+    xs, ys = bx[i], by[j]
+    return piecewise_from_spline(RectBivariateSpline(xs, ys, z[np.ix_(i, j)], kx=3, ky=3, s=0))
+
+
+_COARSE: dict = {}  # id of a fine DEM's coefficients -> (the fine array, its coarse DEM)
+
+
+def _coarse_for(dem):
+    hit = _COARSE.get(id(dem[2]))
+    if hit is None or hit[0] is not dem[2]:
+        if len(_COARSE) >= 4:
+            _COARSE.clear()
+        hit = (dem[2], coarse_dem(dem, CELLS_PER_INTERVAL))
+        _COARSE[id(dem[2])] = hit
+    return hit[1]
+
+
+def transcribe(problem, path, cells_per_interval: float | None = None,
+               coarse_stage: bool = True, n_intervals: int | None = None,
+               tol: float = IPOPT_OPTIONS["ipopt.tol"]) -> Transcript:
     """Solve the collocation NLP of the static ``problem`` started from ``path`` ((n, 2)
-    points, start to target); ``n_intervals`` defaults to :func:`intervals_for`."""
+    points, start to target, or a :class:`Transcript` to refine); the mesh has
+    ``n_intervals``, by default :func:`intervals_for` at ``cells_per_interval``
+    (:data:`CELLS_PER_INTERVAL` over a DEM, 1 over analytic terrain), or the mesh of an NLP
+    already built for up to :data:`REUSE_MESH_FACTOR` times as many.
+
+    Over a DEM, with ``coarse_stage``, the trust-region rounds run first on
+    :func:`coarse_dem` (windows :data:`CELLS_PER_INTERVAL` times as wide: the path crosses
+    to its valley in few rounds), then on the DEM itself, each stage until no point is held
+    by its window. ``tol``: IPOPT's tolerance (one NLP is built per tolerance)."""
     wall = time.perf_counter()
-    path = np.asarray(path, float)
-    if n_intervals is None:
-        n_intervals = intervals_for(problem, float(np.sum(np.hypot(*np.diff(path, axis=0).T))))
-    N = int(n_intervals)
-    M = 2 * N + 1
+    start = path if isinstance(path, Transcript) else None
+    path = start.path if start is not None else np.asarray(path, float)
     fld = problem.fields
     dem = fld.dem
-    key = (N, problem.eom, float(problem.V), float(problem.K), _fields_key(fld),
-           dem is not None)
+    slots = threat_slots(fld.threats.shape[0])
+    rest = (problem.eom, float(problem.V), float(problem.K), _fields_key(fld), dem is not None,
+            slots, float(tol))
+    if n_intervals is None:
+        if cells_per_interval is None:
+            cells_per_interval = CELLS_PER_INTERVAL if dem is not None else 1
+        needed = intervals_for(problem, float(np.sum(np.hypot(*np.diff(path, axis=0).T))),
+                               cells_per_interval)
+        built = [k[0] for k in _BUILT
+                 if k[1:] == rest and needed <= k[0] <= REUSE_MESH_FACTOR * needed]
+        n_intervals = min(built) if built else needed
+    N = int(n_intervals)
+    key = (N, *rest)
+    _BUILT.add(key)
+    M = 2 * N + 1
     D = max(problem.distance, 1e-12)
     Tref = D / problem.V
     Jref = max(problem.direct_cost, 1e-300)
     tx, ty = (float(v) for v in problem.target[:2])
-    g = np.array([problem.x0, problem.y0, tx, ty, D, Tref, Jref])
-    xs, ys, psi, T = _guess(problem, path, M)
+    g = np.concatenate([[problem.x0, problem.y0, tx, ty, D, Tref, Jref],
+                        _threat_numbers(fld.threats, slots)])
+    xs, ys, psi, T = _guess(problem, path, M) if start is None else _resampled(start, M)
     w, lbx, ubx = scaled_start_and_bounds(problem, xs, ys, psi, T)
     lam_g = lam_x = None
     iterations = rounds = 0
     status, success = "not solved", False
     windows = np.zeros((WINDOW_NUMBERS, M))
-    while rounds < MAX_ROUNDS:
-        rounds += 1
-        lo, hi = lbx.copy(), ubx.copy()
-        if dem is not None:
-            _, _, (x0w, x1w, y0w, y1w), windows = _windows(
-                dem, problem.x0 + D * w[:M], problem.y0 + D * w[M:2 * M])
-            lo[:M] = np.maximum(lo[:M], (x0w - problem.x0) / D)
-            hi[:M] = np.minimum(hi[:M], (x1w - problem.x0) / D)
-            lo[M:2 * M] = np.maximum(lo[M:2 * M], (y0w - problem.y0) / D)
-            hi[M:2 * M] = np.minimum(hi[M:2 * M], (y1w - problem.y0) / D)
-            w = np.clip(w, lo, hi)
-        args = {"x0": w, "p": np.concatenate([windows.ravel(order="F"), g]), "lbg": 0.0,
-                "ubg": 0.0, "lbx": lo, "ubx": hi}
-        if lam_g is not None:
-            args.update(lam_g0=lam_g, lam_x0=lam_x)
-        solver = _solver(*key)
-        sol = solver(**args)
-        stats = solver.stats()
-        iterations += int(stats.get("iter_count", 0))
-        status = str(stats.get("return_status", "?"))
-        success = bool(stats.get("success", False))
-        w = np.asarray(sol["x"]).ravel()
-        lam_g, lam_x = np.asarray(sol["lam_g"]).ravel(), np.asarray(sol["lam_x"]).ravel()
-        cost = float(sol["f"]) * Jref
-        if dem is None or not success:
-            break
-        # a point on its window's edge (and not on the domain's) is held there: re-centre
-        held = _held(w[:2 * M], lo[:2 * M], hi[:2 * M], lbx[:2 * M], ubx[:2 * M])
-        if not held.any():
+    stages = [None] if dem is None else (
+        [_coarse_for(dem), dem] if coarse_stage and CELLS_PER_INTERVAL > 1 else [dem])
+    for stage in stages:
+        stage_rounds = 0
+        while stage_rounds < MAX_ROUNDS:
+            stage_rounds += 1
+            rounds += 1
+            lo, hi = lbx.copy(), ubx.copy()
+            if stage is not None:
+                _, _, (x0w, x1w, y0w, y1w), windows = _windows(
+                    stage, problem.x0 + D * w[:M], problem.y0 + D * w[M:2 * M])
+                lo[:M] = np.maximum(lo[:M], (x0w - problem.x0) / D)
+                hi[:M] = np.minimum(hi[:M], (x1w - problem.x0) / D)
+                lo[M:2 * M] = np.maximum(lo[M:2 * M], (y0w - problem.y0) / D)
+                hi[M:2 * M] = np.minimum(hi[M:2 * M], (y1w - problem.y0) / D)
+                w = np.clip(w, lo, hi)
+            args = {"x0": w, "p": np.concatenate([windows.ravel(order="F"), g]), "lbg": 0.0,
+                    "ubg": 0.0, "lbx": lo, "ubx": hi}
+            if lam_g is not None:
+                args.update(lam_g0=lam_g, lam_x0=lam_x)
+            solver = _solver(*key)
+            sol = solver(**args)
+            stats = solver.stats()
+            iterations += int(stats.get("iter_count", 0))
+            status = str(stats.get("return_status", "?"))
+            success = bool(stats.get("success", False))
+            w = np.asarray(sol["x"]).ravel()
+            lam_g, lam_x = np.asarray(sol["lam_g"]).ravel(), np.asarray(sol["lam_x"]).ravel()
+            cost = float(sol["f"]) * Jref
+            if stage is None or not success:
+                break
+            # a point on its window's edge (and not on the domain's) is held there: re-centre
+            held = _held(w[:2 * M], lo[:2 * M], hi[:2 * M], lbx[:2 * M], ubx[:2 * M])
+            if not held.any():
+                break
+        if not success:
             break
     T = w[-1] * Tref
     return Transcript(cost=cost, duration=float(T),
