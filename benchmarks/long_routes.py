@@ -100,7 +100,7 @@ def measure(sc, repeats):
 
 
 POPUP_KM = 30.0
-POPUP_THREAT = {"along_km": 15.0, "height": 300.0, "width": 9.0e4, "appears_at": 100.0}
+POPUP_THREAT = {"along_km": 15.0, "height": 300.0, "area": 9.0e4, "appears_at": 100.0}
 POPUP_TARGET_S = 0.2  # the target for the re-plan (warm)
 
 

@@ -52,7 +52,7 @@ def test_transcription_with_threat_parameters_is_the_verifiers_nlp(threat_x):
     # transcription (threats as parameters; the second case reuses the NLP of the first)
     # and the sparse verifier (threats as constants) solve the same NLP on the same mesh
     sc = scenario(vehicle={"speed": 100.0, "eom": "tangent"},
-                  threats=[{"x": threat_x, "y": 600.0, "height": 200.0, "width": 2.0e4}])
+                  threats=[{"x": threat_x, "y": 600.0, "height": 200.0, "area": 2.0e4}])
     p = ShootingProblem.from_scenario(sc)
     n = 64
     ref = sparse_transcription(p, nodes=n + 1)
@@ -81,7 +81,7 @@ def test_popup_threat_on_a_long_route_is_replanned_by_the_corridor_search():
     assert first.success, first.message
     mid = len(first.trajectory["x"]) // 2
     threat = {"x": float(first.trajectory["x"][mid]), "y": float(first.trajectory["y"][mid]),
-              "height": 300.0, "width": 9.0e4, "appears_at": 40.0}
+              "height": 300.0, "area": 9.0e4, "appears_at": 40.0}
     sc = tfopt.scenario_from_dict({**POPUP_ROUTE, "threats": [threat]})
     r = tfopt.solve(sc)
     assert r.success, r.message

@@ -3,7 +3,7 @@
 :mod:`tfopt.core.shooting` integrates an extremal until it reaches the target (a free final
 time, located by events). A multiple-shooting method needs arcs of given duration instead:
 from a state [x, y, H, psi, J] at t_start, ``n`` RK4 steps of the same scheme
-(:func:`tfopt.core.shooting._rk4_step`, at step ``duration / n``). An arc fails (NaN end)
+(:func:`tfopt.core.shooting.rk4_step`, at step ``duration / n``). An arc fails (NaN end)
 where it leaves the terrain's box or the reduced formulation's domain (n . F <= 0).
 """
 
@@ -14,12 +14,13 @@ import numpy as np
 from tfopt.core.jit import kernel
 from tfopt.core.layout import NSTATE
 from tfopt.core.optimality import reduced_rhs
-from tfopt.core.shooting import _rk4_step
+from tfopt.core.shooting import _work, rk4_step
 
 
 @kernel()
-def fly_arc(start, t_start, duration, n, V, K, eom, fld, box, end, rows):
-    """One arc of ``n`` RK4 steps from ``start`` ([x, y, H, psi, J]) at ``t_start``.
+def fly_arc(start, t_start, duration, n, dyn, fld, box, end, rows):
+    """One arc of ``n`` RK4 steps from ``start`` ([x, y, H, psi, J]) at ``t_start``, for the
+    vehicle and cost ``dyn`` (a :class:`~tfopt.core.layout.Dynamics`).
 
     Writes the end state to ``end`` (NaN if the arc failed) and, when ``rows`` has n + 1
     rows, every step as [t, x, y, H, psi, J] (a (0, 6) array: nothing recorded). Returns
@@ -27,17 +28,14 @@ def fly_arc(start, t_start, duration, n, V, K, eom, fld, box, end, rows):
     """
     st = np.empty(NSTATE)
     new = np.empty(NSTATE)
-    k1 = np.empty(NSTATE)
-    k2 = np.empty(NSTATE)
-    k3 = np.empty(NSTATE)
-    k4 = np.empty(NSTATE)
-    tmp = np.empty(NSTATE)
+    work = _work()
+    k1 = work.k1
     dnew = np.empty(NSTATE)
     record = rows.shape[0] == n + 1
     for c in range(NSTATE):
         st[c] = start[c]
     h = duration / n
-    ok = reduced_rhs(t_start, st, V, K, eom, fld, k1) > 0.0
+    ok = reduced_rhs(t_start, st, dyn.V, dyn.K, dyn.eom, fld, k1) > 0.0
     if record:
         rows[0, 0] = t_start
         for c in range(NSTATE):
@@ -46,7 +44,7 @@ def fly_arc(start, t_start, duration, n, V, K, eom, fld, box, end, rows):
         if not ok and not record:
             break
         t = t_start + s * h
-        m = _rk4_step(t, st, h, V, K, eom, fld, k1, k2, k3, k4, tmp, new, dnew)
+        m = rk4_step(t, st, h, dyn, fld, work, new, dnew)
         ok = ok and m > 0.0 and box[0] <= new[0] <= box[1] and box[2] <= new[1] <= box[3]
         for c in range(NSTATE):
             st[c] = new[c]
@@ -61,7 +59,7 @@ def fly_arc(start, t_start, duration, n, V, K, eom, fld, box, end, rows):
 
 
 @kernel()
-def fly_arcs(starts, t_starts, durations, steps, V, K, eom, fld, box, ends):
+def fly_arcs(starts, t_starts, durations, steps, dyn, fld, box, ends):
     """:func:`fly_arc` for every row: arc i from ``starts[i]`` ([x, y, H, psi], J = 0) at
     ``t_starts[i]`` over ``durations[i]`` in ``steps[i]`` steps, its end to ``ends[i]``."""
     start = np.zeros(NSTATE)
@@ -69,4 +67,4 @@ def fly_arcs(starts, t_starts, durations, steps, V, K, eom, fld, box, ends):
     for i in range(starts.shape[0]):
         for c in range(4):
             start[c] = starts[i, c]
-        fly_arc(start, t_starts[i], durations[i], steps[i], V, K, eom, fld, box, ends[i], none)
+        fly_arc(start, t_starts[i], durations[i], steps[i], dyn, fld, box, ends[i], none)

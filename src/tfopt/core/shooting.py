@@ -89,12 +89,6 @@ def rk4_step(t, st, dt, dyn, fld, work, out, dout):
     return m
 
 
-@kernel()
-def _rk4_step(t, st, dt, V, K, eom, fld, k1, k2, k3, k4, tmp, out, dout):
-    """:func:`rk4_step` with its arguments spelt out (the form solvers/multishoot.py calls)."""
-    return rk4_step(t, st, dt, Dynamics(V, K, eom), fld, Work(k1, k2, k3, k4, tmp), out, dout)
-
-
 @kernel(inline="always")
 def _record(rows, k, t, st):
     """rows[k] = [t, *st] (a :data:`ROW`). Element by element: a slice assignment compiles a

@@ -93,7 +93,7 @@ class _Segments:
         ends = np.empty((self.S, NSTATE))
         t_starts = p.t0 + T * np.arange(self.S) / self.S
         fly_arcs(np.ascontiguousarray(states), t_starts, np.full(self.S, T / self.S),
-                 self.steps, p.V, p.K, p.eom, p.fields, p.box, ends)
+                 self.steps, p.dynamics, p.fields, p.box, ends)
         return ends
 
     def end_residuals(self, T, states, ends):
@@ -172,7 +172,7 @@ class _Segments:
             n = int(self.steps[k])
             rows = np.empty((n + 1, NSTATE + 1))
             fly_arc(np.concatenate([states[k], [J]]), p.t0 + T * k / self.S, T / self.S, n,
-                    p.V, p.K, p.eom, p.fields, p.box, end, rows)
+                    p.dynamics, p.fields, p.box, end, rows)
             J = rows[-1, 5]
             if k < self.S - 1:
                 rows = rows[:-1]
@@ -337,8 +337,8 @@ def necessary_conditions(problem, rows, joins=None) -> dict:
     none = np.empty((0, NSTATE + 1))
     for q, r in enumerate(joins):
         prev = rows[r - 1]
-        fly_arc(np.ascontiguousarray(prev[1:6]), prev[0], rows[r, 0] - prev[0], 1, p.V, p.K,
-                p.eom, p.fields, p.box, end, none)
+        fly_arc(np.ascontiguousarray(prev[1:6]), prev[0], rows[r, 0] - prev[0], 1,
+                p.dynamics, p.fields, p.box, end, none)
         jumps[q] = (math.hypot(*(end[:2] - rows[r, 1:3])), abs(end[2] - rows[r, 3]),
                     abs(math.remainder(end[3] - rows[r, 4], 2 * math.pi)))
     L0 = max(abs(p.L0), 1e-300)
