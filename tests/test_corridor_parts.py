@@ -100,3 +100,21 @@ def test_popup_threat_on_a_long_route_is_replanned_by_the_corridor_search():
         return np.min(np.hypot(traj["x"] - threat["x"], traj["y"] - threat["y"]))
 
     assert closest(replan) > closest(first.plans[0].trajectory)
+
+
+def test_a_moving_long_route_is_told_it_has_no_global_corridor_check():
+    # the lattice costs an edge without knowing when it is flown: a moving target on a long
+    # route is left to the scan, and the message must say so; a static long route, a moving
+    # short one and the static route itself get no such note
+    from tfopt.solvers.corridor import is_long_route, unsupported_note
+
+    static = ShootingProblem.from_scenario(tfopt.scenario_from_dict(POPUP_ROUTE))
+    assert is_long_route(static) and unsupported_note(static) is None
+    moving = tfopt.scenario_from_dict(
+        {**POPUP_ROUTE, "target": {**POPUP_ROUTE["target"], "speed": 5.0, "heading_deg": 90.0}})
+    p = ShootingProblem.from_scenario(moving)
+    assert not is_long_route(p)  # not taken by the corridors ...
+    note = unsupported_note(p)
+    assert note is not None and "static routes only" in note  # ... and told so
+    short = ShootingProblem.from_scenario(scenario(target={"speed": 5.0}))
+    assert unsupported_note(short) is None

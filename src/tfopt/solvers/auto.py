@@ -152,8 +152,11 @@ def solve_auto(problem, rng=None, options=None):
     outcome's ``trajectory`` is then that path (``direct`` says whether it is a direct
     transcription's) and its message says so.
     """
+    from tfopt.solvers.corridor import unsupported_note
+
     outcome = global_search(problem, rng, options)
     fall_back(problem, outcome)
+    outcome.message += unsupported_note(problem) or ""  # a long route the corridors cannot take
     return outcome
 
 
