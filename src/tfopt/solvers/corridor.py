@@ -32,7 +32,7 @@ import time
 
 import numpy as np
 
-from tfopt.core.layout import STATUS_ARRIVED
+from tfopt.core.layout import ROW, STATUS_ARRIVED
 from tfopt.problem import Evaluation
 from tfopt.solvers import SolverOutcome
 
@@ -134,7 +134,7 @@ def solve_corridor(problem, rng=None, options=None) -> SolverOutcome:
             "corridors": []}
     best = None
     for c in found:
-        if best is not None and c.cost > (1.0 + LATTICE_ERROR) * best[0][-1, 5]:
+        if best is not None and c.cost > (1.0 + LATTICE_ERROR) * best[0][-1, ROW.J]:
             info["corridors"].append({"lattice_cost": c.cost, "dropped": True})
             continue
         entry = {"lattice_cost": c.cost}
@@ -142,8 +142,8 @@ def solve_corridor(problem, rng=None, options=None) -> SolverOutcome:
         rows, ms, tr = _refine(problem, c.path, entry)
         if rows is None:
             continue
-        entry["cost"] = float(rows[-1, 5])
-        if best is None or rows[-1, 5] < best[0][-1, 5]:
+        entry["cost"] = float(rows[-1, ROW.J])
+        if best is None or rows[-1, ROW.J] < best[0][-1, ROW.J]:
             best = (rows, ms, tr)
     info["wall_time_s"] = time.perf_counter() - wall
     if best is None:

@@ -35,7 +35,7 @@ from scipy.sparse.linalg import spsolve
 
 from tfopt.core.fields import penalties
 from tfopt.core.jit import kernel
-from tfopt.core.layout import NSTATE
+from tfopt.core.layout import NSTATE, ROW
 from tfopt.core.optimality import (
     costates,
     full_rhs,
@@ -173,7 +173,7 @@ class _Segments:
             rows = np.empty((n + 1, NSTATE + 1))
             fly_arc(np.concatenate([states[k], [J]]), p.t0 + T * k / self.S, T / self.S, n,
                     p.dynamics, p.fields, p.box, end, rows)
-            J = rows[-1, 5]
+            J = rows[-1, ROW.J]
             if k < self.S - 1:
                 rows = rows[:-1]
             joins.append(offset)
@@ -325,9 +325,9 @@ def necessary_conditions(problem, rows, joins=None) -> dict:
         if b > a:
             d1, d2 = _full_system_heading(rows, int(a), int(b), p.V, p.K, p.eom, p.fields)
             dpsi, dh = max(dpsi, d1), max(dh, d2)
-    t, x, y = rows[:, 0], rows[:, 1], rows[:, 2]
-    H_expected = _hamiltonian_guess(p, t, x, y, rows[:, 4])
-    H_expected += rows[-1, 3] - H_expected[-1]
+    t, x, y = rows[:, ROW.t], rows[:, ROW.x], rows[:, ROW.y]
+    H_expected = _hamiltonian_guess(p, t, x, y, rows[:, ROW.psi])
+    H_expected += rows[-1, ROW.H] - H_expected[-1]
     e = rows[-1]
     h_req = terminal_hamiltonian(e[1], e[2], e[0], e[4], p.target[2], p.target[3], p.V, p.K,
                                  p.eom, p.fields)
@@ -343,7 +343,7 @@ def necessary_conditions(problem, rows, joins=None) -> dict:
                     abs(math.remainder(end[3] - rows[r, 4], 2 * math.pi)))
     L0 = max(abs(p.L0), 1e-300)
     return {"heading_rad": float(dpsi), "hamiltonian_full": float(dh / L0),
-            "hamiltonian_rate": float(np.max(np.abs(rows[:, 3] - H_expected)) / L0),
+            "hamiltonian_rate": float(np.max(np.abs(rows[:, ROW.H] - H_expected)) / L0),
             "transversality": float(abs(e[3] - h_req) / L0),
             "miss": float(miss / max(p.distance, 1e-300)),
             "junction_position": float(jumps[:, 0].max()),

@@ -29,7 +29,7 @@ import numpy as np
 from scipy.optimize import minimize
 from tqdm import tqdm
 
-from tfopt.core.layout import STATUS_SINGULAR
+from tfopt.core.layout import STATUS_SINGULAR, SUMMARY
 from tfopt.solvers import SolverOutcome
 from tfopt.solvers.auto import hamiltonian_range
 
@@ -63,13 +63,13 @@ class _Score:
         p = self.problem
         out = p.evaluate_batch(h0, psi0, branch=0)  # the first pass, as the paper
         # arrivals report |miss|; runs that never turned back are scored at t_max
-        dist = np.abs(out[:, 2]) / p.distance
-        err = np.abs(out[:, 3]) / p.L0
-        cost = out[:, 4] / p.direct_cost
+        dist = np.abs(out[:, SUMMARY.miss]) / p.distance
+        err = np.abs(out[:, SUMMARY.h_error]) / p.L0
+        cost = out[:, SUMMARY.J] / p.direct_cost
         c1, c2, c3 = self.c
         score = c1 * dist + c2 * cost + c3 * err
         score[~np.isfinite(score)] = np.inf
-        score[out[:, 0] == STATUS_SINGULAR] = np.inf
+        score[out[:, SUMMARY.status] == STATUS_SINGULAR] = np.inf
         return score, out
 
 
