@@ -307,6 +307,43 @@ def _coarse_for(dem):
     return hit[1]
 
 
+def _mesh_size(problem, path, cells_per_interval, rest) -> int:
+    """Intervals for ``path`` at ``cells_per_interval`` (:data:`CELLS_PER_INTERVAL` over a
+    DEM, 1 over analytic terrain), or those of an NLP already built with the same ``rest``
+    of its key for up to :data:`REUSE_MESH_FACTOR` times as many."""
+    if cells_per_interval is None:
+        cells_per_interval = CELLS_PER_INTERVAL if problem.fields.dem is not None else 1
+    needed = intervals_for(problem, float(np.sum(np.hypot(*np.diff(path, axis=0).T))),
+                           cells_per_interval)
+    built = [k[0] for k in _BUILT
+             if k[1:] == rest and needed <= k[0] <= REUSE_MESH_FACTOR * needed]
+    return min(built) if built else needed
+
+
+def _window_bounds(problem, stage, w, lo, hi, D, M):
+    """Narrow the scaled bounds ``lo``, ``hi`` (in place) of the M knots' positions to the
+    DEM windows (of ``stage``) around them; returns the windows' numbers (NLP parameters)."""
+    _, _, (x0w, x1w, y0w, y1w), windows = _windows(
+        stage, problem.x0 + D * w[:M], problem.y0 + D * w[M:2 * M])
+    lo[:M] = np.maximum(lo[:M], (x0w - problem.x0) / D)
+    hi[:M] = np.minimum(hi[:M], (x1w - problem.x0) / D)
+    lo[M:2 * M] = np.maximum(lo[M:2 * M], (y0w - problem.y0) / D)
+    hi[M:2 * M] = np.minimum(hi[M:2 * M], (y1w - problem.y0) / D)
+    return windows
+
+
+def _solve_nlp(solver, w, lo, hi, params, multipliers):
+    """One IPOPT solve from ``w`` within ``[lo, hi]``, warm-started from the constraint and
+    bound ``multipliers`` when given: ``(w, multipliers, objective, stats)``."""
+    args = {"x0": w, "p": params, "lbg": 0.0, "ubg": 0.0, "lbx": lo, "ubx": hi}
+    if multipliers[0] is not None:
+        args.update(lam_g0=multipliers[0], lam_x0=multipliers[1])
+    sol = solver(**args)
+    return (np.asarray(sol["x"]).ravel(),
+            (np.asarray(sol["lam_g"]).ravel(), np.asarray(sol["lam_x"]).ravel()),
+            float(sol["f"]), solver.stats())
+
+
 def transcribe(problem, path, cells_per_interval: float | None = None,
                coarse_stage: bool = True, n_intervals: int | None = None,
                tol: float = IPOPT_OPTIONS["ipopt.tol"]) -> Transcript:
@@ -328,15 +365,8 @@ def transcribe(problem, path, cells_per_interval: float | None = None,
     slots = threat_slots(fld.threats.shape[0])
     rest = (problem.eom, float(problem.V), float(problem.K), _fields_key(fld), dem is not None,
             slots, float(tol))
-    if n_intervals is None:
-        if cells_per_interval is None:
-            cells_per_interval = CELLS_PER_INTERVAL if dem is not None else 1
-        needed = intervals_for(problem, float(np.sum(np.hypot(*np.diff(path, axis=0).T))),
-                               cells_per_interval)
-        built = [k[0] for k in _BUILT
-                 if k[1:] == rest and needed <= k[0] <= REUSE_MESH_FACTOR * needed]
-        n_intervals = min(built) if built else needed
-    N = int(n_intervals)
+    N = int(n_intervals if n_intervals is not None
+            else _mesh_size(problem, path, cells_per_interval, rest))
     key = (N, *rest)
     _BUILT.add(key)
     M = 2 * N + 1
@@ -361,26 +391,15 @@ def transcribe(problem, path, cells_per_interval: float | None = None,
             rounds += 1
             lo, hi = lbx.copy(), ubx.copy()
             if stage is not None:
-                _, _, (x0w, x1w, y0w, y1w), windows = _windows(
-                    stage, problem.x0 + D * w[:M], problem.y0 + D * w[M:2 * M])
-                lo[:M] = np.maximum(lo[:M], (x0w - problem.x0) / D)
-                hi[:M] = np.minimum(hi[:M], (x1w - problem.x0) / D)
-                lo[M:2 * M] = np.maximum(lo[M:2 * M], (y0w - problem.y0) / D)
-                hi[M:2 * M] = np.minimum(hi[M:2 * M], (y1w - problem.y0) / D)
+                windows = _window_bounds(problem, stage, w, lo, hi, D, M)
                 w = np.clip(w, lo, hi)
-            args = {"x0": w, "p": np.concatenate([windows.ravel(order="F"), g]), "lbg": 0.0,
-                    "ubg": 0.0, "lbx": lo, "ubx": hi}
-            if lam_g is not None:
-                args.update(lam_g0=lam_g, lam_x0=lam_x)
-            solver = _solver(*key)
-            sol = solver(**args)
-            stats = solver.stats()
+            w, (lam_g, lam_x), f, stats = _solve_nlp(_solver(*key), w, lo, hi,
+                                                     np.concatenate([windows.ravel(order="F"),
+                                                                     g]), (lam_g, lam_x))
             iterations += int(stats.get("iter_count", 0))
             status = str(stats.get("return_status", "?"))
             success = bool(stats.get("success", False))
-            w = np.asarray(sol["x"]).ravel()
-            lam_g, lam_x = np.asarray(sol["lam_g"]).ravel(), np.asarray(sol["lam_x"]).ravel()
-            cost = float(sol["f"]) * Jref
+            cost = f * Jref
             if stage is None or not success:
                 break
             # a point on its window's edge (and not on the domain's) is held there: re-centre
