@@ -1,9 +1,9 @@
 """The import contract: dependencies run one way (command line -> library -> core).
 
 Read from the source with ``ast`` (every import statement, also those inside functions):
-only ``tfopt.cli`` imports click, nothing outside it imports ``tfopt.cli``, the physics
-kernels import nothing else from tfopt, and the outputs and the flight layer do not reach
-into the solvers.
+only ``tfopt.cli`` imports click, nothing outside it imports ``tfopt.cli``, the numerical
+core imports nothing else from tfopt, every import goes to its own floor or below (FLOORS),
+and the outputs and the flight layer do not reach into the solvers.
 """
 
 import ast
@@ -102,8 +102,8 @@ def test_importing_a_layer_draws_nothing(module):
     assert out.stdout.strip() == "False", out.stdout + out.stderr
 
 
-# The floors, lowest first: a module imports only from its own floor or below (the issue's
-# order: command line -> planning, outputs, sweeps, reproduce -> results -> solvers -> problem
+# The floors, lowest first: a module imports only from its own floor or below (the order
+# README's "The method" lays out: command line -> planning, outputs, sweeps, reproduce -> results -> solvers -> problem
 # -> scenario -> core). Bare ``tfopt`` is the facade, whose ``solve`` is the planning floor.
 FLOORS = (
     ("tfopt.core",),
