@@ -103,8 +103,9 @@ def test_importing_a_layer_draws_nothing(module):
 
 
 # The floors, lowest first: a module imports only from its own floor or below (the order
-# README's "The method" lays out: command line -> planning, outputs, sweeps, reproduce -> results -> solvers -> problem
-# -> scenario -> core). Bare ``tfopt`` is the facade, whose ``solve`` is the planning floor.
+# README's "The method" lays out: command line -> planning, outputs, sweeps, reproduce ->
+# results -> solvers -> problem -> scenario -> core). Bare ``tfopt`` is the facade, whose
+# ``solve`` is the planning floor.
 FLOORS = (
     ("tfopt.core",),
     ("tfopt.io", "tfopt.methods"),
