@@ -71,9 +71,13 @@ def _real(a: np.ndarray) -> bool:
 
 def _heights(values, scale: float, offset: float) -> np.ndarray:
     """Float heights ``values * scale + offset``; masked and non-finite values become NaN."""
+    z = np.array(np.ma.getdata(values), dtype=np.float64)  # the one full-size copy
     with np.errstate(over="ignore", invalid="ignore"):
-        z = np.ma.filled(np.ma.asarray(values).astype(np.float64), np.nan) * scale + offset
-    z[~np.isfinite(z)] = np.nan
+        if scale != 1.0:
+            z *= scale
+        if offset != 0.0:
+            z += offset
+    z[np.ma.getmaskarray(values) | ~np.isfinite(z)] = np.nan
     return z
 
 

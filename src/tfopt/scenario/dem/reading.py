@@ -44,7 +44,8 @@ def _grid_from(r: _Raster, declared: str | None, units: str) -> DemGrid:
     _check_raster(r)
     crs = _crs_of(r.crs, declared)
     m_per_height, height_unit, datum = _height_unit(crs, r, units)
-    z = r.z * (m_per_height / M_PER_UNIT[units])
+    factor = m_per_height / M_PER_UNIT[units]
+    z = r.z if factor == 1.0 else r.z * factor  # r.z is the reader's own array: no copy
     transform, frame, scale, reason, outside = r.transform, None, 1.0, None, None
     if crs is not None:
         frame = _horizontal(crs)
@@ -109,6 +110,7 @@ def _load(path: str, stamp: tuple[int, int], smoothing: float, crs: str | None,
         grid = _grid_from(raster, crs, units)
     except ProjError as err:  # a CRS PROJ reads but cannot transform with
         raise DemError(f"PROJ cannot use the DEM's CRS: {err}") from None
+    del raster  # the file's heights, converted into grid.z: not held while smoothing
     if smoothing > 0:
         grid = replace(grid, z=_smoothed(grid.z, smoothing))
     return grid
