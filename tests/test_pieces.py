@@ -57,7 +57,9 @@ def test_block_sizes_agree_exactly():
     _, _, whole = piecewise_from_spline(spline, block_rows=10**6)
     for block_rows in (1, 6, 19):  # 6 and 19 do not divide the 20 rows of cells
         _, _, c = piecewise_from_spline(spline, block_rows=block_rows)
-        np.testing.assert_allclose(c, whole, rtol=RTOL, atol=RTOL * np.abs(whole).max())
+        # the same arithmetic on each cell, so the same bits (the kernels' results, and the
+        # optimiser's path through rough terrain, must not depend on the block size)
+        np.testing.assert_array_equal(c, whole)
 
 
 def test_pieces_reproduce_the_spline():

@@ -44,9 +44,13 @@ def piecewise_from_spline(spline, block_rows: int = BLOCK_ROWS):
         rows = ix[r0:r1]  # (cells in the block, 4), ascending and contiguous in ux
         lo, hi = int(rows.min()), int(rows.max()) + 1
         block = spline(ux[lo:hi], uy)  # (points, all y points)
-        # vals[i, j, k, l]: the sample at x point k and y point l of cell (r0 + i, j)
-        vals = block[(rows - lo)[:, None, :, None], iy[None, :, None, :]]
+        # vals[i, j, k, l]: the sample at x point k and y point l of cell (r0 + i, j), a
+        # transposed view as in a whole-array conversion, and einsum's own output copied in:
+        # einsum's summation order follows these layouts, so the coefficients are the same
+        # to the last bit whatever the block size
+        vals = block[np.ix_((rows - lo).ravel(), iy.ravel())]
+        vals = vals.reshape(r1 - r0, 4, n, 4).transpose(0, 2, 1, 3)
         del block
         # P = Vinv S Vinv^T on each cell
-        np.einsum("ak,ijkl,bl->ijab", _VINV, vals, _VINV, out=c[r0:r1], optimize=True)
+        c[r0:r1] = np.einsum("ak,ijkl,bl->ijab", _VINV, vals, _VINV)
     return bx, by, c
