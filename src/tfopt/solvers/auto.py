@@ -35,7 +35,10 @@ from tfopt.solvers.levels import grid_roots, hamiltonian_range, solve_pairs  # n
 from tfopt.solvers.polish import polish_headings
 from tfopt.solvers.scan import bracketed_roots, scan
 
-HEADING_SAMPLES = 180  # the scan of psi0 when H0 = 0 is known
+# the scan of psi0 when H0 = 0 is known: 1 deg steps. At 180 (2 deg) 5 of 800 random
+# fixed-target cases (benchmarks/reliability.py, seeds 1-4) missed a narrow basin that
+# the 1440-heading reference finds; at 360 none did, for about 25 % more scan time
+HEADING_SAMPLES = 360
 DISTINCT_TOLERANCE = 1e-6  # roots closer than this (rad, and relative in H0) are one
 # extremals are cut once they must cost more than the two-leg bound by this fraction: the
 # optimum costs at most the bound at the full step, its cost at the scan's coarser step a
