@@ -245,3 +245,27 @@ def test_leaving_the_dem_is_reported_not_extrapolated():
     problem.box = np.array([x0 - 500, x0 + 500, y0 - 500, y0 + 500])
     out = solve_auto(problem)
     assert not out.success and "left the terrain's domain" in out.message
+
+
+def test_a_relative_dem_path_is_read_from_the_working_directory_of_each_call(tmp_path,
+                                                                             monkeypatch):
+    # load() remembers resolved paths (a planning problem loads its DEM several times); the
+    # working directory is part of that memory, so the same relative name in two folders
+    # gives each folder's file
+    from tfopt.scenario.dem import load
+
+    for name, height in (("a", 100.0), ("b", 300.0)):
+        (tmp_path / name).mkdir()
+        rows = "\n".join(" ".join([f"{height:g}"] * 8) for _ in range(8))
+        (tmp_path / name / "d.asc").write_text(
+            "ncols 8\nnrows 8\nxllcorner 0\nyllcorner 0\ncellsize 30\n"
+            f"NODATA_value -9999\n{rows}\n")
+    monkeypatch.chdir(tmp_path / "a")
+    first = load("d.asc", crs="EPSG:32616")
+    monkeypatch.chdir(tmp_path / "b")
+    second = load("d.asc", crs="EPSG:32616")
+    assert np.nanmax(first.z) == pytest.approx(100.0)
+    assert np.nanmax(second.z) == pytest.approx(300.0)
+    (tmp_path / "b" / "d.asc").unlink()
+    with pytest.raises(dem.DemError, match="file not found"):
+        load("d.asc", crs="EPSG:32616")

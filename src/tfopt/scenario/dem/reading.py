@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import functools
 import math
+import os
+import stat
 from dataclasses import replace
 from pathlib import Path
 
@@ -132,10 +134,22 @@ def load(path: str | Path, smoothing: float = 0.0, crs: str | None = None,
     """Read a DEM (cached by path, modification time, size and options)."""
     if not str(path).strip():
         raise DemError("no file named: give the DEM file's path")
-    p = Path(path).resolve()
-    if p.is_dir():
+    p = _resolved(str(path), os.getcwd())
+    try:
+        st = os.stat(p)  # one system call: a planning problem loads its DEM several times
+    except (FileNotFoundError, NotADirectoryError):
+        raise DemError(f"file not found: {p}") from None
+    except OSError as err:
+        raise DemError(f"cannot read {p}: {err.strerror}") from None
+    if stat.S_ISDIR(st.st_mode):
         raise DemError(f"{p} is a directory, not a DEM file")
-    if not p.is_file():
+    if not stat.S_ISREG(st.st_mode):
         raise DemError(f"file not found: {p}")
-    st = p.stat()
-    return _load(str(p), (st.st_mtime_ns, st.st_size), float(smoothing), crs, units)
+    return _load(p, (st.st_mtime_ns, st.st_size), float(smoothing), crs, units)
+
+
+@functools.lru_cache(maxsize=64)
+def _resolved(path: str, cwd: str) -> str:
+    """``path`` made absolute, symbolic links resolved (relative to ``cwd``, part of the
+    cache's key)."""
+    return str(Path(cwd, path).resolve())
