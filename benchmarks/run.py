@@ -518,7 +518,7 @@ def render(header, rows, scale, cli, args, elapsed):
                  f"| {s['cost']:.6f} | {'met' if s['ok'] else 'NOT met'} |")
     L += ["", f"Whole process, `tfopt solve examples/hill.toml -o /tmp/x.json`, after a first "
           f"run: median {cli[0]:.0f} ms, IQR {cli[1]:.0f} ms over {args.n_cli} runs.", ""]
-    L += ["## Targets (issue 3)", "", "| target | measured | met |", "|---|---|---|"]
+    L += ["## Targets", "", "| target | measured | met |", "|---|---|---|"]
     for what, measured, met in targets(rows, scale, cli):
         L.append(f"| {what} | {measured} | {'yes' if met else '**no**'} |")
     L.append("")
@@ -543,6 +543,20 @@ def targets(rows, scale, cli):
             continue
         worst = max(r.warm_ms for r in found)
         out.append((f"{what} <= {limit} ms (warm median)", f"{worst:.1f} ms", worst <= limit))
+    # the speed issue's targets, measured in this run: the moving target with moving threats
+    # within 6x the single hill, the Jacksboro pop-up re-plan in 8 ms
+    hill = auto(lab["hill"])
+    moving = [r for r in (auto(lab[k]) for k in ("moving_simplified", "moving_tangent"))
+              if r is not None]
+    if hill is not None and moving:
+        ratio = max(r.warm_ms for r in moving) / hill.warm_ms
+        out.append(("moving target + two moving threats within 6x the single hill (same run)",
+                    f"{ratio:.1f}x ({max(r.warm_ms for r in moving):.1f} / "
+                    f"{hill.warm_ms:.1f} ms)", ratio <= 6.0))
+    popup = auto(lab["popup"])
+    if popup is not None:
+        out.append(("pop-up re-plan on Jacksboro <= 8 ms (warm median)",
+                    f"{popup.warm_ms:.1f} ms", popup.warm_ms <= 8.0))
     big = next((s for s in scale if s["n"] == 3601), None)
     if big:
         t = big["load_s"] + big["solve_s"]
@@ -570,7 +584,8 @@ def targets(rows, scale, cli):
         if a is not None and both is not None and math.isfinite(both.warm_ms):
             seeded.append((both.warm_ms / a.warm_ms, c.key))
     if seeded:
-        out.append(("(for reference) CasADi with the grid-search seed it needs, against tfopt",
+        out.append(("every static case >= 20x faster than CasADi with the grid-search seed it "
+                    "needs",
                     "(CasADi + seed) / tfopt: "
                     + ", ".join(f"{k} {x:.1f}x" for x, k in seeded), min(seeded)[0] >= 20))
     out.append(("`tfopt solve examples/hill.toml` whole process <= 2 s", f"{cli[0] / 1e3:.2f} s",

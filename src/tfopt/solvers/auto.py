@@ -30,8 +30,9 @@ from __future__ import annotations
 import numpy as np
 
 from tfopt.solvers import SolverOutcome, converged
+from tfopt.solvers.corridor import is_long_route, solve_corridor, unsupported_note
 from tfopt.solvers.fallback import fall_back
-from tfopt.solvers.levels import grid_roots, hamiltonian_range, solve_pairs  # noqa: F401
+from tfopt.solvers.levels import grid_roots, solve_pairs
 from tfopt.solvers.polish import polish_headings
 from tfopt.solvers.scan import bracketed_roots, scan
 
@@ -155,8 +156,6 @@ def solve_auto(problem, rng=None, options=None):
     outcome's ``trajectory`` is then that path (``direct`` says whether it is a direct
     transcription's) and its message says so.
     """
-    from tfopt.solvers.corridor import unsupported_note
-
     outcome = global_search(problem, rng, options)
     fall_back(problem, outcome)
     outcome.message += unsupported_note(problem) or ""  # a long route the corridors cannot take
@@ -165,8 +164,6 @@ def solve_auto(problem, rng=None, options=None):
 
 def global_search(problem, rng, options):
     """The scan (or, for a long static route, the corridor search), before the fallback."""
-    from tfopt.solvers.corridor import is_long_route, solve_corridor
-
     if is_long_route(problem):
         return solve_corridor(problem, rng, options)
     with problem.cost_limit(problem.cost_bound * (1.0 + CUT_SLACK)) as tighter:

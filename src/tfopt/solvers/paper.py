@@ -31,7 +31,7 @@ from tqdm import tqdm
 
 from tfopt.core.layout import STATUS_SINGULAR, SUMMARY
 from tfopt.solvers import SolverOutcome
-from tfopt.solvers.auto import hamiltonian_range
+from tfopt.solvers.levels import hamiltonian_range
 
 POPULATION = 10
 MUTANTS = 20
