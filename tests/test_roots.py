@@ -1,13 +1,28 @@
-"""The batched root finders (tfopt.solvers.roots) and the continuation of the miss = 0 curves
-(tfopt.solvers.trace) on functions whose roots are known in closed form."""
+"""The root finders: the batched Illinois (tfopt.solvers.roots) and the continuation of the
+miss = 0 curves (tfopt.solvers.trace) on functions whose roots are known in closed form; the
+compiled ones (tfopt.core.roots) on extremals, against scipy's solvers."""
 
 import math
+from pathlib import Path
 
 import numpy as np
+import scipy.optimize
 
+import tfopt
 from tfopt.core.layout import STATUS_ARRIVED, SUMMARY_COLUMNS
-from tfopt.solvers.levels import _same_curves
-from tfopt.solvers.roots import NewtonState, _line_search, illinois_batch, newton_batch
+from tfopt.core.roots import bracketed_headings, corrected_headings
+from tfopt.problem import COARSE_STEP, ShootingProblem
+from tfopt.solvers.auto import solve_auto
+from tfopt.solvers.levels import (
+    LEVEL_MISS,
+    _same_curves,
+    hamiltonian_range,
+    level_roots,
+    solve_pairs,
+)
+from tfopt.solvers.roots import illinois_batch
+
+from .conftest import scenario
 from tfopt.solvers.trace import trace_curves
 
 ROOT_TOL = 1e-10
@@ -49,69 +64,104 @@ def test_illinois_gives_up_on_a_jump_only_when_asked():
     assert len(calls) < 40  # the jump stopped early
 
 
-def _circle_line(z, idx):
-    """x^2 + y^2 = 1 and y = x / 2: roots +-(2, 1) / sqrt(5)."""
-    return np.column_stack([z[:, 0] ** 2 + z[:, 1] ** 2 - 1.0, z[:, 1] - 0.5 * z[:, 0]])
+EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 
 
-def test_newton_batch_converges_from_many_starts_and_merges_them():
-    rng = np.random.default_rng(3)
-    starts = np.vstack([rng.normal([1.0, 0.4], 0.3, (6, 2)),
-                        rng.normal([-1.0, -0.4], 0.3, (6, 2))])
-    z, ok = newton_batch(_circle_line, starts, np.zeros(12, np.int64), 1e-12)
-    assert ok.any()
-    root = np.array([2.0, 1.0]) / math.sqrt(5.0)
-    for zi in z[ok]:
-        assert min(np.abs(zi - root).max(), np.abs(zi + root).max()) < 1e-10
-    assert (z[ok, 0] > 0).any() and (z[ok, 0] < 0).any()
+def _moving_problem():
+    return ShootingProblem.from_scenario(
+        tfopt.load_scenario(EXAMPLES / "moving_target_simplified.toml"))
 
 
-def test_line_search_takes_the_longest_descending_step():
-    # trials with x <= 0.71 do not "arrive" (NaN): from x = 0.8 along the step -0.8 the
-    # longest step that descends is 1/16 of it (several lengths are tried per batch)
-    def residual(z, idx):
-        return np.column_stack([np.where(z[:, 0] > 0.71, z[:, 0], np.nan), z[:, 1]])
-
-    z = np.array([[0.8, 0.0]])
-    st = NewtonState(z, residual(z, [0]), np.full((1, 2, 2), np.nan), np.zeros(1, bool),
-                     np.ones(1, bool), np.zeros(1, bool), np.zeros(1, np.int64))
-    stuck = _line_search(residual, st, np.array([0]), np.array([[-0.8, 0.0]]), False, 1e-4)
-    assert stuck.size == 0
-    assert st.z[0, 0] == 0.8 - 0.8 / 16
+def _kernel_args(problem, step=COARSE_STEP):
+    return (problem.origin, problem._stepping(step), problem.dynamics, problem.fields,
+            problem.goal)
 
 
-class _CurveProblem:
-    """A stand-in for a shooting problem whose miss vanishes on the curve
-    psi0 = 0.2 + 0.3 H0 (and, on branch 1, nowhere), with transversality error H0 - 0.1."""
+def test_compiled_newton_meets_both_conditions_where_scipy_does():
+    problem = _moving_problem()
+    best = solve_auto(problem).best
+    h_scale = max(abs(v) for v in hamiltonian_range(problem))
+    rng = np.random.default_rng(7)
+    starts = np.column_stack([best.h0 + rng.uniform(-3e-4, 3e-4, 5) * h_scale,
+                              best.psi0 + rng.uniform(-3e-4, 3e-4, 5)])
+    found = solve_pairs(problem, starts, h_scale, step=1, tol=1e-11)
+    for start, ev in zip(starts, found):
+        assert ev is not None
+        assert np.abs(problem.residual(ev.h0, ev.psi0, 1)).max() < 1e-10
+        # an independent solver from the same start reaches the same extremal
+        ref = scipy.optimize.root(lambda z: problem.residual(z[0] * h_scale, z[1], 1),
+                                  [start[0] / h_scale, start[1]], tol=1e-10)
+        assert np.abs(ref.fun).max() < 1e-8  # (its own test stalls at the residual's noise)
+        assert abs(ev.h0 - ref.x[0] * h_scale) < 1e-7 * h_scale
+        assert abs(math.remainder(ev.psi0 - ref.x[1], 2 * math.pi)) < 1e-7
 
-    distance, L0 = 1.0, 1.0
 
-    def __init__(self):
-        self.evaluations = 0
-
-    def evaluate_batch(self, h0, psi0, step=1, branch=None):
-        h0 = np.broadcast_to(np.asarray(h0, float), np.shape(psi0))
-        psi0 = np.asarray(psi0, float)
-        out = np.full((psi0.size, len(SUMMARY_COLUMNS)), np.nan)
-        out[:, SUMMARY_COLUMNS.index("status")] = STATUS_ARRIVED
-        out[:, SUMMARY_COLUMNS.index("miss")] = np.sin(psi0 - 0.2 - 0.3 * h0)
-        out[:, SUMMARY_COLUMNS.index("h_error")] = h0 - 0.1
-        self.evaluations += psi0.size
-        return out
+def test_compiled_newton_gives_up_where_no_extremal_arrives():
+    problem = _moving_problem()
+    with problem.cost_limit(1e-6):  # every extremal is cut at once: nothing arrives
+        found = solve_pairs(problem, np.array([[0.0, 0.0], [0.1, 1.0]]), 1.0)
+    assert found == [None, None]
 
 
-def test_a_known_curve_is_followed_between_scanned_levels():
-    hs = np.linspace(-1.0, 1.0, 9)
-    levels = {0: {0: (np.array([0.2 - 0.3]), np.array([-1.1]))},
-              8: {0: (np.array([0.2 + 0.3]), np.array([0.9]))}}
-    problem = _CurveProblem()
-    lost = trace_curves(problem, hs, levels, [0, 8], 1e-12)
-    assert not lost
-    for k in range(1, 8):
-        psi, err = levels[k][0]
-        assert psi.size == 1  # found once, from below, not again from above
-        assert abs(psi[0] - (0.2 + 0.3 * hs[k])) < 1e-9
-        assert abs(err[0] - (hs[k] - 0.1)) < 1e-12
+def _hill_bracket():
+    """A problem with H0 = 0 known, and a bracket of a root of its scan-step miss."""
+    problem = ShootingProblem.from_scenario(scenario())
+    psi = np.linspace(-math.pi, math.pi, 720, endpoint=False)
+    miss = problem.evaluate_batch(0.0, psi, COARSE_STEP, 0)[:, SUMMARY_COLUMNS.index("miss")]
+    i = next(k for k in range(psi.size - 1) if np.isfinite(miss[k:k + 2]).all()
+             and np.sign(miss[k]) != np.sign(miss[k + 1]))
+
+    def f(x):
+        return problem.evaluate(0.0, x, COARSE_STEP).miss
+
+    root = scipy.optimize.brentq(f, psi[i], psi[i + 1], xtol=1e-14)
+    return problem, psi[i], psi[i + 1], miss[i], miss[i + 1], root
+
+
+def test_compiled_illinois_finds_the_root_brent_finds():
+    problem, lo, hi, mlo, mhi, root = _hill_bracket()
+    roots, rows = bracketed_headings(np.zeros(1), [lo], [hi], [mlo], [mhi], [0], 1e-13, 0.0,
+                                     60, False, *_kernel_args(problem))
+    assert abs(roots[0] - root) < 1e-11
+    assert rows[0, SUMMARY_COLUMNS.index("status")] == STATUS_ARRIVED
+    assert abs(rows[0, SUMMARY_COLUMNS.index("miss")]) < 1e-6
+
+
+def test_the_corrector_finds_a_root_near_its_prediction_and_no_other():
+    problem, _, _, _, _, root = _hill_bracket()
+    reach = math.radians(4.0)
+    pred = np.array([root + 0.01, root - 0.03, root + 1.0])  # the last: no root within reach
+    near = problem.evaluate_batch(0.0, np.linspace(root + 1.0 - reach, root + 1.0 + reach, 64),
+                                  COARSE_STEP, 0)[:, SUMMARY_COLUMNS.index("miss")]
+    assert not (np.isfinite(near).all() and np.ptp(np.sign(near)) > 0)  # (none there)
+    found, _ = corrected_headings(np.zeros(3), pred, np.zeros(3, np.int64), math.radians(0.5),
+                                  reach, 1e-13, 0.0, 60, *_kernel_args(problem))
+    assert abs(found[0] - root) < 1e-11 and abs(found[1] - root) < 1e-11
+    assert math.isnan(found[2])
+
+
+def test_curves_followed_between_scanned_levels_are_roots_there():
+    # the moving-target case: scan two levels of H0 and follow their curves to the levels
+    # between: every root found there meets the target at that level, with the stated
+    # transversality error, and most are roots the scans there find too
+    problem = _moving_problem()
+    hs = np.linspace(0.30, 0.45, 6)  # about the optimum's H0 (0.377)
+    scanned, _ = level_roots(problem, hs[[0, 5]])
+    levels = {0: scanned[0], 5: scanned[1]}
+    trace_curves(problem, hs, levels, [0, 5], LEVEL_MISS * problem.distance)
+    direct, _ = level_roots(problem, hs[1:5])
+    seen = both = 0
+    for k in range(1, 5):
+        for b, (pa, ea) in levels.get(k, {}).items():
+            pd = direct[k - 1][b][0]
+            for psi, err in zip(pa, ea):
+                ev = problem.evaluate(hs[k], psi, COARSE_STEP, b)
+                assert ev.arrived and abs(ev.miss) <= LEVEL_MISS * problem.distance
+                assert abs(err - ev.h_error / problem.L0) < 1e-9  # (psi0 re-wrapped)
+                seen += 1
+                # (both refined only to LEVEL_MISS: a few microradians apart)
+                both += bool(pd.size) and np.abs(np.angle(np.exp(1j * (pd - psi)))).min() < 1e-4
+    assert seen >= 20 and both >= 0.8 * seen
 
 
 def test_curves_that_appear_between_levels_do_not_agree():

@@ -236,7 +236,10 @@ def assemble(scenario, flight: Flight, *, method: str, seed: int,
                       initial_heading_deg=math.nan,
                       trajectory={k: np.zeros(0) for k in TRAJECTORY_KEYS}, **common)
     rows, plan_index = _joined(flight.flown)
-    traj = trajectory_dict(scenario, flight.fields, rows)  # the terrain is fixed
+    if len(plans) == 1:  # one plan flown whole: its arrays are the path's (copies)
+        traj = {k: np.array(v) for k, v in plans[0].trajectory.items()}
+    else:
+        traj = trajectory_dict(scenario, flight.fields, rows)  # the terrain is fixed
     traj["plan"] = plan_index
     columns, summary = flyability(scenario, traj)
     traj.update(columns)

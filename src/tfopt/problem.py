@@ -217,6 +217,11 @@ class ShootingProblem:
         return dynamics(self.V, self.K, self.eom)
 
     @property
+    def origin(self) -> Origin:
+        """Where and when the extremals start, as the kernels take it."""
+        return Origin(float(self.x0), float(self.y0), float(self.t0))
+
+    @property
     def goal(self) -> Goal:
         """The target and the terrain's domain as the kernels take them."""
         return Goal(self.target, self.box)
@@ -244,7 +249,7 @@ class ShootingProblem:
         br = np.full(psi0.size, -1, np.int64) if branch is None else np.array(
             np.broadcast_to(np.asarray(branch, np.int64), psi0.shape))
         out = np.empty((psi0.size, BRANCHES, NSUMMARY))
-        shoot_batch(h0, psi0, br, Origin(float(self.x0), float(self.y0), float(self.t0)),
+        shoot_batch(h0, psi0, br, self.origin,
                     self._stepping(step), self.dynamics, self.fields, self.goal, out)
         self.evaluations += psi0.size
         if branch is None:

@@ -260,7 +260,7 @@ def arrival(tf, st, V, K, eom, fld, target):
 
 
 @kernel(inline="always")
-def _summarise(out, i, status, passes, branch, events, dyn, fld, target):
+def summarise(out, i, status, passes, branch, events, dyn, fld, target):
     """``out[i, k]``: the :data:`SUMMARY` of pass k of extremal i, from its ``events``."""
     for k in range(out.shape[1]):
         reached = k < passes and (branch < 0 or k == branch)
@@ -293,7 +293,7 @@ def _shoot_strided(first, stride, h0, psi0, branch, origin, steps, dyn, fld, goa
         s0[STATE.psi] = psi0[i]
         s0[STATE.J] = 0.0
         status, _, passes = shoot(s0, origin.t, steps, dyn, fld, goal, dummy, events, branch[i])
-        _summarise(out, i, status, passes, branch[i], events, dyn, fld, goal.target)
+        summarise(out, i, status, passes, branch[i], events, dyn, fld, goal.target)
 
 
 _POOL = None
@@ -309,6 +309,24 @@ def set_batch_threads(n: int) -> None:
         _POOL = None
 
 
+def parallel_strided(fn, n, args, per_thread=8):
+    """Run the compiled ``fn(first, stride, *args)`` over items 0..n-1 on the batch threads,
+    thread k taking items k, k + stride, ... (interleaved, since neighbouring items cost
+    alike); one thread when there are fewer than ``per_thread`` items a thread. ``fn`` must
+    release the GIL (``nogil``)."""
+    global _POOL
+    k = min(BATCH_THREADS, max(1, n // per_thread))
+    if k == 1:
+        fn(0, 1, *args)
+        return
+    if _POOL is None:
+        _POOL = ThreadPoolExecutor(BATCH_THREADS, thread_name_prefix="tfopt-shoot")
+    futures = [_POOL.submit(fn, i, k, *args) for i in range(1, k)]
+    fn(0, k, *args)  # this thread takes a share too
+    for f in futures:
+        f.result()
+
+
 def shoot_batch(h0, psi0, branch, origin, steps, dyn, fld, goal, out):
     """Integrate many extremals (one per (h0[i], psi0[i]), from ``origin``, an
     :class:`Origin`; ``steps``, ``dyn`` and ``goal`` as in :func:`shoot`) and summarise their
@@ -317,16 +335,7 @@ def shoot_batch(h0, psi0, branch, origin, steps, dyn, fld, goal, out):
     ``out[i, k]`` summarises pass k of extremal i (columns :data:`SUMMARY_COLUMNS`; NaN
     where that pass was not reached). ``branch[i] >= 0`` stops extremal i at that pass and
     fills only ``out[i, branch[i]]``; -1 follows it to its end. The compiled loop releases
-    the GIL, so threads share the batch (interleaved, since neighbouring initial conditions
-    have similar lengths).
+    the GIL, so threads share the batch (:func:`parallel_strided`).
     """
-    global _POOL
-    args = (h0, psi0, branch, origin, steps, dyn, fld, goal, out)
-    n = min(BATCH_THREADS, max(1, h0.shape[0] // 8))
-    if n == 1:
-        _shoot_strided(0, 1, *args)
-        return
-    if _POOL is None:
-        _POOL = ThreadPoolExecutor(BATCH_THREADS, thread_name_prefix="tfopt-shoot")
-    for f in [_POOL.submit(_shoot_strided, k, n, *args) for k in range(n)]:
-        f.result()
+    parallel_strided(_shoot_strided, h0.shape[0],
+                     (h0, psi0, branch, origin, steps, dyn, fld, goal, out))

@@ -4,7 +4,7 @@ With a moving target or moving threats H0 is unknown too. The scan of psi0
 (:mod:`tfopt.solvers.scan`) runs at levels of H0 (:func:`hamiltonian_grid`); its roots form
 curves psi0(H0), along which the transversality error changes sign where an extremal meets
 both terminal conditions. Those sign changes start a damped Newton iteration on both unknowns
-(:func:`tfopt.solvers.roots.newton_batch`).
+(:func:`tfopt.core.roots.solve_starts`).
 """
 
 from __future__ import annotations
@@ -14,8 +14,9 @@ import math
 import numpy as np
 
 from tfopt.core.layout import BRANCHES, SUMMARY_COLUMNS
+from tfopt.core.roots import solve_starts
 from tfopt.problem import COARSE_STEP, Evaluation
-from tfopt.solvers.roots import newton_batch, wrap
+from tfopt.solvers.roots import wrap
 from tfopt.solvers.scan import bracketed_roots, scan
 from tfopt.solvers.trace import add_root, trace_curves
 
@@ -78,44 +79,23 @@ def hamiltonian_grid(problem, n):
 
 def solve_pairs(problem, starts, h_scale, step=COARSE_STEP, branch=None, tol=ROOT_TOLERANCE):
     """Damped Newton on the two dimensionless residuals (miss / distance, H error / L0) from
-    many ``starts`` (rows (H0, psi0)) at once, in the unknowns z = (H0 / h_scale, psi0)
-    (:func:`tfopt.solvers.roots.newton_batch`), integrating at ``step``. Below the scan's
-    step the Jacobians are differences at the scan's step (a small fraction of the cost,
-    and enough for Newton's convergence but where the extremal is sensitive: the starts
-    that fail are run again with Jacobians at ``step``). Returns an :class:`Evaluation` per start,
-    or None where Newton failed or the start merged into another."""
+    many ``starts`` (rows (H0, psi0)), in the unknowns z = (H0 / h_scale, psi0), integrating
+    at ``step`` (:func:`tfopt.core.roots.solve_starts`, compiled: start after start, the
+    threads sharing them). Below the scan's step the Jacobians are differences at the scan's
+    step (a small fraction of the cost, and enough for Newton's convergence but where the
+    extremal is sensitive: the starts that fail are run again with Jacobians at ``step``).
+    Returns an :class:`Evaluation` per start, or None where Newton gave up."""
     starts = np.asarray(starts, float)
     branch = (np.zeros(len(starts), np.int64) if branch is None
               else np.asarray(branch, np.int64))
-
-    def residual_at(at):
-        def residual(z, idx):
-            out = problem.evaluate_batch(z[:, 0] * h_scale, z[:, 1], at, branch[idx])
-            return np.column_stack([out[:, MISS] / problem.distance,
-                                    out[:, H_ERROR] / problem.L0])
-        return residual
-
     z0 = np.column_stack([starts[:, 0] / h_scale, starts[:, 1]])
-    if step < COARSE_STEP:
-        z, ok = newton_batch(residual_at(step), z0, branch, tol, residual_at(COARSE_STEP))
-        # a sensitive extremal may need its own step's Jacobian (one random case lost its
-        # optimum without this)
-        again = np.flatnonzero(~ok)
-        if again.size:
-            def residual(zz, idx):
-                return residual_at(step)(zz, again[idx])
-
-            z[again], ok[again] = newton_batch(residual, z0[again], branch[again], tol)
-    else:
-        z, ok = newton_batch(residual_at(step), z0, branch, tol)
-    found = [None] * len(starts)
-    ok = np.flatnonzero(ok)
-    if ok.size:
-        h0, psi0 = z[ok, 0] * h_scale, wrap(z[ok, 1])
-        summary = problem.evaluate_batch(h0, psi0, step, branch[ok])
-        for i, h, p, row in zip(ok, h0, psi0, summary):
-            found[i] = Evaluation.from_summary(h, p, row, branch[i])
-    return found
+    steps = problem._stepping(step)
+    jac_steps = problem._stepping(COARSE_STEP) if step < COARSE_STEP else steps
+    z, ok, rows = solve_starts(z0, branch, tol, (h_scale, problem.distance, problem.L0),
+                               problem.origin, steps, jac_steps, problem.dynamics,
+                               problem.fields, problem.goal)
+    return [Evaluation.from_summary(zi[0] * h_scale, wrap(zi[1]), row, b) if good else None
+            for zi, good, row, b in zip(z, ok, rows, branch)]
 
 
 def level_roots(problem, hs):

@@ -18,9 +18,10 @@ import numpy as np
 
 from tfopt.core.jit import kernel
 from tfopt.core.layout import STATUS_ARRIVED, STATUS_MESSAGES, SUMMARY_COLUMNS
+from tfopt.core.roots import bracketed_headings
 from tfopt.problem import COARSE_STEP, Evaluation
 from tfopt.solvers import MISS_TOLERANCE
-from tfopt.solvers.roots import illinois_batch, wrap
+from tfopt.solvers.roots import wrap
 
 # the columns of a batch summary this module reads
 STATUS = SUMMARY_COLUMNS.index("status")
@@ -63,32 +64,22 @@ def bracketed_roots(problem, hs, br, miss_tolerance=MISS_TOLERANCE, jumps=False)
     jump of the miss, where a pass appears or vanishes, is not a root). With a
     ``miss_tolerance`` (relative to the distance) looser than the default, the refinement
     stops once the miss is that small and accepts such roots. With ``jumps`` a bracket that
-    closes on a jump of the miss is given up early (:func:`tfopt.solvers.roots.illinois_batch`).
+    closes on a jump of the miss is given up early (:func:`tfopt.core.roots.illinois`).
     """
     if br.lo.size == 0:
         return []
     h0 = hs[br.level]
-    last_psi = np.full(br.lo.size, np.nan)
-    last_rows = np.full((br.lo.size, len(SUMMARY_COLUMNS)), np.nan)
-
-    def miss(idx, psi):
-        rows = problem.evaluate_batch(h0[idx], psi, COARSE_STEP, br.branch[idx])
-        last_psi[idx], last_rows[idx] = psi, rows
-        return rows[:, MISS]
-
     ftol = max(COARSE_MISS, miss_tolerance) * problem.distance
-    roots = illinois_batch(miss, br.lo, br.hi, br.mlo, br.mhi, xtol=COARSE_XTOL,
-                           maxiter=COARSE_ITERATIONS, ftol=ftol, jumps=jumps)
-    # the root is where Illinois evaluated last, but where it stopped on its iteration cap
-    again = np.flatnonzero(np.isfinite(roots) & (roots != last_psi))
-    if again.size:
-        miss(again, roots[again])
+    roots, rows = bracketed_headings(h0, br.lo, br.hi, br.mlo, br.mhi, br.branch, COARSE_XTOL,
+                                     ftol, COARSE_ITERATIONS, jumps, problem.origin,
+                                     problem._stepping(COARSE_STEP), problem.dynamics,
+                                     problem.fields, problem.goal)
     good = np.flatnonzero(np.isfinite(roots))
     psi = wrap(roots[good])
-    return [Evaluation.from_summary(h0[i], p, last_rows[i], br.branch[i])
+    return [Evaluation.from_summary(h0[i], p, rows[i], br.branch[i])
             for i, p in zip(good, psi)
-            if last_rows[i, STATUS] == STATUS_ARRIVED
-            and abs(last_rows[i, MISS]) <= max(MISS_TOLERANCE, miss_tolerance) * problem.distance]
+            if rows[i, STATUS] == STATUS_ARRIVED
+            and abs(rows[i, MISS]) <= max(MISS_TOLERANCE, miss_tolerance) * problem.distance]
 
 
 @kernel(inline="always")

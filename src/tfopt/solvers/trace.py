@@ -16,8 +16,8 @@ import math
 import numpy as np
 
 from tfopt.core.layout import STATUS_ARRIVED, SUMMARY_COLUMNS
+from tfopt.core.roots import corrected_headings
 from tfopt.problem import COARSE_STEP
-from tfopt.solvers.roots import illinois_batch
 from tfopt.solvers.scan import COARSE_ITERATIONS, COARSE_XTOL
 
 STATUS = SUMMARY_COLUMNS.index("status")
@@ -42,35 +42,11 @@ def _correct(problem, h0, pred, branch, ftol):
     :data:`CORRECTOR_REACH` until the miss changes sign across it, refined by Illinois
     (given up on a jump of the miss). Returns ``(psi0, rows)`` of the roots, NaN psi0 where
     the corrector failed."""
-    n = pred.size
-    width = np.full(n, BRACKET_WIDTH)
-    lo, hi = np.full(n, np.nan), np.full(n, np.nan)
-    flo, fhi = np.full(n, np.nan), np.full(n, np.nan)
-    act = np.arange(n)
-    while act.size:
-        x = np.concatenate([pred[act] - width[act], pred[act] + width[act]])
-        f = problem.evaluate_batch(np.tile(h0[act], 2), x, COARSE_STEP,
-                                   np.tile(branch[act], 2))[:, MISS]
-        fl, fh = f[:act.size], f[act.size:]
-        found = np.isfinite(fl) & np.isfinite(fh) & (np.sign(fl) != np.sign(fh))
-        i = act[found]
-        lo[i], hi[i], flo[i], fhi[i] = pred[i] - width[i], pred[i] + width[i], fl[found], fh[found]
-        width[act] *= 2.0
-        act = act[~found & (width[act] <= CORRECTOR_REACH)]
-    rows = np.full((n, len(SUMMARY_COLUMNS)), np.nan)
-    last = np.full(n, np.nan)
-    br = np.flatnonzero(np.isfinite(lo))
-
-    def miss(idx, x):
-        out = problem.evaluate_batch(h0[br[idx]], x, COARSE_STEP, branch[br[idx]])
-        rows[br[idx]], last[br[idx]] = out, x
-        return out[:, MISS]
-
-    root = np.full(n, np.nan)
-    if br.size:
-        root[br] = illinois_batch(miss, lo[br], hi[br], flo[br], fhi[br], xtol=COARSE_XTOL,
-                                  maxiter=COARSE_ITERATIONS, ftol=ftol, jumps=True)
-    good = (np.isfinite(root) & (root == last) & (rows[:, STATUS] == STATUS_ARRIVED)
+    root, rows = corrected_headings(h0, pred, branch, BRACKET_WIDTH, CORRECTOR_REACH,
+                                    COARSE_XTOL, ftol, COARSE_ITERATIONS, problem.origin,
+                                    problem._stepping(COARSE_STEP), problem.dynamics,
+                                    problem.fields, problem.goal)
+    good = (np.isfinite(root) & (rows[:, STATUS] == STATUS_ARRIVED)
             & (np.abs(rows[:, MISS]) <= ftol))
     return np.where(good, root, np.nan), rows
 

@@ -1,0 +1,332 @@
+"""Compiled root finders on the shooting residuals: one item after another in one compiled
+loop (threads share the items), no Python between two extremals.
+
+* :func:`bracketed_headings`: the roots psi0 of the signed miss inside brackets (at given
+  H0 and pass of the target), by the Illinois variant of regula falsi, given up early on a
+  jump of the miss when asked (a pass that appears or vanishes: no root).
+* :func:`corrected_headings`: the corrector of the curves psi0(H0): a bracket about a
+  predicted root, widened until the miss changes sign across it, then Illinois.
+* :func:`solve_starts`: damped Newton on both residuals of an unknown Hamiltonian.
+
+With a moving target or moving threats both initial values are unknown, z = (H0 / h_scale,
+psi0), and an extremal meets the target where both dimensionless residuals vanish:
+r = (signed miss / distance, (H - H_required) / L0) at its pass ``branch`` of the target
+(:func:`tfopt.core.shooting.arrival`).
+
+One Newton pass (:func:`newton_pass`) is a damped (quasi-)Newton iteration: forward-difference
+Jacobians, kept between differences by Broyden's (good) update when ``broyden``; the step,
+shortened to :data:`MAX_STEP`, is halved (down to ``min_damping``) until the residual norm
+decreases; where no step descends, a stale Jacobian is recomputed once before the start is
+given up. :func:`solve_starts` runs a cheap pass (Broyden, :data:`CHEAP_DAMPING`) and a
+careful one (a difference Jacobian every iteration, :data:`CAREFUL_DAMPING`) for the starts
+the cheap one gives up on: each alone lost the optimum of one random moving-target case
+where the residuals change fast (roots next to a fold of the extremal field).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from tfopt.core.jit import kernel
+from tfopt.core.layout import BRANCHES, NROW, NSTATE, NSUMMARY, SUMMARY
+from tfopt.core.shooting import parallel_strided, shoot, summarise
+
+NEWTON_ITERATIONS = 40
+# the step is halved at most five times in the cheap pass ... and down to this in the careful
+CHEAP_DAMPING = 1.0 / 32
+CAREFUL_DAMPING = 1e-4
+MAX_STEP = 0.5  # a Newton step longer than this (scaled unknowns) is shortened to it
+DIFFERENCE_STEP = 1e-7  # relative step of the forward-difference Jacobians
+# a bracket shrunk to this fraction of its width with |miss| at both ends still above this
+# fraction of the smaller at the start is a jump (measured on 30 random moving-target cases:
+# the roots found had at most 0.3 there, nine in ten jumps more than 0.66)
+JUMP_SHRINK = 1e-3
+JUMP_KEEP = 0.9
+
+
+@kernel(inline="always")
+def workspace():
+    """Scratch arrays of one thread's evaluations (state, recorded trajectory, events,
+    summaries), as :func:`evaluate` takes them."""
+    return (np.empty(NSTATE), np.empty((1, NROW)), np.empty((BRANCHES, NROW)),
+            np.empty((1, BRANCHES, NSUMMARY)))
+
+
+@kernel()
+def evaluate(h0, psi0, branch, origin, steps, dyn, fld, goal, ws, row):
+    """Integrate the extremal (h0, psi0) to its pass ``branch`` of the target and write that
+    pass's summary (:data:`~tfopt.core.layout.SUMMARY_COLUMNS`, NaN if not reached) to
+    ``row``. ``ws``: a :func:`workspace`."""
+    s0, dummy, events, out = ws
+    s0[0] = origin.x
+    s0[1] = origin.y
+    s0[2] = h0
+    s0[3] = psi0
+    s0[4] = 0.0
+    status, _, passes = shoot(s0, origin.t, steps, dyn, fld, goal, dummy, events, branch)
+    summarise(out, 0, status, passes, branch, events, dyn, fld, goal.target)
+    for c in range(NSUMMARY):
+        row[c] = out[0, min(branch, BRANCHES - 1), c]
+    return row[SUMMARY.miss]
+
+
+@kernel()
+def illinois(h0, a, b, fa, fb, branch, xtol, ftol, maxiter, jumps, origin, steps, dyn, fld,
+             goal, ws, row):
+    """The root psi0 of the miss at ``h0`` inside [a, b] (misses ``fa``, ``fb`` of opposite
+    signs), by Illinois: converged when the bracket is narrower than ``xtol`` (relative) or
+    |miss| <= ``ftol``; NaN if the miss turns non-finite inside the bracket or, with
+    ``jumps``, the bracket shrinks below :data:`JUMP_SHRINK` of its width while |miss| at
+    both its ends stays above :data:`JUMP_KEEP` of the smaller at the start. ``row``
+    receives the summary at the root (also after ``maxiter`` iterations)."""
+    width0 = abs(b - a)
+    near0 = min(abs(fa), abs(fb))
+    end_a, end_b = abs(fa), abs(fb)
+    side = 0
+    for _ in range(maxiter):
+        c = (a * fb - b * fa) / (fb - fa)
+        fc = evaluate(h0, c, branch, origin, steps, dyn, fld, goal, ws, row)
+        if not math.isfinite(fc):
+            return np.nan
+        if abs(fc) <= ftol or abs(b - a) < xtol * max(1.0, abs(c)):
+            return c
+        if (fc < 0.0) == (fa < 0.0):
+            a, fa, end_a = c, fc, abs(fc)
+            if side == -1:
+                fb *= 0.5  # the Illinois modification: the stale end counts less
+            side = -1
+        else:
+            b, fb, end_b = c, fc, abs(fc)
+            if side == 1:
+                fa *= 0.5
+            side = 1
+        if jumps and abs(b - a) < JUMP_SHRINK * width0 and min(end_a, end_b) > JUMP_KEEP * near0:
+            return np.nan
+    c = (a * fb - b * fa) / (fb - fa)
+    evaluate(h0, c, branch, origin, steps, dyn, fld, goal, ws, row)
+    return c
+
+
+@kernel(nogil=True)
+def _bracketed_strided(first, stride, h0, lo, hi, mlo, mhi, branch, xtol, ftol, maxiter,
+                       jumps, origin, steps, dyn, fld, goal, root, rows):
+    ws = workspace()
+    for i in range(first, h0.shape[0], stride):
+        root[i] = illinois(h0[i], lo[i], hi[i], mlo[i], mhi[i], branch[i], xtol, ftol,
+                           maxiter, jumps, origin, steps, dyn, fld, goal, ws, rows[i])
+
+
+def bracketed_headings(h0, lo, hi, mlo, mhi, branch, xtol, ftol, maxiter, jumps, origin,
+                       steps, dyn, fld, goal):
+    """:func:`illinois` on every bracket [lo[i], hi[i]] at H0 ``h0[i]``, pass ``branch[i]``:
+    ``(roots, summaries there)``, NaN roots where none was found."""
+    n = h0.shape[0]
+    root = np.full(n, np.nan)
+    rows = np.full((n, NSUMMARY), np.nan)
+    args = (np.ascontiguousarray(h0, float), np.ascontiguousarray(lo, float),
+            np.ascontiguousarray(hi, float), np.ascontiguousarray(mlo, float),
+            np.ascontiguousarray(mhi, float), np.ascontiguousarray(branch, np.int64),
+            float(xtol), float(ftol), int(maxiter), bool(jumps), origin, steps, dyn, fld, goal,
+            root, rows)
+    parallel_strided(_bracketed_strided, n, args, per_thread=2)
+    return root, rows
+
+
+@kernel(inline="always")
+def _sign(v):
+    return (v > 0.0) - (v < 0.0)
+
+
+@kernel(nogil=True)
+def _corrected_strided(first, stride, h0, pred, branch, width, reach, xtol, ftol, maxiter,
+                       origin, steps, dyn, fld, goal, root, rows):
+    ws = workspace()
+    lo_row = np.empty(NSUMMARY)
+    for i in range(first, h0.shape[0], stride):
+        w = width
+        found = False
+        while w <= reach:
+            flo = evaluate(h0[i], pred[i] - w, branch[i], origin, steps, dyn, fld, goal, ws,
+                           lo_row)
+            fhi = evaluate(h0[i], pred[i] + w, branch[i], origin, steps, dyn, fld, goal, ws,
+                           rows[i])
+            if math.isfinite(flo) and math.isfinite(fhi) and _sign(flo) != _sign(fhi):
+                found = True
+                break
+            w *= 2.0
+        if not found:
+            root[i] = np.nan
+            continue
+        root[i] = illinois(h0[i], pred[i] - w, pred[i] + w, flo, fhi, branch[i], xtol, ftol,
+                           maxiter, True, origin, steps, dyn, fld, goal, ws, rows[i])
+
+
+def corrected_headings(h0, pred, branch, width, reach, xtol, ftol, maxiter, origin, steps,
+                       dyn, fld, goal):
+    """The roots of the miss at ``h0[i]`` near ``pred[i]`` (pass ``branch[i]``): a bracket
+    [pred - w, pred + w], w doubled from ``width`` up to ``reach`` until the miss changes
+    sign across it, refined by :func:`illinois` (given up on a jump of the miss). Returns
+    ``(roots, summaries there)``, NaN where the corrector failed."""
+    n = h0.shape[0]
+    root = np.full(n, np.nan)
+    rows = np.full((n, NSUMMARY), np.nan)
+    args = (np.ascontiguousarray(h0, float), np.ascontiguousarray(pred, float),
+            np.ascontiguousarray(branch, np.int64), float(width), float(reach), float(xtol),
+            float(ftol), int(maxiter), origin, steps, dyn, fld, goal, root, rows)
+    parallel_strided(_corrected_strided, n, args, per_thread=2)
+    return root, rows
+
+
+@kernel(inline="always")
+def _residual(z0, z1, branch, scale, origin, steps, dyn, fld, goal, ws, row):
+    """The residuals at z = (z0, z1): ``(arrived, r_miss, r_H)``; the summary of the
+    extremal's pass ``branch`` is written to ``row``. ``scale`` is (h_scale, distance, L0)."""
+    evaluate(z0 * scale[0], z1, branch, origin, steps, dyn, fld, goal, ws, row)
+    r0 = row[SUMMARY.miss] / scale[1]
+    r1 = row[SUMMARY.h_error] / scale[2]
+    return math.isfinite(r0) and math.isfinite(r1), r0, r1
+
+
+@kernel()
+def _jacobian(z, r, branch, scale, origin, steps, dyn, fld, goal, own_base, ws, row, jac):
+    """Forward-difference Jacobian at ``z`` into ``jac`` (2 x 2), integrating with ``steps``;
+    the differences are taken from the residuals ``r`` at z, or, with ``own_base``, from
+    residuals at z integrated with ``steps`` too."""
+    b0, b1 = r[0], r[1]
+    if own_base:
+        _, b0, b1 = _residual(z[0], z[1], branch, scale, origin, steps, dyn, fld, goal, ws, row)
+    for k in range(2):
+        dz = DIFFERENCE_STEP * max(1.0, abs(z[k]))
+        za = z[0] + (dz if k == 0 else 0.0)
+        zb = z[1] + (dz if k == 1 else 0.0)
+        _, ra, rb = _residual(za, zb, branch, scale, origin, steps, dyn, fld, goal, ws, row)
+        jac[0, k] = (ra - b0) / dz
+        jac[1, k] = (rb - b1) / dz
+
+
+@kernel()
+def newton_pass(z, branch, tol, broyden, min_damping, scale, origin, steps, jac_steps,
+                own_base, dyn, fld, goal, ws, best):
+    """One damped Newton pass from ``z`` (updated in place) on the residuals integrated
+    with ``steps``, Jacobians from ``jac_steps`` (see :func:`_jacobian` for ``own_base``).
+
+    ``best`` receives the summary at the final z. Returns whether the start is alive (not
+    given up: converged when its residual norm is below ``tol``, or out of iterations)."""
+    row = np.empty(NSUMMARY)
+    r = np.empty(2)
+    jac = np.full((2, 2), np.nan)
+    ok, r[0], r[1] = _residual(z[0], z[1], branch, scale, origin, steps, dyn, fld, goal, ws,
+                               best)
+    if not ok:
+        return False
+    have = False
+    fresh = False
+    for _ in range(NEWTON_ITERATIONS):
+        norm = math.hypot(r[0], r[1])
+        if norm < tol:
+            return True
+        if (not have) if broyden else (not fresh):  # Broyden keeps a stale Jacobian
+            _jacobian(z, r, branch, scale, origin, jac_steps, dyn, fld, goal, own_base, ws,
+                      row, jac)
+            have = fresh = True
+        det = jac[0, 0] * jac[1, 1] - jac[0, 1] * jac[1, 0]
+        if not (math.isfinite(det) and det != 0.0):
+            if fresh:
+                return False
+            _jacobian(z, r, branch, scale, origin, jac_steps, dyn, fld, goal, own_base, ws,
+                      row, jac)
+            fresh = True
+            continue
+        m0 = -(jac[1, 1] * r[0] - jac[0, 1] * r[1]) / det
+        m1 = -(-jac[1, 0] * r[0] + jac[0, 0] * r[1]) / det
+        shorten = min(1.0, MAX_STEP / max(math.hypot(m0, m1), 1e-300))
+        m0 *= shorten
+        m1 *= shorten
+        # the longest step of the halving sequence that descends
+        lam = 1.0
+        found = False
+        while lam >= min_damping:
+            t0 = z[0] + lam * m0
+            t1 = z[1] + lam * m1
+            ok, q0, q1 = _residual(t0, t1, branch, scale, origin, steps, dyn, fld, goal, ws,
+                                   row)
+            if ok and math.hypot(q0, q1) < norm:
+                found = True
+                break
+            lam *= 0.5
+        if not found:
+            if fresh:
+                return False
+            _jacobian(z, r, branch, scale, origin, jac_steps, dyn, fld, goal, own_base, ws,
+                      row, jac)
+            fresh = True
+            continue
+        if broyden:  # J += (dr - J dz) dz^T / |dz|^2
+            d0, d1 = t0 - z[0], t1 - z[1]
+            c0 = q0 - r[0] - (jac[0, 0] * d0 + jac[0, 1] * d1)
+            c1 = q1 - r[1] - (jac[1, 0] * d0 + jac[1, 1] * d1)
+            dd = d0 * d0 + d1 * d1
+            jac[0, 0] += c0 * d0 / dd
+            jac[0, 1] += c0 * d1 / dd
+            jac[1, 0] += c1 * d0 / dd
+            jac[1, 1] += c1 * d1 / dd
+        fresh = False
+        z[0], z[1], r[0], r[1] = t0, t1, q0, q1
+        for c in range(NSUMMARY):
+            best[c] = row[c]
+    return True
+
+
+@kernel()
+def _cheap_then_careful(z, z0, branch, tol, scale, origin, steps, jac_steps, own_base, dyn,
+                        fld, goal, ws, best):
+    """The cheap pass from ``z0``, then the careful one from ``z0`` if it gave up."""
+    z[0], z[1] = z0[0], z0[1]
+    if newton_pass(z, branch, tol, True, CHEAP_DAMPING, scale, origin, steps, jac_steps,
+                   own_base, dyn, fld, goal, ws, best):
+        return True
+    z[0], z[1] = z0[0], z0[1]
+    return newton_pass(z, branch, tol, False, CAREFUL_DAMPING, scale, origin, steps,
+                       jac_steps, own_base, dyn, fld, goal, ws, best)
+
+
+@kernel(nogil=True)
+def _solve_strided(first, stride, z0, branch, tol, scale, origin, steps, jac_steps, dyn, fld,
+                   goal, z, ok, rows):
+    """Starts first, first + stride, ... (see :func:`solve_starts`)."""
+    ws = workspace()
+    coarser = jac_steps.dt != steps.dt
+    for i in range(first, z0.shape[0], stride):
+        zi = z[i]
+        best = rows[i]
+        # Jacobians at the coarser step first (a small fraction of the cost, enough but
+        # where the extremal is sensitive), then at the residuals' own step
+        ok[i] = _cheap_then_careful(zi, z0[i], branch[i], tol, scale, origin, steps, jac_steps,
+                                    coarser, dyn, fld, goal, ws, best)
+        if not ok[i] and coarser:
+            ok[i] = _cheap_then_careful(zi, z0[i], branch[i], tol, scale, origin, steps, steps,
+                                        False, dyn, fld, goal, ws, best)
+
+
+def solve_starts(z0, branch, tol, scale, origin, steps, jac_steps, dyn, fld, goal):
+    """Damped Newton from every start ``z0[i]`` (scaled unknowns (H0 / h_scale, psi0)) on
+    the residuals of pass ``branch[i]``, integrated with ``steps`` (a
+    :class:`~tfopt.core.layout.Stepping`), Jacobians from ``jac_steps``: where these
+    differ (a coarser step) a start that fails is run again with Jacobians at ``steps``
+    (one random case lost its optimum without this). ``scale`` is (h_scale, distance, L0).
+
+    Returns ``(z, ok, rows)``: the final points, whether each start was not given up, and
+    the summary (:data:`~tfopt.core.layout.SUMMARY_COLUMNS`) of its pass ``branch[i]`` at
+    its final point.
+    """
+    z0 = np.ascontiguousarray(z0, float)
+    n = z0.shape[0]
+    z = np.empty((n, 2))
+    ok = np.zeros(n, np.bool_)
+    rows = np.full((n, NSUMMARY), np.nan)
+    parallel_strided(_solve_strided, n, (z0, np.ascontiguousarray(branch, np.int64),
+                                         float(tol), np.asarray(scale, float), origin, steps,
+                                         jac_steps, dyn, fld, goal, z, ok, rows), per_thread=1)
+    return z, ok, rows
