@@ -11,6 +11,7 @@ import scipy.optimize
 import tfopt
 from tfopt.core.layout import STATUS_ARRIVED, SUMMARY_COLUMNS
 from tfopt.core.roots import bracketed_headings, corrected_headings
+from tfopt.core.shooting import BATCH_THREADS, set_batch_threads
 from tfopt.problem import COARSE_STEP, ShootingProblem
 from tfopt.solvers.auto import solve_auto
 from tfopt.solvers.levels import (
@@ -21,9 +22,9 @@ from tfopt.solvers.levels import (
     solve_pairs,
 )
 from tfopt.solvers.roots import illinois_batch
+from tfopt.solvers.trace import trace_curves
 
 from .conftest import scenario
-from tfopt.solvers.trace import trace_curves
 
 ROOT_TOL = 1e-10
 
@@ -84,7 +85,8 @@ def test_compiled_newton_meets_both_conditions_where_scipy_does():
     rng = np.random.default_rng(7)
     starts = np.column_stack([best.h0 + rng.uniform(-3e-4, 3e-4, 5) * h_scale,
                               best.psi0 + rng.uniform(-3e-4, 3e-4, 5)])
-    found = solve_pairs(problem, starts, h_scale, step=1, tol=1e-11)
+    # one at a time: together they would merge into the first one's root
+    found = [solve_pairs(problem, s[None], h_scale, step=1, tol=1e-11)[0] for s in starts]
     for start, ev in zip(starts, found):
         assert ev is not None
         assert np.abs(problem.residual(ev.h0, ev.psi0, 1)).max() < 1e-10
@@ -170,3 +172,17 @@ def test_curves_that_appear_between_levels_do_not_agree():
     assert not _same_curves(np.array([0.1]), np.array([0.15, 1.05]), reach)  # one appears
     assert not _same_curves(np.array([0.1]), np.array([0.5]), reach)  # moved too far
     assert not _same_curves(np.array([0.1, 0.12]), np.array([0.11, 1.0]), reach)
+
+
+def test_a_start_that_reaches_a_root_found_before_is_merged_into_it():
+    problem = _moving_problem()
+    best = solve_auto(problem).best
+    h_scale = max(abs(v) for v in hamiltonian_range(problem))
+    starts = np.array([[best.h0, best.psi0]] * 3)
+    set_batch_threads(1)  # one thread: the roots it has found are all the roots found
+    try:
+        found = solve_pairs(problem, starts, h_scale, tol=1e-9)
+    finally:
+        set_batch_threads(BATCH_THREADS)
+    assert found[0] is not None and abs(found[0].cost - best.cost) < 1e-3 * best.cost
+    assert found[1] is None and found[2] is None

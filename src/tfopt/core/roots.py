@@ -20,7 +20,13 @@ decreases; where no step descends, a stale Jacobian is recomputed once before th
 given up. :func:`solve_starts` runs a cheap pass (Broyden, :data:`CHEAP_DAMPING`) and a
 careful one (a difference Jacobian every iteration, :data:`CAREFUL_DAMPING`) for the starts
 the cheap one gives up on: each alone lost the optimum of one random moving-target case
-where the residuals change fast (roots next to a fold of the extremal field).
+where the residuals change fast (roots next to a fold of the extremal field). A start that
+reaches a root its thread has found already stops there (merged).
+
+Starts that crawl are not cut short: on random moving-target case 100161 the optimum's
+start crawls for 30 iterations (|r| from 4e-2 to 2e-2) before it converges, and giving up
+a pass whose |r| had not halved in 8 iterations lost that optimum and another (reliability
+harness, 197 of 200 against 199).
 """
 
 from __future__ import annotations
@@ -39,6 +45,11 @@ CHEAP_DAMPING = 1.0 / 32
 CAREFUL_DAMPING = 1e-4
 MAX_STEP = 0.5  # a Newton step longer than this (scaled unknowns) is shortened to it
 DIFFERENCE_STEP = 1e-7  # relative step of the forward-difference Jacobians
+MERGE_DISTANCE = 1e-4  # an iterate this close (scaled unknowns) to a root found is that root
+# what a pass ends in
+FAILED = 0
+ALIVE = 1  # converged, or out of iterations
+MERGED = 2  # reached a root another start had found
 # a bracket shrunk to this fraction of its width with |miss| at both ends still above this
 # fraction of the smaller at the start is a jump (measured on 30 random moving-target cases:
 # the roots found had at most 0.3 there, nine in ten jumps more than 0.66)
@@ -206,27 +217,42 @@ def _jacobian(z, r, branch, scale, origin, steps, dyn, fld, goal, own_base, ws, 
         jac[1, k] = (rb - b1) / dz
 
 
+@kernel(inline="always")
+def _merged(z, branch, known, known_branch, nknown):
+    """Whether ``z`` lies within :data:`MERGE_DISTANCE` of a root in ``known[:nknown]`` of
+    the same pass of the target."""
+    for k in range(nknown):
+        if known_branch[k] == branch and abs(z[0] - known[k, 0]) < MERGE_DISTANCE \
+                and abs(z[1] - known[k, 1]) < MERGE_DISTANCE:
+            return True
+    return False
+
+
 @kernel()
 def newton_pass(z, branch, tol, broyden, min_damping, scale, origin, steps, jac_steps,
-                own_base, dyn, fld, goal, ws, best):
+                own_base, dyn, fld, goal, ws, best, known, known_branch, nknown):
     """One damped Newton pass from ``z`` (updated in place) on the residuals integrated
     with ``steps``, Jacobians from ``jac_steps`` (see :func:`_jacobian` for ``own_base``).
 
-    ``best`` receives the summary at the final z. Returns whether the start is alive (not
-    given up: converged when its residual norm is below ``tol``, or out of iterations)."""
+    ``best`` receives the summary at the final z. Returns :data:`ALIVE` (converged when its
+    residual norm is below ``tol``, or out of iterations), :data:`FAILED` (given up) or
+    :data:`MERGED` (it reached one of the roots ``known[:nknown]`` found before on its
+    pass)."""
     row = np.empty(NSUMMARY)
     r = np.empty(2)
     jac = np.full((2, 2), np.nan)
     ok, r[0], r[1] = _residual(z[0], z[1], branch, scale, origin, steps, dyn, fld, goal, ws,
                                best)
     if not ok:
-        return False
+        return FAILED
     have = False
     fresh = False
     for _ in range(NEWTON_ITERATIONS):
         norm = math.hypot(r[0], r[1])
         if norm < tol:
-            return True
+            return ALIVE
+        if _merged(z, branch, known, known_branch, nknown):
+            return MERGED
         if (not have) if broyden else (not fresh):  # Broyden keeps a stale Jacobian
             _jacobian(z, r, branch, scale, origin, jac_steps, dyn, fld, goal, own_base, ws,
                       row, jac)
@@ -234,7 +260,7 @@ def newton_pass(z, branch, tol, broyden, min_damping, scale, origin, steps, jac_
         det = jac[0, 0] * jac[1, 1] - jac[0, 1] * jac[1, 0]
         if not (math.isfinite(det) and det != 0.0):
             if fresh:
-                return False
+                return FAILED
             _jacobian(z, r, branch, scale, origin, jac_steps, dyn, fld, goal, own_base, ws,
                       row, jac)
             fresh = True
@@ -258,7 +284,7 @@ def newton_pass(z, branch, tol, broyden, min_damping, scale, origin, steps, jac_
             lam *= 0.5
         if not found:
             if fresh:
-                return False
+                return FAILED
             _jacobian(z, r, branch, scale, origin, jac_steps, dyn, fld, goal, own_base, ws,
                       row, jac)
             fresh = True
@@ -276,20 +302,22 @@ def newton_pass(z, branch, tol, broyden, min_damping, scale, origin, steps, jac_
         z[0], z[1], r[0], r[1] = t0, t1, q0, q1
         for c in range(NSUMMARY):
             best[c] = row[c]
-    return True
+    return ALIVE
 
 
 @kernel()
 def _cheap_then_careful(z, z0, branch, tol, scale, origin, steps, jac_steps, own_base, dyn,
-                        fld, goal, ws, best):
+                        fld, goal, ws, best, known, known_branch, nknown):
     """The cheap pass from ``z0``, then the careful one from ``z0`` if it gave up."""
     z[0], z[1] = z0[0], z0[1]
-    if newton_pass(z, branch, tol, True, CHEAP_DAMPING, scale, origin, steps, jac_steps,
-                   own_base, dyn, fld, goal, ws, best):
-        return True
+    end = newton_pass(z, branch, tol, True, CHEAP_DAMPING, scale, origin, steps, jac_steps,
+                      own_base, dyn, fld, goal, ws, best, known, known_branch, nknown)
+    if end != FAILED:
+        return end
     z[0], z[1] = z0[0], z0[1]
     return newton_pass(z, branch, tol, False, CAREFUL_DAMPING, scale, origin, steps,
-                       jac_steps, own_base, dyn, fld, goal, ws, best)
+                       jac_steps, own_base, dyn, fld, goal, ws, best, known, known_branch,
+                       nknown)
 
 
 @kernel(nogil=True)
@@ -298,16 +326,27 @@ def _solve_strided(first, stride, z0, branch, tol, scale, origin, steps, jac_ste
     """Starts first, first + stride, ... (see :func:`solve_starts`)."""
     ws = workspace()
     coarser = jac_steps.dt != steps.dt
+    known = np.empty((z0.shape[0], 2))  # the roots this thread has found, and their passes
+    known_branch = np.empty(z0.shape[0], np.int64)
+    nknown = 0
     for i in range(first, z0.shape[0], stride):
         zi = z[i]
         best = rows[i]
         # Jacobians at the coarser step first (a small fraction of the cost, enough but
         # where the extremal is sensitive), then at the residuals' own step
-        ok[i] = _cheap_then_careful(zi, z0[i], branch[i], tol, scale, origin, steps, jac_steps,
-                                    coarser, dyn, fld, goal, ws, best)
-        if not ok[i] and coarser:
-            ok[i] = _cheap_then_careful(zi, z0[i], branch[i], tol, scale, origin, steps, steps,
-                                        False, dyn, fld, goal, ws, best)
+        end = _cheap_then_careful(zi, z0[i], branch[i], tol, scale, origin, steps, jac_steps,
+                                  coarser, dyn, fld, goal, ws, best, known, known_branch,
+                                  nknown)
+        if end == FAILED and coarser:
+            end = _cheap_then_careful(zi, z0[i], branch[i], tol, scale, origin, steps, steps,
+                                      False, dyn, fld, goal, ws, best, known, known_branch,
+                                      nknown)
+        ok[i] = end == ALIVE
+        if ok[i] and math.hypot(best[SUMMARY.miss] / scale[1],
+                                best[SUMMARY.h_error] / scale[2]) < tol:
+            known[nknown, 0], known[nknown, 1] = zi[0], zi[1]
+            known_branch[nknown] = branch[i]
+            nknown += 1
 
 
 def solve_starts(z0, branch, tol, scale, origin, steps, jac_steps, dyn, fld, goal):
@@ -317,9 +356,10 @@ def solve_starts(z0, branch, tol, scale, origin, steps, jac_steps, dyn, fld, goa
     differ (a coarser step) a start that fails is run again with Jacobians at ``steps``
     (one random case lost its optimum without this). ``scale`` is (h_scale, distance, L0).
 
-    Returns ``(z, ok, rows)``: the final points, whether each start was not given up, and
-    the summary (:data:`~tfopt.core.layout.SUMMARY_COLUMNS`) of its pass ``branch[i]`` at
-    its final point.
+    A start that reaches a root found before by its thread stops there (merged: not ok).
+    Returns ``(z, ok, rows)``: the final points, whether each start was not given up (nor
+    merged), and the summary (:data:`~tfopt.core.layout.SUMMARY_COLUMNS`) of its pass
+    ``branch[i]`` at its final point.
     """
     z0 = np.ascontiguousarray(z0, float)
     n = z0.shape[0]
