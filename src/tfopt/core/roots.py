@@ -1,5 +1,5 @@
 """Compiled root finders on the shooting residuals: one item after another in one compiled
-loop (threads share the items), no Python between two extremals.
+loop (threads share the items), no Python between the extremals of one item.
 
 * :func:`bracketed_headings`: the roots psi0 of the signed miss inside brackets (at given
   H0 and pass of the target), by the Illinois variant of regula falsi, given up early on a
@@ -37,7 +37,7 @@ import numpy as np
 
 from tfopt.core.jit import kernel
 from tfopt.core.layout import BRANCHES, NROW, NSTATE, NSUMMARY, SUMMARY
-from tfopt.core.shooting import parallel_strided, shoot, summarise
+from tfopt.core.shooting import parallel_each, parallel_strided, shoot, summarise
 
 NEWTON_ITERATIONS = 40
 # the step is halved at most five times in the cheap pass ... and down to this in the careful
@@ -321,32 +321,27 @@ def _cheap_then_careful(z, z0, branch, tol, scale, origin, steps, jac_steps, own
 
 
 @kernel(nogil=True)
-def _solve_strided(first, stride, z0, branch, tol, scale, origin, steps, jac_steps, dyn, fld,
-                   goal, z, ok, rows):
-    """Starts first, first + stride, ... (see :func:`solve_starts`)."""
+def _solve_one(i, z0, branch, tol, scale, origin, steps, jac_steps, dyn, fld, goal, z, ok,
+               rows, known, known_branch, nknown):
+    """Start i (see :func:`solve_starts`); ``known[:nknown[0]]`` are the roots (and
+    ``known_branch`` their passes) this thread has found, extended by this one's."""
     ws = workspace()
     coarser = jac_steps.dt != steps.dt
-    known = np.empty((z0.shape[0], 2))  # the roots this thread has found, and their passes
-    known_branch = np.empty(z0.shape[0], np.int64)
-    nknown = 0
-    for i in range(first, z0.shape[0], stride):
-        zi = z[i]
-        best = rows[i]
-        # Jacobians at the coarser step first (a small fraction of the cost, enough but
-        # where the extremal is sensitive), then at the residuals' own step
-        end = _cheap_then_careful(zi, z0[i], branch[i], tol, scale, origin, steps, jac_steps,
-                                  coarser, dyn, fld, goal, ws, best, known, known_branch,
-                                  nknown)
-        if end == FAILED and coarser:
-            end = _cheap_then_careful(zi, z0[i], branch[i], tol, scale, origin, steps, steps,
-                                      False, dyn, fld, goal, ws, best, known, known_branch,
-                                      nknown)
-        ok[i] = end == ALIVE
-        if ok[i] and math.hypot(best[SUMMARY.miss] / scale[1],
-                                best[SUMMARY.h_error] / scale[2]) < tol:
-            known[nknown, 0], known[nknown, 1] = zi[0], zi[1]
-            known_branch[nknown] = branch[i]
-            nknown += 1
+    zi = z[i]
+    best = rows[i]
+    # Jacobians at the coarser step first (a small fraction of the cost, enough but where
+    # the extremal is sensitive), then at the residuals' own step
+    end = _cheap_then_careful(zi, z0[i], branch[i], tol, scale, origin, steps, jac_steps,
+                              coarser, dyn, fld, goal, ws, best, known, known_branch,
+                              nknown[0])
+    if end == FAILED and coarser:
+        end = _cheap_then_careful(zi, z0[i], branch[i], tol, scale, origin, steps, steps, False,
+                                  dyn, fld, goal, ws, best, known, known_branch, nknown[0])
+    ok[i] = end == ALIVE
+    if ok[i] and math.hypot(best[SUMMARY.miss] / scale[1], best[SUMMARY.h_error] / scale[2]) < tol:
+        known[nknown[0], 0], known[nknown[0], 1] = zi[0], zi[1]
+        known_branch[nknown[0]] = branch[i]
+        nknown[0] += 1
 
 
 def solve_starts(z0, branch, tol, scale, origin, steps, jac_steps, dyn, fld, goal):
@@ -366,7 +361,11 @@ def solve_starts(z0, branch, tol, scale, origin, steps, jac_steps, dyn, fld, goa
     z = np.empty((n, 2))
     ok = np.zeros(n, np.bool_)
     rows = np.full((n, NSUMMARY), np.nan)
-    parallel_strided(_solve_strided, n, (z0, np.ascontiguousarray(branch, np.int64),
-                                         float(tol), np.asarray(scale, float), origin, steps,
-                                         jac_steps, dyn, fld, goal, z, ok, rows), per_thread=1)
+
+    def scratch():  # each thread's roots found
+        return np.empty((n, 2)), np.empty(n, np.int64), np.zeros(1, np.int64)
+
+    parallel_each(_solve_one, n, (z0, np.ascontiguousarray(branch, np.int64), float(tol),
+                                  np.asarray(scale, float), origin, steps, jac_steps, dyn, fld,
+                                  goal, z, ok, rows), scratch)
     return z, ok, rows

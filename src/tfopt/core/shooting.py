@@ -327,6 +327,32 @@ def parallel_strided(fn, n, args, per_thread=8):
         f.result()
 
 
+def parallel_each(fn, n, args, scratch):
+    """Run the compiled ``fn(i, *args, *own)`` for every item i in 0..n-1 on the batch
+    threads, each thread taking the next item when it is done with one (items whose costs
+    differ widely, such as Newton iterations, stay balanced). ``scratch()`` makes each
+    thread's ``own`` arguments (a tuple), kept from item to item of that thread. ``fn``
+    must release the GIL (``nogil``)."""
+    global _POOL
+    items = iter(range(n))  # next() on it is atomic under the GIL
+
+    def work():
+        own = scratch()
+        for i in items:
+            fn(i, *args, *own)
+
+    k = min(BATCH_THREADS, n)
+    if k <= 1:
+        work()
+        return
+    if _POOL is None:
+        _POOL = ThreadPoolExecutor(BATCH_THREADS, thread_name_prefix="tfopt-shoot")
+    futures = [_POOL.submit(work) for _ in range(1, k)]
+    work()
+    for f in futures:
+        f.result()
+
+
 def shoot_batch(h0, psi0, branch, origin, steps, dyn, fld, goal, out):
     """Integrate many extremals (one per (h0[i], psi0[i]), from ``origin``, an
     :class:`Origin`; ``steps``, ``dyn`` and ``goal`` as in :func:`shoot`) and summarise their

@@ -17,7 +17,7 @@ from typing import NamedTuple
 import numpy as np
 
 from tfopt.core.jit import kernel
-from tfopt.core.layout import STATUS_ARRIVED, STATUS_MESSAGES, SUMMARY_COLUMNS
+from tfopt.core.layout import BRANCHES, STATUS_ARRIVED, STATUS_MESSAGES, SUMMARY_COLUMNS
 from tfopt.core.roots import bracketed_headings
 from tfopt.problem import COARSE_STEP, Evaluation
 from tfopt.solvers import MISS_TOLERANCE
@@ -155,65 +155,102 @@ def dips(psi, m):
     return flag
 
 
-def _refine(problem, hs, levels, statuses):
-    """One round of refinement: the midpoint of every interval :func:`dips` flags, at every
-    level, evaluated in one batch and merged into ``levels`` (sorted). Returns whether any
-    interval was flagged."""
-    new_k, new_psi = [], []
-    for k, (psi, m) in enumerate(levels):
-        i = np.flatnonzero(dips(psi, np.ascontiguousarray(m)))
-        right = np.where(i + 1 < psi.size, psi[(i + 1) % psi.size], psi[0] + 2 * math.pi)
-        new_k += [k] * i.size
-        new_psi.append(wrap(0.5 * (psi[i] + right)))
-    if not new_k:
-        return False
-    kk, pp = np.array(new_k), np.concatenate(new_psi)
-    o = problem.evaluate_batch(hs[kk], pp, step=COARSE_STEP)
-    statuses.append(o[:, 0, STATUS])
-    for k in np.unique(kk):
-        psi = np.concatenate([levels[k][0], pp[kk == k]])
-        m = np.concatenate([levels[k][1], o[kk == k, :, MISS] / problem.distance])
-        order = np.argsort(psi)
-        levels[k] = (psi[order], m[order])
-    return True
+@kernel()
+def _midpoints(psi, m, count):
+    """The midpoints of every interval :func:`dips` flags, at every level: ``(levels,
+    headings)``. Level k's headings are ``psi[k, :count[k]]`` (sorted), its misses
+    ``m[k, :count[k]]`` (one column per branch)."""
+    flags = []
+    total = 0
+    for k in range(psi.shape[0]):
+        f = dips(psi[k, :count[k]], m[k, :count[k]])
+        flags.append(f)
+        total += int(f.sum())
+    lev = np.empty(total, np.int64)
+    mid = np.empty(total)
+    j = 0
+    for k in range(psi.shape[0]):
+        c = count[k]
+        f = flags[k]
+        for i in range(c):
+            if f[i]:
+                right = psi[k, i + 1] if i + 1 < c else psi[k, 0] + 2 * math.pi
+                lev[j] = k
+                mid[j] = (0.5 * (psi[k, i] + right) + math.pi) % (2 * math.pi) - math.pi
+                j += 1
+    return lev, mid
 
 
-def _sign_changes(problem, levels) -> Brackets:
-    """The :class:`Brackets` of every sign change of every branch at every level, between
-    consecutive arrivals (a non-arrival between two samples that bracket a root must not
-    hide it)."""
-    br = []
-    for k, (psi_all, m_all) in enumerate(levels):
-        for b in range(m_all.shape[1]):
-            fin = np.isfinite(m_all[:, b])
-            psi, m = psi_all[fin], m_all[fin, b]
-            if psi.size < 2:
+@kernel()
+def _merge(psi, m, count, lev, mid, new_m):
+    """Insert the headings ``mid`` (at levels ``lev``, misses ``new_m``) into the levels'
+    sorted arrays, in place."""
+    for k in range(psi.shape[0]):
+        sel = np.flatnonzero(lev == k)
+        if sel.size == 0:
+            continue
+        c = count[k]
+        allp = np.concatenate((psi[k, :c], mid[sel]))
+        allm = np.concatenate((m[k, :c], new_m[sel]))
+        order = np.argsort(allp, kind="mergesort")
+        for i in range(order.size):
+            psi[k, i] = allp[order[i]]
+            m[k, i] = allm[order[i]]
+        count[k] = c + sel.size
+
+
+@kernel()
+def _sign_change_table(psi, m, count):
+    """Rows ``(level, branch, lo, hi, m(lo), m(hi))`` of every sign change of every branch at
+    every level, between consecutive arrivals (the last pair wraps round)."""
+    rows = []
+    for k in range(psi.shape[0]):
+        c = count[k]
+        for b in range(m.shape[2]):
+            idx = np.flatnonzero(np.isfinite(m[k, :c, b]))
+            n = idx.size
+            if n < 2:
                 continue
-            j = np.flatnonzero(np.sign(m) != np.sign(np.roll(m, -1)))
-            right = np.where(j + 1 < psi.size, psi[(j + 1) % psi.size], psi[0] + 2 * math.pi)
-            br += list(zip([k] * j.size, [b] * j.size, psi[j], right, m[j],
-                           m[(j + 1) % psi.size]))
-    k, b, lo, hi, mlo, mhi = (np.array(v) for v in zip(*br)) if br else (np.zeros(0),) * 6
-    return Brackets(k.astype(int), b.astype(np.int64), lo, hi,
-                    mlo * problem.distance, mhi * problem.distance)
+            for j in range(n):
+                i0, i1 = idx[j], idx[(j + 1) % n]
+                m0, m1 = m[k, i0, b], m[k, i1, b]
+                if _sign(m0) != _sign(m1):
+                    hi = psi[k, i1] if j + 1 < n else psi[k, i1] + 2 * math.pi
+                    rows.append((float(k), float(b), psi[k, i0], hi, m0, m1))
+    out = np.empty((len(rows), 6))
+    for r in range(len(rows)):
+        for c in range(6):
+            out[r, c] = rows[r][c]
+    return out
 
 
 def scan(problem, hs, n):
     """Scan psi0 at every H0 in ``hs``, every pass of the target a branch of its own.
 
     The scan starts uniform (``n`` headings) and is refined where :func:`dips` suspects
-    hidden roots, :data:`SCAN_ROUNDS` times, each time halving the suspect intervals.
+    hidden roots, :data:`SCAN_ROUNDS` times, each time halving the suspect intervals (one
+    batch of extremals a round, over all levels).
     Returns the :class:`Brackets` of the miss's roots and scan info.
     """
     ps = np.linspace(-math.pi, math.pi, n, endpoint=False)
     out = problem.evaluate_batch(np.repeat(hs, n), np.tile(ps, hs.size), step=COARSE_STEP)
     statuses = [out[:, 0, STATUS]]
-    # per level: headings (sorted) and the miss of each branch there, shape (m, BRANCHES)
-    levels = [(ps.copy(), out[k * n:(k + 1) * n, :, MISS] / problem.distance)
-              for k in range(hs.size)]
+    # per level: headings (sorted) and the miss of each branch there, room for every round
+    cap = n << SCAN_ROUNDS
+    psi = np.empty((hs.size, cap))
+    m = np.empty((hs.size, cap, BRANCHES))
+    psi[:, :n] = ps
+    m[:, :n] = (out[:, :, MISS] / problem.distance).reshape(hs.size, n, BRANCHES)
+    count = np.full(hs.size, n, np.int64)
     for _ in range(SCAN_ROUNDS):
-        if not _refine(problem, hs, levels, statuses):
+        lev, mid = _midpoints(psi, m, count)
+        if lev.size == 0:
             break
+        o = problem.evaluate_batch(hs[lev], mid, step=COARSE_STEP)
+        statuses.append(o[:, 0, STATUS])
+        _merge(psi, m, count, lev, mid, np.ascontiguousarray(o[:, :, MISS] / problem.distance))
     info = {"scan_points": int(sum(len(st) for st in statuses)),
             "scan_status": status_counts(np.concatenate(statuses))}
-    return _sign_changes(problem, levels), info
+    t = _sign_change_table(psi, m, count)
+    return Brackets(t[:, 0].astype(int), t[:, 1].astype(np.int64), t[:, 2], t[:, 3],
+                    t[:, 4] * problem.distance, t[:, 5] * problem.distance), info
