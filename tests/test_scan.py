@@ -1,10 +1,16 @@
-"""The global scan's refinement rule (tfopt.solvers.scan.dips) on known miss functions."""
+"""The global scan: its refinement rule (tfopt.solvers.scan.dips) on known miss functions, and
+its windows (a scan limited to heading intervals) against a whole scan."""
 
 import math
 
 import numpy as np
 
+from tfopt.problem import ShootingProblem
+from tfopt.solvers.roots import wrap
+from tfopt.solvers.scan import bracketed_roots, scan, window_headings
 from tfopt.solvers.scan import dips as _dips
+
+from .conftest import scenario
 
 
 def _flagged_span(psi, flags):
@@ -48,3 +54,39 @@ def test_a_sample_near_zero_beside_a_sign_change_is_refined():
     m_far = m.copy()
     m_far[2] = 0.5  # not near zero: a plain crossing, nothing to refine
     assert not _dips(psi, m_far)[1]
+
+
+def test_window_headings_are_the_circle_s_samples_inside_the_window():
+    n = 120
+    circle = np.linspace(-math.pi, math.pi, n, endpoint=False)
+    inside = window_headings(n, -1.0, 0.5)
+    np.testing.assert_allclose(inside, circle[(circle >= -1.0) & (circle <= 0.5)], atol=1e-12)
+    past = window_headings(n, 2.9, 3.6)  # reaches past +pi: the samples there, unwrapped
+    assert np.all(np.diff(past) > 0) and past[0] >= 2.9 and past[-1] <= 3.6
+    assert past[-1] > math.pi
+    np.testing.assert_allclose(np.sort(np.remainder(past + math.pi, 2 * math.pi) - math.pi),
+                               np.sort(circle[(circle >= 2.9) | (circle <= 3.6 - 2 * math.pi)]),
+                               atol=1e-12)
+
+
+def test_a_scan_limited_to_windows_finds_the_whole_scan_s_roots_there():
+    # the hill with H0 = 0: a whole scan, then one limited to windows about two of its
+    # roots (one window reaching past +-pi): the same roots inside the windows, none outside
+    problem = ShootingProblem.from_scenario(scenario())
+    hs = np.zeros(1)
+    whole, whole_info = scan(problem, hs, 120)
+    psi = np.sort([ev.psi0 for ev in bracketed_roots(problem, hs, whole)])
+    assert psi.size >= 2
+    # the second window lies wholly past +pi, about psi[0] + 2 pi
+    past = psi[0] + 2 * math.pi
+    wins = [(psi[-1] - 0.3, psi[-1] + 0.3), (past - 0.3, past + 0.3)]
+    brackets, info = scan(problem, hs, 120, {0: wins})
+    assert info["scan_points"] < whole_info["scan_points"]
+    part = np.sort([wrap(ev.psi0) for ev in bracketed_roots(problem, hs, brackets)])
+
+    def within(p):
+        return any(lo <= p <= hi or lo <= p + 2 * math.pi <= hi for lo, hi in wins)
+
+    expected = np.array([p for p in psi if within(p)])
+    assert expected.size >= 2 and part.size == expected.size
+    np.testing.assert_allclose(part, expected, atol=1e-9)

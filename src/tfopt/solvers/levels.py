@@ -30,6 +30,11 @@ GRID_HAMILTONIANS = 21  # levels of H0 (over hamiltonian_range) the curves are s
 LEVEL_STRIDE = 4
 NEWTON_STARTS = 40
 LINK_HEADINGS = 8  # roots on adjacent H0 levels this many scan steps apart may be linked
+# a level scanned because the curves of its scanned neighbours differ is scanned only within
+# this many scan steps of their roots (the curves it must tell apart), unless that covers
+# more than WINDOW_COVER of the circle
+WINDOW_HEADINGS = 12
+WINDOW_COVER = 0.6
 ROOT_TOLERANCE = 1e-10  # on the dimensionless residual
 COARSE_ROOT_TOLERANCE = 1e-7  # ... of roots at the scan's step, which are re-solved
 # the roots of the scan at each level of H0 are refined until their miss is this small
@@ -98,13 +103,15 @@ def solve_pairs(problem, starts, h_scale, step=COARSE_STEP, branch=None, tol=ROO
             for zi, good, row, b in zip(z, ok, rows, branch)]
 
 
-def level_roots(problem, hs):
+def level_roots(problem, hs, windows=None):
     """The roots psi0 of the miss at each level of ``hs``, with their transversality errors:
-    ``[{branch: (psi0s, errors / L0)} for each level]``, and the scan's info.
+    ``[{branch: (psi0s, errors / L0)} for each level]``, and the scan's info. ``windows``:
+    ``{index into hs: [(lo, hi), ...]}``, the heading intervals a level's scan is limited
+    to (:func:`tfopt.solvers.scan.scan`).
 
     The roots need only be exact enough to link the levels and to place Newton's starts
     (:data:`LEVEL_MISS`): Newton solves them properly."""
-    brackets, info = scan(problem, hs, GRID_HEADINGS)
+    brackets, info = scan(problem, hs, GRID_HEADINGS, windows)
     roots = bracketed_roots(problem, hs, brackets, LEVEL_MISS, jumps=True)  # every level's
     found = {(h, b): ([], []) for h in hs for b in range(BRANCHES)}
     for ev in roots:
@@ -136,19 +143,42 @@ def _same_curves(pa, pb, reach):
 
 def _changing(levels, scanned, reach):
     """The levels midway between neighbouring scanned ones whose curves differ (a curve
-    appears, vanishes or moves far between them: a scan sees more there than tracing)."""
-    return [(a + c) // 2 for a, c in zip(scanned, scanned[1:]) if c - a > 1
+    appears, vanishes or moves far between them: a scan sees more there than tracing),
+    with the heading windows their scans are limited to (:func:`_windows`)."""
+    mids = [(a, c) for a, c in zip(scanned, scanned[1:]) if c - a > 1
             and not all(_same_curves(levels[a].get(b, _EMPTY)[0], levels[c].get(b, _EMPTY)[0],
                                      reach) for b in range(BRANCHES))]
+    new = [(a + c) // 2 for a, c in mids]
+    return new, {j: w for j, (a, c) in zip(new, mids)
+                 if (w := _windows(levels, (a, c), WINDOW_HEADINGS * 2 * math.pi / GRID_HEADINGS))}
+
+
+def _windows(levels, around, half):
+    """Heading intervals within ``half`` (rad) of every root at the levels ``around`` (any
+    branch), overlapping ones merged; None when they would cover most of the circle (a
+    whole scan is then as cheap)."""
+    roots = np.sort(np.concatenate([pa for k in around for pa, _ in levels[k].values()]))
+    spans = []
+    for p in roots:
+        if spans and p - half <= spans[-1][1]:
+            spans[-1][1] = p + half
+        else:
+            spans.append([p - half, p + half])
+    if len(spans) > 1 and spans[-1][1] - 2 * math.pi >= spans[0][0]:  # wraps onto the first
+        spans[0][0] = spans.pop()[0] - 2 * math.pi
+    covered = sum(hi - lo for lo, hi in spans)
+    return None if covered > WINDOW_COVER * 2 * math.pi else [tuple(sp) for sp in spans]
 
 
 _EMPTY = (np.zeros(0), np.zeros(0))
 
 
-def _scan_levels(problem, hs, new, levels, info):
-    """Scan the levels ``new`` (indices into ``hs``), adding their roots to ``levels`` and
-    their counts to ``info``."""
-    found, part = level_roots(problem, hs[new])
+def _scan_levels(problem, hs, new, levels, info, windows=None):
+    """Scan the levels ``new`` (indices into ``hs``; those in ``windows`` only inside its
+    heading intervals), adding their roots to ``levels`` and their counts to ``info``."""
+    windows = windows or {}
+    found, part = level_roots(problem, hs[new],
+                              {i: windows[j] for i, j in enumerate(new) if j in windows})
     info["scan_points"] += part["scan_points"]
     for what, n in part["scan_status"].items():
         info["scan_status"][what] = info["scan_status"].get(what, 0) + n
@@ -162,21 +192,22 @@ def _scan_levels(problem, hs, new, levels, info):
 def _curves(problem, hs):
     """The roots of the miss at every level of ``hs``. Levels are scanned at
     :func:`_scanned_levels`, then midway between two scanned levels whose curves differ
-    (:func:`_same_curves`), until they agree or are neighbours; the curves are followed
+    (:func:`_same_curves`), there only near the two levels' roots (:func:`_windows`), until
+    they agree or are neighbours; the curves are followed
     from the scanned levels to the others (:func:`tfopt.solvers.trace.trace_curves`), and
     a level where a curve is lost is scanned too, and followed from, until none is lost.
     Returns ``({index: {branch: (psi0s, errors / L0)}}, info)``."""
     levels, scanned = {}, []
     info = {"scan_points": 0, "scan_status": {}}
     reach = LINK_HEADINGS * 2 * math.pi / GRID_HEADINGS
-    new = _scanned_levels(hs.size)
+    new, windows = _scanned_levels(hs.size), {}
     while new:
         while new:
-            _scan_levels(problem, hs, new, levels, info)
+            _scan_levels(problem, hs, new, levels, info, windows)
             scanned = sorted(scanned + new)
-            new = _changing(levels, scanned, reach)
+            new, windows = _changing(levels, scanned, reach)
         lost = trace_curves(problem, hs, levels, scanned, LEVEL_MISS * problem.distance)
-        new = sorted(lost - set(scanned))
+        new, windows = sorted(lost - set(scanned)), {}
     info["scanned_levels"] = len(scanned)
     return {k: {b: levels.get(k, {}).get(b, _EMPTY) for b in range(BRANCHES)}
             for k in range(hs.size)}, info

@@ -156,14 +156,17 @@ def dips(psi, m):
 
 
 @kernel()
-def _midpoints(psi, m, count):
-    """The midpoints of every interval :func:`dips` flags, at every level: ``(levels,
-    headings)``. Level k's headings are ``psi[k, :count[k]]`` (sorted), its misses
-    ``m[k, :count[k]]`` (one column per branch)."""
+def _midpoints(psi, m, count, closed):
+    """The midpoints of every interval :func:`dips` flags, in every row: ``(rows,
+    headings)``. Row k's headings are ``psi[k, :count[k]]`` (increasing), its misses
+    ``m[k, :count[k]]`` (one column per branch); a ``closed`` row is the whole circle (its
+    last interval wraps round to the first heading), an open one a window of it."""
     flags = []
     total = 0
     for k in range(psi.shape[0]):
         f = dips(psi[k, :count[k]], m[k, :count[k]])
+        if not closed[k] and count[k] > 0:
+            f[count[k] - 1] = False  # no interval from a window's end back to its start
         flags.append(f)
         total += int(f.sum())
     lev = np.empty(total, np.int64)
@@ -176,14 +179,16 @@ def _midpoints(psi, m, count):
             if f[i]:
                 right = psi[k, i + 1] if i + 1 < c else psi[k, 0] + 2 * math.pi
                 lev[j] = k
-                mid[j] = (0.5 * (psi[k, i] + right) + math.pi) % (2 * math.pi) - math.pi
+                mid[j] = 0.5 * (psi[k, i] + right)
+                if closed[k]:
+                    mid[j] = (mid[j] + math.pi) % (2 * math.pi) - math.pi
                 j += 1
     return lev, mid
 
 
 @kernel()
 def _merge(psi, m, count, lev, mid, new_m):
-    """Insert the headings ``mid`` (at levels ``lev``, misses ``new_m``) into the levels'
+    """Insert the headings ``mid`` (in rows ``lev``, misses ``new_m``) into the rows'
     sorted arrays, in place."""
     for k in range(psi.shape[0]):
         sel = np.flatnonzero(lev == k)
@@ -200,9 +205,9 @@ def _merge(psi, m, count, lev, mid, new_m):
 
 
 @kernel()
-def _sign_change_table(psi, m, count):
-    """Rows ``(level, branch, lo, hi, m(lo), m(hi))`` of every sign change of every branch at
-    every level, between consecutive arrivals (the last pair wraps round)."""
+def _sign_change_table(psi, m, count, closed):
+    """Rows ``(row, branch, lo, hi, m(lo), m(hi))`` of every sign change of every branch in
+    every row, between consecutive arrivals (in a closed row the last pair wraps round)."""
     rows = []
     for k in range(psi.shape[0]):
         c = count[k]
@@ -211,7 +216,7 @@ def _sign_change_table(psi, m, count):
             n = idx.size
             if n < 2:
                 continue
-            for j in range(n):
+            for j in range(n if closed[k] else n - 1):
                 i0, i1 = idx[j], idx[(j + 1) % n]
                 m0, m1 = m[k, i0, b], m[k, i1, b]
                 if _sign(m0) != _sign(m1):
@@ -224,33 +229,55 @@ def _sign_change_table(psi, m, count):
     return out
 
 
-def scan(problem, hs, n):
+def window_headings(n, lo, hi):
+    """The headings of the uniform n-heading circle that lie in [lo, hi] (rad, not wrapped:
+    a window may reach past +-pi), increasing."""
+    h = 2 * math.pi / n
+    k = np.arange(math.ceil((lo + math.pi) / h), math.floor((hi + math.pi) / h) + 1)
+    return -math.pi + k * h
+
+
+def scan(problem, hs, n, windows=None):
     """Scan psi0 at every H0 in ``hs``, every pass of the target a branch of its own.
 
-    The scan starts uniform (``n`` headings) and is refined where :func:`dips` suspects
-    hidden roots, :data:`SCAN_ROUNDS` times, each time halving the suspect intervals (one
-    batch of extremals a round, over all levels).
+    The scan starts uniform (``n`` headings over the circle, or, for a level ``k`` in
+    ``windows``, those of them inside the intervals ``windows[k]``, a list of (lo, hi)) and
+    is refined where :func:`dips` suspects hidden roots, :data:`SCAN_ROUNDS` times, each
+    time halving the suspect intervals (one batch of extremals a round, over all levels).
     Returns the :class:`Brackets` of the miss's roots and scan info.
     """
-    ps = np.linspace(-math.pi, math.pi, n, endpoint=False)
-    out = problem.evaluate_batch(np.repeat(hs, n), np.tile(ps, hs.size), step=COARSE_STEP)
+    windows = windows or {}
+    # rows: a whole level (closed) or one window of one (open)
+    starts, row_level, closed = [], [], []
+    for k in range(hs.size):
+        for lo, hi in windows.get(k, [(None, None)]):
+            starts.append(np.linspace(-math.pi, math.pi, n, endpoint=False) if lo is None
+                          else window_headings(n, lo, hi))
+            row_level.append(k)
+            closed.append(lo is None)
+    row_level, closed = np.array(row_level, np.int64), np.array(closed)
+    sizes = np.array([len(p) for p in starts], np.int64)
+    out = problem.evaluate_batch(np.repeat(hs[row_level], sizes), np.concatenate(starts),
+                                 step=COARSE_STEP)
     statuses = [out[:, 0, STATUS]]
-    # per level: headings (sorted) and the miss of each branch there, room for every round
-    cap = n << SCAN_ROUNDS
-    psi = np.empty((hs.size, cap))
-    m = np.empty((hs.size, cap, BRANCHES))
-    psi[:, :n] = ps
-    m[:, :n] = (out[:, :, MISS] / problem.distance).reshape(hs.size, n, BRANCHES)
-    count = np.full(hs.size, n, np.int64)
+    # per row: headings (sorted) and the miss of each branch there, room for every round
+    cap = int(sizes.max()) << SCAN_ROUNDS
+    psi = np.empty((row_level.size, cap))
+    m = np.empty((row_level.size, cap, BRANCHES))
+    first = np.concatenate([[0], np.cumsum(sizes)])
+    for r in range(row_level.size):
+        psi[r, :sizes[r]] = starts[r]
+        m[r, :sizes[r]] = out[first[r]:first[r + 1], :, MISS] / problem.distance
+    count = sizes.copy()
     for _ in range(SCAN_ROUNDS):
-        lev, mid = _midpoints(psi, m, count)
-        if lev.size == 0:
+        rows, mid = _midpoints(psi, m, count, closed)
+        if rows.size == 0:
             break
-        o = problem.evaluate_batch(hs[lev], mid, step=COARSE_STEP)
+        o = problem.evaluate_batch(hs[row_level[rows]], mid, step=COARSE_STEP)
         statuses.append(o[:, 0, STATUS])
-        _merge(psi, m, count, lev, mid, np.ascontiguousarray(o[:, :, MISS] / problem.distance))
+        _merge(psi, m, count, rows, mid, np.ascontiguousarray(o[:, :, MISS] / problem.distance))
     info = {"scan_points": int(sum(len(st) for st in statuses)),
             "scan_status": status_counts(np.concatenate(statuses))}
-    t = _sign_change_table(psi, m, count)
-    return Brackets(t[:, 0].astype(int), t[:, 1].astype(np.int64), t[:, 2], t[:, 3],
-                    t[:, 4] * problem.distance, t[:, 5] * problem.distance), info
+    t = _sign_change_table(psi, m, count, closed)
+    return Brackets(row_level[t[:, 0].astype(int)], t[:, 1].astype(np.int64), t[:, 2],
+                    t[:, 3], t[:, 4] * problem.distance, t[:, 5] * problem.distance), info
