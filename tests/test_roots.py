@@ -17,6 +17,7 @@ from tfopt.solvers.auto import solve_auto
 from tfopt.solvers.levels import (
     LEVEL_MISS,
     _same_curves,
+    _windows,
     hamiltonian_range,
     level_roots,
     solve_pairs,
@@ -186,3 +187,18 @@ def test_a_start_that_reaches_a_root_found_before_is_merged_into_it():
         set_batch_threads(BATCH_THREADS)
     assert found[0] is not None and abs(found[0].cost - best.cost) < 1e-3 * best.cost
     assert found[1] is None and found[2] is None
+
+
+def test_scan_windows_cover_the_neighbouring_roots_and_merge_across_pi():
+    half = 0.3
+    levels = {2: {0: (np.array([0.0, 3.0]), np.zeros(2)), 1: (np.zeros(0), np.zeros(0))},
+              4: {0: (np.array([0.2, -3.1]), np.zeros(2))}}
+    spans = _windows(levels, (2, 4), half)
+    # 0.0 and 0.2 overlap into one span; 3.0 and -3.1 (= 3.18) into one across +-pi
+    assert len(spans) == 2
+    (c, d), (a, b) = sorted(spans)
+    assert abs(a + half) < 1e-12 and abs(b - (0.2 + half)) < 1e-12
+    assert abs(c - (3.0 - half - 2 * math.pi)) < 1e-12 and abs(d - (-3.1 + half)) < 1e-12
+    assert _windows({1: {0: (np.zeros(0), np.zeros(0))}}, (1,), half) is None  # no roots
+    many = {3: {0: (np.linspace(-3.0, 3.0, 12), np.zeros(12))}}
+    assert _windows(many, (3,), half) is None  # most of the circle: a whole scan

@@ -149,15 +149,18 @@ def _changing(levels, scanned, reach):
             and not all(_same_curves(levels[a].get(b, _EMPTY)[0], levels[c].get(b, _EMPTY)[0],
                                      reach) for b in range(BRANCHES))]
     new = [(a + c) // 2 for a, c in mids]
-    return new, {j: w for j, (a, c) in zip(new, mids)
-                 if (w := _windows(levels, (a, c), WINDOW_HEADINGS * 2 * math.pi / GRID_HEADINGS))}
+    half = WINDOW_HEADINGS * 2 * math.pi / GRID_HEADINGS
+    return new, {j: w for j, (a, c) in zip(new, mids) if (w := _windows(levels, (a, c), half))}
 
 
 def _windows(levels, around, half):
     """Heading intervals within ``half`` (rad) of every root at the levels ``around`` (any
     branch), overlapping ones merged; None when they would cover most of the circle (a
     whole scan is then as cheap)."""
-    roots = np.sort(np.concatenate([pa for k in around for pa, _ in levels[k].values()]))
+    roots = np.sort(np.concatenate([np.zeros(0)] + [pa for k in around
+                                                    for pa, _ in levels[k].values()]))
+    if roots.size == 0:
+        return None
     spans = []
     for p in roots:
         if spans and p - half <= spans[-1][1]:
@@ -200,6 +203,7 @@ def _curves(problem, hs):
     levels, scanned = {}, []
     info = {"scan_points": 0, "scan_status": {}}
     reach = LINK_HEADINGS * 2 * math.pi / GRID_HEADINGS
+    half = WINDOW_HEADINGS * 2 * math.pi / GRID_HEADINGS
     new, windows = _scanned_levels(hs.size), {}
     while new:
         while new:
@@ -207,7 +211,10 @@ def _curves(problem, hs):
             scanned = sorted(scanned + new)
             new, windows = _changing(levels, scanned, reach)
         lost = trace_curves(problem, hs, levels, scanned, LEVEL_MISS * problem.distance)
-        new, windows = sorted(lost - set(scanned)), {}
+        new = sorted(lost - set(scanned))
+        # a curve was lost there: scanned near the roots of the levels beside it
+        windows = {j: w for j in new if (w := _windows(
+            levels, [k for k in (j - 1, j + 1) if k in levels], half))}
     info["scanned_levels"] = len(scanned)
     return {k: {b: levels.get(k, {}).get(b, _EMPTY) for b in range(BRANCHES)}
             for k in range(hs.size)}, info
