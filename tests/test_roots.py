@@ -180,7 +180,7 @@ def test_a_start_that_reaches_a_root_found_before_is_merged_into_it():
     best = solve_auto(problem).best
     h_scale = max(abs(v) for v in hamiltonian_range(problem))
     starts = np.array([[best.h0, best.psi0]] * 3)
-    set_batch_threads(1)  # one thread: the roots it has found are all the roots found
+    set_batch_threads(1)  # one thread: every start begins after the one before ended
     try:
         found = solve_pairs(problem, starts, h_scale, tol=1e-9)
     finally:

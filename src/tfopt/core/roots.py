@@ -21,7 +21,7 @@ given up. :func:`solve_starts` runs a cheap pass (Broyden, :data:`CHEAP_DAMPING`
 careful one (a difference Jacobian every iteration, :data:`CAREFUL_DAMPING`) for the starts
 the cheap one gives up on: each alone lost the optimum of one random moving-target case
 where the residuals change fast (roots next to a fold of the extremal field). A start that
-reaches a root its thread has found already stops there (merged).
+reaches a root found already stops there (merged).
 
 Starts that crawl are not cut short: on random moving-target case 100161 the optimum's
 start crawls for 30 iterations (|r| from 4e-2 to 2e-2) before it converges, and giving up
@@ -32,12 +32,13 @@ harness, 197 of 200 against 199).
 from __future__ import annotations
 
 import math
+import threading
 
 import numpy as np
 
 from tfopt.core.jit import kernel
 from tfopt.core.layout import BRANCHES, NROW, NSTATE, NSUMMARY, SUMMARY
-from tfopt.core.shooting import parallel_each, parallel_strided, shoot, summarise
+from tfopt.core.shooting import parallel_items, parallel_strided, shoot, summarise
 
 NEWTON_ITERATIONS = 40
 # the step is halved at most five times in the cheap pass ... and down to this in the careful
@@ -322,26 +323,24 @@ def _cheap_then_careful(z, z0, branch, tol, scale, origin, steps, jac_steps, own
 
 @kernel(nogil=True)
 def _solve_one(i, z0, branch, tol, scale, origin, steps, jac_steps, dyn, fld, goal, z, ok,
-               rows, known, known_branch, nknown):
-    """Start i (see :func:`solve_starts`); ``known[:nknown[0]]`` are the roots (and
-    ``known_branch`` their passes) this thread has found, extended by this one's."""
+               rows, known, known_branch):
+    """Start i (see :func:`solve_starts`); ``known`` are the roots (and ``known_branch``
+    their passes) found so far. Returns whether it converged to a new root."""
     ws = workspace()
     coarser = jac_steps.dt != steps.dt
     zi = z[i]
     best = rows[i]
+    n = known.shape[0]
     # Jacobians at the coarser step first (a small fraction of the cost, enough but where
     # the extremal is sensitive), then at the residuals' own step
     end = _cheap_then_careful(zi, z0[i], branch[i], tol, scale, origin, steps, jac_steps,
-                              coarser, dyn, fld, goal, ws, best, known, known_branch,
-                              nknown[0])
+                              coarser, dyn, fld, goal, ws, best, known, known_branch, n)
     if end == FAILED and coarser:
         end = _cheap_then_careful(zi, z0[i], branch[i], tol, scale, origin, steps, steps, False,
-                                  dyn, fld, goal, ws, best, known, known_branch, nknown[0])
+                                  dyn, fld, goal, ws, best, known, known_branch, n)
     ok[i] = end == ALIVE
-    if ok[i] and math.hypot(best[SUMMARY.miss] / scale[1], best[SUMMARY.h_error] / scale[2]) < tol:
-        known[nknown[0], 0], known[nknown[0], 1] = zi[0], zi[1]
-        known_branch[nknown[0]] = branch[i]
-        nknown[0] += 1
+    norm = math.hypot(best[SUMMARY.miss] / scale[1], best[SUMMARY.h_error] / scale[2])
+    return ok[i] and norm < tol
 
 
 def solve_starts(z0, branch, tol, scale, origin, steps, jac_steps, dyn, fld, goal):
@@ -351,7 +350,8 @@ def solve_starts(z0, branch, tol, scale, origin, steps, jac_steps, dyn, fld, goa
     differ (a coarser step) a start that fails is run again with Jacobians at ``steps``
     (one random case lost its optimum without this). ``scale`` is (h_scale, distance, L0).
 
-    A start that reaches a root found before by its thread stops there (merged: not ok).
+    A start that reaches a root found before (by any thread, when it began) stops there
+    (merged: not ok).
     Returns ``(z, ok, rows)``: the final points, whether each start was not given up (nor
     merged), and the summary (:data:`~tfopt.core.layout.SUMMARY_COLUMNS`) of its pass
     ``branch[i]`` at its final point.
@@ -362,10 +362,17 @@ def solve_starts(z0, branch, tol, scale, origin, steps, jac_steps, dyn, fld, goa
     ok = np.zeros(n, np.bool_)
     rows = np.full((n, NSUMMARY), np.nan)
 
-    def scratch():  # each thread's roots found
-        return np.empty((n, 2)), np.empty(n, np.int64), np.zeros(1, np.int64)
+    args = (z0, np.ascontiguousarray(branch, np.int64), float(tol), np.asarray(scale, float),
+            origin, steps, jac_steps, dyn, fld, goal, z, ok, rows)
+    found, lock = [], threading.Lock()  # the roots found so far, by any thread
 
-    parallel_each(_solve_one, n, (z0, np.ascontiguousarray(branch, np.int64), float(tol),
-                                  np.asarray(scale, float), origin, steps, jac_steps, dyn, fld,
-                                  goal, z, ok, rows), scratch)
+    def run(i):
+        with lock:
+            known = np.array([r[:2] for r in found]).reshape(-1, 2)
+            known_branch = np.array([r[2] for r in found], np.int64)
+        if _solve_one(i, *args, known, known_branch):
+            with lock:
+                found.append((z[i, 0], z[i, 1], int(branch[i])))
+
+    parallel_items(run, n)
     return z, ok, rows

@@ -327,19 +327,17 @@ def parallel_strided(fn, n, args, per_thread=8):
         f.result()
 
 
-def parallel_each(fn, n, args, scratch):
-    """Run the compiled ``fn(i, *args, *own)`` for every item i in 0..n-1 on the batch
-    threads, each thread taking the next item when it is done with one (items whose costs
-    differ widely, such as Newton iterations, stay balanced). ``scratch()`` makes each
-    thread's ``own`` arguments (a tuple), kept from item to item of that thread. ``fn``
-    must release the GIL (``nogil``)."""
+def parallel_items(run, n):
+    """Call ``run(i)`` for every item i in 0..n-1 on the batch threads, each thread taking
+    the next item when it is done with one (items whose costs differ widely, such as Newton
+    iterations, stay balanced). ``run`` should spend its time in a compiled function that
+    releases the GIL (``nogil``)."""
     global _POOL
     items = iter(range(n))  # next() on it is atomic under the GIL
 
     def work():
-        own = scratch()
         for i in items:
-            fn(i, *args, *own)
+            run(i)
 
     k = min(BATCH_THREADS, n)
     if k <= 1:
