@@ -25,6 +25,19 @@ locally optimal along all of it, so a long plateau away from the best path is a 
 its own (another valley, the other side of a ridge), not a detour of the best path.
 :func:`corridors` returns the best path and up to ``count - 1`` such paths, cheapest first,
 each overlapping the ones before it by at most :data:`MAX_OVERLAP` of its length.
+
+A *re-plan* of the same static problem with more threats (a pop-up threat: same region,
+target and fields, the vehicle somewhere else) reuses what the first search computed
+(:class:`LatticeState`). A threat only adds a non-negative penalty to the running cost, so the
+first search's cost-to-go d_t^0 is a lower bound of the new one, and a consistent one
+(d_t^0(a) <= c^0(a, b) + d_t^0(b) <= c(a, b) + d_t^0(b)): an A* search from the new start
+with it (:func:`bounded_search`) returns the new d_s exactly, at every node with
+d_s + d_t^0 <= (1 + :data:`ALTERNATIVE_SLACK`) times the best cost, and a backward search
+bounded by d_s the new d_t at every node with d_s + d_t within that bound. Every node the
+competitors' rule can keep lies there, and so does every node of the paths it walks (along a
+best path through v, d_s + d_t never exceeds its value at v), so the corridors are those of a
+search from scratch, found by expanding only the nodes near the best path. The new table of
+fields is the old one plus the added threats' penalty averaged the same way.
 """
 
 from __future__ import annotations
@@ -36,7 +49,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from tfopt.core.eom import ground_speed
-from tfopt.core.fields import cost_rate, terrain, wind
+from tfopt.core.fields import cost_rate, terrain, threat_penalty, wind
 from tfopt.core.jit import kernel
 from tfopt.verify.grid import default_box, segment, stencil
 
@@ -52,6 +65,9 @@ ALTERNATIVE_SLACK = 0.02
 PLATEAU_FRACTION = 0.2
 SEPARATION = 3
 MAX_OVERLAP = 0.5
+# a re-plan's bounded searches reach this much (relative) beyond the competitors' bound, so
+# that rounding (sums in another order) cannot leave out a node the rule would keep
+SEARCH_PAD = 1e-9
 
 
 @dataclass
@@ -69,6 +85,45 @@ class LatticeInfo:
     shape: tuple
     directions: int
     wall_time: float
+    state: LatticeState | None = None  # what a re-plan of this problem can reuse
+    expanded: int = 0  # nodes expanded, both searches
+    replanned: bool = False  # searched with a previous state's cost-to-go as heuristic
+
+
+@dataclass
+class LatticeState:
+    """What a corridor search computed that a re-plan with more threats can reuse: the
+    lattice, the half-lattice table with the threats costed then, and the cost-to-go to the
+    target on it (a consistent lower bound of the cost-to-go with more threats)."""
+
+    box: tuple  # (xmin, xmax, ymin, ymax)
+    spacing: float
+    shape: tuple  # (nx, ny)
+    sub: int  # samples per half-lattice cell and axis
+    target_node: int
+    K: float
+    V: float
+    eom: int
+    threats: np.ndarray  # (m, 6) the threats costed into ``table``
+    table: np.ndarray  # the half-lattice (L, f_x, f_y, u, v), see _half_lattice
+    cost_to_go: np.ndarray  # (nx * ny,) lattice cost from every node to the target
+
+    def added_threats(self, problem, box, spacing, shape, target_node):
+        """The threats ``problem`` has beyond this state's (an (k, 6) array), or None when
+        the state cannot bound ``problem``'s costs: another lattice, target, K, airspeed or
+        EOM, or a threat of the state's missing from the problem."""
+        if (tuple(box) != tuple(self.box) or spacing != self.spacing
+                or tuple(shape) != tuple(self.shape) or target_node != self.target_node
+                or float(problem.K) != self.K or float(problem.V) != self.V
+                or int(problem.eom) != self.eom):
+            return None
+        left = [tuple(r) for r in np.asarray(problem.fields.threats, float)]
+        for row in self.threats:
+            row = tuple(row)
+            if row not in left:
+                return None
+            left.remove(row)
+        return np.array(left, float).reshape(-1, 6)
 
 
 def region(problem) -> tuple[float, float, float, float]:
@@ -108,6 +163,24 @@ def _half_lattice(xmin, ymin, h, nx, ny, sub, t, K, fld):
                     out[2, i, j] += w * fy
                     out[3, i, j] += w * u
                     out[4, i, j] += w * v
+    return out
+
+
+@kernel()
+def _penalty_table(xmin, ymin, h, nx, ny, sub, t, K, fld):
+    """K times the threat penalty of ``fld``'s threats on the half-lattice, averaged as in
+    :func:`_half_lattice` (the same samples)."""
+    mx = 2 * nx - 1
+    my = 2 * ny - 1
+    out = np.zeros((mx, my))
+    w = K / (sub * sub)
+    for i in range(mx):
+        for j in range(my):
+            for a in range(sub):
+                x = xmin + 0.5 * h * (i + (a + 0.5) / sub - 0.5)
+                for b in range(sub):
+                    y = ymin + 0.5 * h * (j + (b + 0.5) / sub - 0.5)
+                    out[i, j] += w * threat_penalty(x, y, t, fld)[0]
     return out
 
 
@@ -224,6 +297,74 @@ def dijkstra(tab, nx, ny, offs, h, V, eom, source, forward):
 
 
 @kernel()
+def bounded_search(tab, nx, ny, offs, h, V, eom, source, forward, lower, goal, slack):
+    """A* from node ``source`` (forward: costs from it; backward: costs to it) toward node
+    ``goal``, continued until every node with cost + ``lower`` up to (1 + ``slack``) times
+    the goal's cost has been expanded.
+
+    ``lower[a]`` must be a consistent lower bound of the cost between a and ``goal``
+    (infinite: a is never entered). Returns ``(dist, link)`` as :func:`dijkstra`, exact at the
+    expanded nodes and infinite (link -1) at all others.
+    """
+    n = nx * ny
+    dist = np.full(n, np.inf)
+    link = np.full(n, -1, np.int64)
+    done = np.zeros(n, np.bool_)
+    cap = 1024
+    hk = np.empty(cap)
+    hv = np.empty(cap, np.int64)
+    size = 0
+    limit = np.inf
+    if math.isfinite(lower[source]):
+        dist[source] = 0.0
+        size = _heap_push(hk, hv, size, lower[source], source)
+    no = offs.shape[0]
+    while size > 0:
+        f, a, size = _heap_pop(hk, hv, size)
+        if done[a]:
+            continue
+        if f > limit:
+            break
+        done[a] = True
+        if a == goal:
+            limit = (1.0 + slack) * dist[a] * (1.0 + SEARCH_PAD)
+        d = dist[a]
+        i = a // ny
+        j = a % ny
+        for k in range(no):
+            oi = offs[k, 0]
+            oj = offs[k, 1]
+            ii = i + oi
+            jj = j + oj
+            if ii < 0 or ii >= nx or jj < 0 or jj >= ny:
+                continue
+            b = ii * ny + jj
+            if done[b] or not math.isfinite(lower[b]):
+                continue
+            c = (_edge_cost(i, j, oi, oj, h, V, eom, tab) if forward
+                 else _edge_cost(ii, jj, -oi, -oj, h, V, eom, tab))
+            if c < 0.0:
+                continue
+            nd = d + c
+            if nd < dist[b]:
+                dist[b] = nd
+                link[b] = a
+                if size >= cap:
+                    cap *= 2
+                    hk2 = np.empty(cap)
+                    hv2 = np.empty(cap, np.int64)
+                    hk2[:size] = hk[:size]
+                    hv2[:size] = hv[:size]
+                    hk, hv = hk2, hv2
+                size = _heap_push(hk, hv, size, nd + lower[b], b)
+    for a in range(n):
+        if not done[a]:
+            dist[a] = np.inf
+            link[a] = -1
+    return dist, link
+
+
+@kernel()
 def _plateaus(order, pred, succ, dist_s):
     """Chains of edges on both trees: ``(chain id per node or -1, chain lengths in cost)``.
 
@@ -279,12 +420,17 @@ def _path_cost(problem, path):
     return cost
 
 
-def corridors(problem, count: int = 3, nodes: int = LATTICE_NODES):
+def corridors(problem, count: int = 3, nodes: int = LATTICE_NODES,
+              previous: LatticeState | None = None):
     """The best lattice path and up to ``count - 1`` competing corridors (see the module
-    docstring), cheapest first, and a :class:`LatticeInfo`.
+    docstring), cheapest first, and a :class:`LatticeInfo` (its ``state`` is what a re-plan
+    can reuse).
 
     The problem must be static (fixed target, no moving threats). Costs are re-evaluated
-    along each path on the real fields (Simpson per edge), for ranking.
+    along each path on the real fields (Simpson per edge), for ranking. ``previous``: the
+    state of an earlier search of the same problem with fewer threats; when it fits (same
+    lattice, target, K, airspeed, EOM; its threats among the problem's), the searches are the
+    bounded ones of a re-plan, with the same corridors; otherwise it is ignored.
     """
     from tfopt.verify.grid import check_static
 
@@ -297,14 +443,31 @@ def corridors(problem, count: int = 3, nodes: int = LATTICE_NODES):
     nx = int(math.floor((box[1] - box[0]) / h)) + 1
     ny = int(math.floor((box[3] - box[2]) / h)) + 1
     sub = min(SUBSAMPLES_MAX, max(1, math.ceil(0.5 * h / finest))) if finest > 0 else 1
-    tab = _half_lattice(box[0], box[2], h, nx, ny, sub, problem.t0, problem.K,
-                        problem.fields)
     offs = stencil(STENCIL_RADIUS)
     tx, ty = (float(v) for v in problem.target[:2])
     s_node = _nearest_node(problem.x0, problem.y0, box[0], box[2], h, nx, ny)
     t_node = _nearest_node(tx, ty, box[0], box[2], h, nx, ny)
-    d_s, pred = dijkstra(tab, nx, ny, offs, h, problem.V, problem.eom, s_node, True)
-    d_t, succ = dijkstra(tab, nx, ny, offs, h, problem.V, problem.eom, t_node, False)
+    added = (None if previous is None
+             else previous.added_threats(problem, box, float(h), (nx, ny), t_node))
+    args = (nx, ny, offs, h, problem.V, problem.eom)
+    if added is None:
+        tab = _half_lattice(box[0], box[2], h, nx, ny, sub, problem.t0, problem.K,
+                            problem.fields)
+        d_s, pred = dijkstra(tab, *args, s_node, True)
+        d_t, succ = dijkstra(tab, *args, t_node, False)
+        state = LatticeState(box, float(h), (nx, ny), sub, t_node, float(problem.K),
+                             float(problem.V), int(problem.eom),
+                             np.array(problem.fields.threats, float), tab, d_t)
+    else:
+        tab = previous.table
+        if added.shape[0]:
+            tab = tab.copy()
+            tab[0] += _penalty_table(box[0], box[2], h, nx, ny, previous.sub, problem.t0,
+                                     problem.K, problem.fields._replace(threats=added))
+        slack = ALTERNATIVE_SLACK if count > 1 else 0.0
+        d_s, pred = bounded_search(tab, *args, s_node, True, previous.cost_to_go, t_node, slack)
+        d_t, succ = bounded_search(tab, *args, t_node, False, d_s, s_node, slack)
+        state = previous  # its cost-to-go bounds any later re-plan's as well
     if not math.isfinite(d_s[t_node]):
         raise ValueError("the target cannot be reached on the corridor lattice")
     via = d_s + d_t
@@ -339,5 +502,7 @@ def corridors(problem, count: int = 3, nodes: int = LATTICE_NODES):
             chosen.append(Corridor(_path_cost(problem, path), path, float(length[chain[v]])))
             taken |= _dilated(nodes_v, nx, ny, SEPARATION)
     chosen.sort(key=lambda c: c.cost)
-    info = LatticeInfo(float(h), (nx, ny), int(offs.shape[0]), time.perf_counter() - wall)
+    expanded = int(np.isfinite(d_s).sum() + np.isfinite(d_t).sum())
+    info = LatticeInfo(float(h), (nx, ny), int(offs.shape[0]), time.perf_counter() - wall,
+                       state, expanded, added is not None)
     return chosen, info
