@@ -23,12 +23,33 @@ global answer another way, and still returns an extremal of the paper's system:
 
 Static problems only (a fixed target, no moving threats): the lattice costs an edge without
 knowing when it is flown.
+
+**Re-plans.** A solve leaves a :class:`PlanMemory` (its lattice state and its extremal) under
+a key of the problem's static parts (terrain, wind, region, target, airspeed, K, EOM), for
+the last :data:`REPLAN_MEMORY` such problems. A problem with that key and more threats than
+the remembered plan knew (a pop-up threat appeared) is a re-plan:
+
+* the lattice search is bounded by the remembered cost-to-go
+  (:func:`tfopt.solvers.lattice.corridors` with ``previous``): the same corridors as from
+  scratch, for a fraction of the nodes;
+* when the re-plan starts on the remembered extremal (the vehicle flew it), a corridor that
+  follows that extremal within :data:`~tfopt.solvers.lattice.SEPARATION` lattice spacings
+  all along (and the extremal follows the corridor as closely) is polished from the
+  extremal's remaining stretch directly, without a transcription: the new threat only
+  moves the extremal nearby, and Newton finds it. If Newton fails there, or the
+  extremal it finds costs more than the corridor's lattice path (which lies above the
+  extremal refined from it), the corridor is refined as from scratch.
+
+The answer is an extremal of the paper's system in either case, with its necessary
+conditions measured. :func:`forget_plans` empties the memory (a re-plan from scratch).
 """
 
 from __future__ import annotations
 
 import math
 import time
+from collections import OrderedDict
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -45,6 +66,105 @@ LONG_ROUTE_FEATURES = 100.0
 # fractal 10-100 km), and a 48-direction stencil costs a straight line at most 0.76 % more
 LATTICE_ERROR = 0.01
 KIND = "multiple-shooting extremal seeded by the global search"
+REPLAN_MEMORY = 2  # static problems remembered for re-plans (a lattice table: about 6 MB each)
+START_MATCH = 1e-9  # a re-plan starts on the remembered extremal within this (of the route)
+
+
+@dataclass
+class PlanMemory:
+    """What a corridor solve leaves for a re-plan of its static problem."""
+
+    dem: object  # the DEM's coefficient array the plan used (compared by identity), or None
+    lattice: object  # tfopt.solvers.lattice.LatticeState: its cost-to-go bounds a re-plan's
+    threats: np.ndarray  # (m, 6) the threats the plan knew
+    rows: np.ndarray  # its extremal, rows [t, x, y, H, psi, J]
+
+
+_MEMORY: OrderedDict = OrderedDict()  # static key -> PlanMemory, least recently used first
+
+
+def forget_plans() -> None:
+    """Empty the re-plan memory: the next solve of every problem starts from scratch."""
+    _MEMORY.clear()
+
+
+def _static_key(problem) -> bytes:
+    """The problem's parts a pop-up threat leaves alone (the DEM by identity: its array is
+    made once per file and region)."""
+    fld = problem.fields
+    parts = (fld.base, fld.hills, fld.wind_affine, fld.vortices, problem.box, problem.target,
+             np.array([problem.V, problem.K, problem.eom], float))
+    dem = b"" if fld.dem is None else bytes(str(id(fld.dem[2])), "ascii")
+    return dem + b"".join(np.ascontiguousarray(a, float).tobytes()
+                          + bytes(str(np.shape(a)), "ascii") for a in parts)
+
+
+def _recall(problem, key):
+    """The remembered plan ``problem`` re-plans (same static parts, strictly more threats),
+    or None."""
+    from tfopt.solvers.lattice import extra_threats
+
+    memory = _MEMORY.get(key)
+    if memory is None:
+        return None
+    dem = problem.fields.dem
+    if (memory.dem is None) != (dem is None) or (dem is not None and memory.dem is not dem[2]):
+        return None
+    extra = extra_threats(memory.threats, problem.fields.threats)
+    if extra is None or extra.shape[0] == 0:
+        return None
+    _MEMORY.move_to_end(key)
+    return memory
+
+
+def _remember(problem, key, lattice_state, rows) -> None:
+    dem = problem.fields.dem
+    _MEMORY[key] = PlanMemory(None if dem is None else dem[2], lattice_state,
+                              np.array(problem.fields.threats, float), rows)
+    _MEMORY.move_to_end(key)
+    while len(_MEMORY) > REPLAN_MEMORY:
+        _MEMORY.popitem(last=False)
+
+
+def _remaining(problem, rows):
+    """The remembered extremal from the re-plan's start time on (its first row interpolated
+    there), if the re-plan starts on it; else None."""
+    t = rows[:, ROW.t]
+    if not t[0] <= problem.t0 < t[-1]:
+        return None
+    at = np.array([np.interp(problem.t0, t, rows[:, c]) for c in range(rows.shape[1])])
+    at[ROW.psi] = np.interp(problem.t0, t, np.unwrap(rows[:, ROW.psi]))
+    if math.hypot(at[ROW.x] - problem.x0, at[ROW.y] - problem.y0) > (
+            START_MATCH * max(problem.distance, 1.0)):
+        return None
+    return np.vstack([at, rows[t > problem.t0]])
+
+
+def _follows(path, rows, tolerance) -> bool:
+    """Whether a corridor's points and an extremal's rows each lie within ``tolerance`` of
+    the other's (nearest points; the rows are dense, the corridor's points a lattice
+    spacing apart)."""
+    from scipy.spatial import cKDTree
+
+    track = np.column_stack([rows[:, ROW.x], rows[:, ROW.y]])
+    far_path = cKDTree(track).query(path, distance_upper_bound=tolerance)[0]
+    far_track = cKDTree(path).query(track, distance_upper_bound=tolerance)[0]
+    return bool(np.all(np.isfinite(far_path)) and np.all(np.isfinite(far_track)))
+
+
+def _reseed(problem, seed, entry):
+    """The extremal polished from the remembered extremal's remaining stretch ``seed``:
+    ``(rows or None, shooting info)``, ``entry`` filled in."""
+    from tfopt.solvers.multishoot import polish
+
+    rows, ms = polish(problem, seed[:, ROW.t], seed[:, ROW.x], seed[:, ROW.y],
+                      seed[:, ROW.psi], retries=0)
+    entry.update({"seeded_by_previous_plan": rows is not None,
+                  "seed_shooting_s": ms["wall_time_s"]})
+    if rows is not None:
+        entry.update({"segments": ms["segments"], "newton_iterations": ms["newton_iterations"],
+                      "shooting_residual": ms["residual"], "shooting_s": ms["wall_time_s"]})
+    return rows, ms
 
 
 def is_static(problem) -> bool:
@@ -119,19 +239,26 @@ def _refine(problem, path, entry):
 
 
 def solve_corridor(problem, rng=None, options=None) -> SolverOutcome:
-    """The cheapest extremal over the competing corridors (see the module docstring).
+    """The cheapest extremal over the competing corridors (see the module docstring; a
+    re-plan of a remembered problem reuses what its plan computed).
 
     The outcome carries the recorded extremal in ``trajectory`` (rows [t, x, y, H, psi, J]):
     it cannot be re-integrated from (H0, psi0) alone, being too sensitive to them.
     """
-    from tfopt.solvers.lattice import corridors
+    from tfopt.solvers.lattice import SEPARATION, corridors
     from tfopt.solvers.multishoot import necessary_conditions
 
     wall = time.perf_counter()
-    found, lattice = corridors(problem, CORRIDORS)
+    key = _static_key(problem)
+    memory = _recall(problem, key)
+    found, lattice = corridors(problem, CORRIDORS,
+                               previous=None if memory is None else memory.lattice)
+    seed = None if memory is None else _remaining(problem, memory.rows)
     info = {"lattice": {"spacing": lattice.spacing, "shape": list(lattice.shape),
-                        "directions": lattice.directions, "wall_time_s": lattice.wall_time},
-            "corridors": []}
+                        "directions": lattice.directions, "wall_time_s": lattice.wall_time,
+                        "expanded_nodes": lattice.expanded, "replan": lattice.replanned},
+            "corridors": [], "replan": memory is not None,
+            "seeded_by_previous_plan": False}
     best = None
     for c in found:
         if best is not None and c.cost > (1.0 + LATTICE_ERROR) * best[0][-1, ROW.J]:
@@ -139,14 +266,22 @@ def solve_corridor(problem, rng=None, options=None) -> SolverOutcome:
             continue
         entry = {"lattice_cost": c.cost}
         info["corridors"].append(entry)
-        rows, ms, tr = _refine(problem, c.path, entry)
+        rows = None
+        if seed is not None and _follows(c.path, seed, SEPARATION * lattice.spacing):
+            rows, ms = _reseed(problem, seed, entry)
+            tr = None
+            if rows is not None and rows[-1, ROW.J] > c.cost:  # not this corridor's optimum
+                entry["seeded_by_previous_plan"] = False
+                rows = None
+        if rows is None:
+            rows, ms, tr = _refine(problem, c.path, entry)
         if rows is None:
             continue
         entry["cost"] = float(rows[-1, ROW.J])
         if best is None or rows[-1, ROW.J] < best[0][-1, ROW.J]:
             best = (rows, ms, tr)
-    info["wall_time_s"] = time.perf_counter() - wall
     if best is None:
+        info["wall_time_s"] = time.perf_counter() - wall
         edge = any(e.get("on_region_edge") for e in info["corridors"])
         why = ("; the transcribed path runs along the planning region's edge, where the "
                "optimum is not an extremal: enlarge terrain.margin" if edge else "")
@@ -155,16 +290,21 @@ def solve_corridor(problem, rng=None, options=None) -> SolverOutcome:
                                          for e in info["corridors"]) + ")"
                              + why, None, [], info)
     rows, ms, tr = best
+    _remember(problem, key, lattice.state if memory is None else memory.lattice, rows)
     nc = necessary_conditions(problem, rows, ms["junction_rows"])
     info["necessary_conditions"] = nc
+    info["seeded_by_previous_plan"] = tr is None
+    info["wall_time_s"] = time.perf_counter() - wall
     end = rows[-1]
     miss = float(math.hypot(*(end[1:3] - problem.target_position(end[0]))))
     ev = Evaluation(h0=float(rows[0, 3]), psi0=float(math.remainder(rows[0, 4], 2 * math.pi)),
                     status=STATUS_ARRIVED, final_time=float(end[0]), miss=miss,
                     h_error=nc["transversality"] * problem.L0, cost=float(end[5]))
+    how = ("polished from the previous plan's extremal (the same corridor; a re-plan)"
+           if tr is None else f"transcribed on {tr.intervals} intervals (IPOPT)")
     message = (f"{KIND}: cheapest of {len(found)} corridors (lattice {lattice.spacing:.4g} "
-               f"units, {lattice.directions} directions), transcribed on {tr.intervals} "
-               f"intervals (IPOPT), multiple shooting on {ms['segments']} segments; "
+               f"units, {lattice.directions} directions), {how}, multiple shooting on "
+               f"{ms['segments']} segments; "
                f"necessary conditions: heading {nc['heading_rad']:.1e} rad against the full "
                f"costate system, transversality {nc['transversality']:.1e}, miss "
                f"{nc['miss']:.1e}")

@@ -117,13 +117,20 @@ class LatticeState:
                 or float(problem.K) != self.K or float(problem.V) != self.V
                 or int(problem.eom) != self.eom):
             return None
-        left = [tuple(r) for r in np.asarray(problem.fields.threats, float)]
-        for row in self.threats:
-            row = tuple(row)
-            if row not in left:
-                return None
-            left.remove(row)
-        return np.array(left, float).reshape(-1, 6)
+        return extra_threats(self.threats, problem.fields.threats)
+
+
+def extra_threats(old, new):
+    """The rows of the threat table ``new`` beyond those of ``old`` ((k, 6), each row of
+    ``old`` matched to one equal row of ``new``), or None when a row of ``old`` is not in
+    ``new``."""
+    left = [tuple(r) for r in np.asarray(new, float).reshape(-1, 6)]
+    for row in np.asarray(old, float).reshape(-1, 6):
+        row = tuple(row)
+        if row not in left:
+            return None
+        left.remove(row)
+    return np.array(left, float).reshape(-1, 6)
 
 
 def region(problem) -> tuple[float, float, float, float]:
