@@ -33,10 +33,11 @@ the remembered plan knew (a pop-up threat appeared) is a re-plan:
   (:func:`tfopt.solvers.lattice.corridors` with ``previous``): the same corridors as from
   scratch, for a fraction of the nodes;
 * when the re-plan starts on the remembered extremal (the vehicle flew it), a corridor that
-  follows that extremal within :data:`~tfopt.solvers.lattice.SEPARATION` lattice spacings
-  all along (and the extremal follows the corridor as closely) is polished from the
-  extremal's remaining stretch directly, without a transcription: the new threat only
-  moves the extremal nearby, and Newton finds it. If Newton fails there, or the
+  follows the remembered plan's corridor (the lattice path its extremal was refined from)
+  within :data:`~tfopt.solvers.lattice.SEPARATION` lattice spacings all along, and that
+  one the new corridor as closely, is the same corridor: it is polished from the
+  extremal's remaining stretch directly, without a transcription (the new threat only
+  moves the extremal nearby, and Newton finds it). If Newton fails there, or the
   extremal it finds costs more than the corridor's lattice path (which lies above the
   extremal refined from it), the corridor is refined as from scratch.
 
@@ -78,6 +79,7 @@ class PlanMemory:
     lattice: object  # tfopt.solvers.lattice.LatticeState: its cost-to-go bounds a re-plan's
     threats: np.ndarray  # (m, 6) the threats the plan knew
     rows: np.ndarray  # its extremal, rows [t, x, y, H, psi, J]
+    corridor: np.ndarray  # (n, 2) the lattice path that extremal was refined from
 
 
 _MEMORY: OrderedDict = OrderedDict()  # static key -> PlanMemory, least recently used first
@@ -117,10 +119,10 @@ def _recall(problem, key):
     return memory
 
 
-def _remember(problem, key, lattice_state, rows) -> None:
+def _remember(problem, key, lattice_state, rows, path) -> None:
     dem = problem.fields.dem
     _MEMORY[key] = PlanMemory(None if dem is None else dem[2], lattice_state,
-                              np.array(problem.fields.threats, float), rows)
+                              np.array(problem.fields.threats, float), rows, path)
     _MEMORY.move_to_end(key)
     while len(_MEMORY) > REPLAN_MEMORY:
         _MEMORY.popitem(last=False)
@@ -140,16 +142,16 @@ def _remaining(problem, rows):
     return np.vstack([at, rows[t > problem.t0]])
 
 
-def _follows(path, rows, tolerance) -> bool:
-    """Whether a corridor's points and an extremal's rows each lie within ``tolerance`` of
-    the other's (nearest points; the rows are dense, the corridor's points a lattice
-    spacing apart)."""
+def _follows(path, before, tolerance) -> bool:
+    """Whether a corridor's points (from the re-plan's start) and those of the corridor
+    ``before`` from its point nearest that start on each lie within ``tolerance`` of a point
+    of the other."""
     from scipy.spatial import cKDTree
 
-    track = np.column_stack([rows[:, ROW.x], rows[:, ROW.y]])
-    far_path = cKDTree(track).query(path, distance_upper_bound=tolerance)[0]
-    far_track = cKDTree(path).query(track, distance_upper_bound=tolerance)[0]
-    return bool(np.all(np.isfinite(far_path)) and np.all(np.isfinite(far_track)))
+    before = before[int(np.argmin(np.hypot(*(before - path[0]).T))):]
+    far_new = cKDTree(before).query(path, distance_upper_bound=tolerance)[0]
+    far_old = cKDTree(path).query(before, distance_upper_bound=tolerance)[0]
+    return bool(np.all(np.isfinite(far_new)) and np.all(np.isfinite(far_old)))
 
 
 def _reseed(problem, seed, entry):
@@ -267,7 +269,8 @@ def solve_corridor(problem, rng=None, options=None) -> SolverOutcome:
         entry = {"lattice_cost": c.cost}
         info["corridors"].append(entry)
         rows = None
-        if seed is not None and _follows(c.path, seed, SEPARATION * lattice.spacing):
+        if seed is not None and _follows(c.path, memory.corridor,
+                                         SEPARATION * lattice.spacing):
             rows, ms = _reseed(problem, seed, entry)
             tr = None
             if rows is not None and rows[-1, ROW.J] > c.cost:  # not this corridor's optimum
@@ -279,7 +282,7 @@ def solve_corridor(problem, rng=None, options=None) -> SolverOutcome:
             continue
         entry["cost"] = float(rows[-1, ROW.J])
         if best is None or rows[-1, ROW.J] < best[0][-1, ROW.J]:
-            best = (rows, ms, tr)
+            best = (rows, ms, tr, c.path)
     if best is None:
         info["wall_time_s"] = time.perf_counter() - wall
         edge = any(e.get("on_region_edge") for e in info["corridors"])
@@ -289,8 +292,8 @@ def solve_corridor(problem, rng=None, options=None) -> SolverOutcome:
                              + ", ".join(e.get("ipopt_status", "dropped")
                                          for e in info["corridors"]) + ")"
                              + why, None, [], info)
-    rows, ms, tr = best
-    _remember(problem, key, lattice.state if memory is None else memory.lattice, rows)
+    rows, ms, tr, path = best
+    _remember(problem, key, lattice.state if memory is None else memory.lattice, rows, path)
     nc = necessary_conditions(problem, rows, ms["junction_rows"])
     info["necessary_conditions"] = nc
     info["seeded_by_previous_plan"] = tr is None
