@@ -15,11 +15,13 @@ extremal seeded by the global search, local direct path), its J, the first solve
 costate system. Writes a markdown table (``--output``, default ``benchmarks/long_routes.md``)
 and a PNG plot of time and cost per km against length (``--plot``).
 
-A pop-up threat on the 30 km route times the re-plan, and a 100 km route across a 3601 x 3601
-tile the peak memory (in a fresh process; ``--memory`` alone runs only that).
+Pop-up threats on the 30 km route and on the Jacksboro diagonal time the re-plan, from
+scratch and with what the first plan left (``--popup-only`` runs only those, printed), and a
+100 km route across a 3601 x 3601 tile the peak memory (in a fresh process; ``--memory``
+alone runs only that).
 
     python -m benchmarks.long_routes [--repeats 3] [--lengths 1 3 10 30 100] [--no-jacksboro]
-        [--no-popup] [--no-memory] [--memory]
+        [--no-popup] [--popup-only] [--no-memory] [--memory]
 """
 
 from __future__ import annotations
@@ -104,26 +106,91 @@ POPUP_THREAT = {"along_km": 15.0, "height": 300.0, "area": 9.0e4, "appears_at": 
 POPUP_TARGET_S = 0.2  # the issue's target for the re-plan (warm)
 
 
-def measure_popup(dem, repeats):
-    """The 30 km fractal route with a threat over its middle appearing 100 s (6 km) in:
-    the whole solve and the re-plan's share (its plan's wall time), warm medians."""
+def replan_stats(sc, repeats):
+    """Warm medians of the whole solve and of its last plan (the re-plan, its method's wall
+    time) of scenario ``sc`` with one pop-up threat: re-planned with what the first plan left
+    (:mod:`tfopt.solvers.corridor`'s memory) and from scratch (memory off); the re-plan's
+    split, cost and necessary conditions."""
     import tfopt
+    from tfopt.solvers import corridor
+
+    out = {}
+    kept = corridor.REPLAN_MEMORY
+    try:
+        for how, memory in (("scratch", 0), ("replan", kept)):
+            corridor.REPLAN_MEMORY = memory
+            corridor.forget_plans()
+            tfopt.solve(sc)  # builds the NLPs
+            total, replan = [], []
+            for _ in range(max(repeats, 1)):
+                t = time.perf_counter()
+                r = tfopt.solve(sc)
+                total.append(time.perf_counter() - t)
+                replan.append(r.solver["plans"][-1]["wall_time_s"])
+            info = r.solver["plans"][-1]
+            done = [e for e in info["corridors"] if not e.get("dropped")]
+            out[how] = {
+                "plans": len(r.plans), "J": r.cost, "replan_J": r.plans[-1].cost,
+                "success": r.success, "total_s": statistics.median(total),
+                "replan_s": statistics.median(replan),
+                "lattice_s": info["lattice"]["wall_time_s"],
+                "expanded": info["lattice"]["expanded_nodes"],
+                "nodes": info["lattice"]["shape"][0] * info["lattice"]["shape"][1],
+                "ipopt_s": sum(e.get("transcription_s", 0.0) for e in done),
+                "shooting_s": sum(e.get("shooting_s", 0.0) for e in done),
+                "seeded": info["seeded_by_previous_plan"], "corridors": len(info["corridors"]),
+                "heading_rad": info["necessary_conditions"]["heading_rad"],
+                "miss": info["necessary_conditions"]["miss"]}
+    finally:
+        corridor.REPLAN_MEMORY = kept
+        corridor.forget_plans()
+    return out
+
+
+def on_path(sc_without, appears_at_s):
+    """A 300 m threat (as :data:`POPUP_THREAT`) over the middle of the path the route
+    ``sc_without`` (no threats) is flown on, appearing at ``appears_at_s``: the scenario."""
+    import tfopt
+
+    traj = tfopt.solve(sc_without).trajectory
+    mid = len(traj["x"]) // 2
+    threat = {"x": float(traj["x"][mid]), "y": float(traj["y"][mid]),
+              "height": POPUP_THREAT["height"], "area": POPUP_THREAT["area"],
+              "appears_at": appears_at_s}
+    d = sc_without.model_dump(mode="json", exclude_none=True)
+    d["threats"] = [threat]
+    return tfopt.scenario_from_dict(d)
+
+
+def measure_popup(dem, repeats, jacksboro_too=True):
+    """Pop-up re-plans (:func:`replan_stats`): the 30 km fractal route with a threat over
+    the straight line's middle appearing 100 s (6 km) in (the issue's case; the path passes
+    2.3 km from it), the same route with the threat on its path, and the Jacksboro 28 km
+    diagonal with one on its path."""
     from tfopt.testing import long_route_scenario
 
-    sc = long_route_scenario(dem, POPUP_KM, margin_m=MARGIN_M, threats=[POPUP_THREAT])
-    tfopt.solve(sc)  # builds the NLPs
-    total, replan = [], []
-    for _ in range(max(repeats, 1)):
-        t = time.perf_counter()
-        r = tfopt.solve(sc)
-        total.append(time.perf_counter() - t)
-        replan.append(r.solver["plans"][-1]["wall_time_s"])
-    info = r.solver["plans"][-1]
-    return {"plans": len(r.plans), "J": r.cost, "success": r.success,
-            "kinds": [kind_of(p.message) for p in r.plans],
-            "total_s": statistics.median(total), "replan_s": statistics.median(replan),
-            "replan_lattice_s": info["lattice"]["wall_time_s"],
-            "replan_ipopt_s": sum(e.get("transcription_s", 0.0) for e in info["corridors"])}
+    cases = {"fractal 30 km, threat on the straight line's middle":
+             long_route_scenario(dem, POPUP_KM, margin_m=MARGIN_M, threats=[POPUP_THREAT]),
+             "fractal 30 km, threat on the path's middle":
+             on_path(long_route_scenario(dem, POPUP_KM, margin_m=MARGIN_M), 100.0)}
+    if jacksboro_too:
+        cases["Jacksboro 28 km, threat on the path's middle"] = on_path(jacksboro(1.0), 100.0)
+    return {name: replan_stats(sc, repeats) for name, sc in cases.items()}
+
+
+def popup_table(popups):
+    out = ["| case | re-plan | J of the re-plan | whole solve (s) | re-plan (s) | lattice (s, "
+           "nodes expanded) | IPOPT (s) | shooting (s) | seeded by the previous plan | "
+           "heading residual (rad) |", "|---|---|---|---|---|---|---|---|---|---|"]
+    for name, runs in popups.items():
+        for how, r in runs.items():
+            out.append(f"| {name} | {'from scratch' if how == 'scratch' else 'with memory'} | "
+                       f"{r['replan_J']:.10g}{'' if r['success'] else ' (FAILED)'} | "
+                       f"{r['total_s']:.3f} | {r['replan_s']:.3f} | {r['lattice_s']:.3f} "
+                       f"({r['expanded']} of 2 x {r['nodes']}) | {r['ipopt_s']:.3f} | "
+                       f"{r['shooting_s']:.3f} | {'yes' if r['seeded'] else 'no'} | "
+                       f"{r['heading_rad']:.1e} |")
+    return out
 
 
 def table(title, rows):
@@ -214,6 +281,9 @@ def main(argv=None):
     ap.add_argument("--output", default="benchmarks/long_routes.md")
     ap.add_argument("--plot", default="benchmarks/long_routes.png")
     ap.add_argument("--no-popup", action="store_true")
+    ap.add_argument("--popup-only", action="store_true",
+                    help="only the pop-up re-plans (Jacksboro's too unless --no-jacksboro), "
+                    "printed")
     ap.add_argument("--no-memory", action="store_true")
     ap.add_argument("--memory", action="store_true",
                     help="only the peak memory of a 100 km route over a 3601 x 3601 tile")
@@ -228,6 +298,9 @@ def main(argv=None):
     dem = DEM_DIR / f"fractal_{DEM_KM[0]:g}x{DEM_KM[1]:g}km_seed{SEED}.tif"
     if not dem.exists():
         write_fractal_geotiff(dem, *DEM_KM, seed=SEED)
+    if args.popup_only:  # printed, not written: the report needs every part
+        print("\n".join(popup_table(measure_popup(dem, args.repeats, not args.no_jacksboro))))
+        return
     series = {"fractal DEM": []}
     for km in args.lengths:
         print(f"fractal {km:g} km ...", file=sys.stderr, flush=True)
@@ -238,7 +311,8 @@ def main(argv=None):
         for f in JACKSBORO_FRACTIONS:
             print(f"Jacksboro {f:g} of the diagonal ...", file=sys.stderr, flush=True)
             series["Jacksboro"].append(measure(jacksboro(f), args.repeats))
-    popup = None if args.no_popup else measure_popup(dem, args.repeats)
+    popup = (None if args.no_popup
+             else measure_popup(dem, args.repeats, not args.no_jacksboro))
     memory = None if args.no_memory else measure_memory()
     load = os.getloadavg()[0]
     lines = ["# Long routes: solve time and cost against route length", "",
@@ -250,13 +324,13 @@ def main(argv=None):
         lines += [""] + table("Jacksboro DEM diagonal (75 m cells after reprojection)",
                               series["Jacksboro"])
     if popup is not None:
-        lines += ["", f"### Pop-up threat on the {POPUP_KM:g} km fractal route", "",
-                  f"A 300 m threat over the route's middle appears 100 s in: {popup['plans']} "
-                  f"plans ({', '.join(popup['kinds'])}), J {popup['J']:.6g}"
-                  f"{'' if popup['success'] else ' (FAILED)'}; whole solve "
-                  f"{popup['total_s']:.2f} s, the re-plan {popup['replan_s']:.2f} s (lattice "
-                  f"{popup['replan_lattice_s']:.2f} s, IPOPT {popup['replan_ipopt_s']:.2f} s; "
-                  f"target {POPUP_TARGET_S:g} s)."]
+        lines += ["", "### Pop-up threat re-plans", "",
+                  "A 300 m threat (area 9e4 m^2) appears 100 s in; the re-plan from where the "
+                  "vehicle is, warm (NLPs built), from scratch and with what the first plan "
+                  "left (the lattice's cost-to-go as an A* bound; the same corridor polished "
+                  "from the previous extremal). Re-plan: the method's wall time, necessary "
+                  f"conditions included; target {POPUP_TARGET_S:g} s (30 km).", ""]
+        lines += popup_table(popup)
     if memory is not None:
         lines += ["", "### Peak memory", "",
                   f"A {MEMORY_ROUTE_KM:g} km route across a {TILE_CELLS} x {TILE_CELLS} fractal "
