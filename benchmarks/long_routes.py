@@ -137,7 +137,9 @@ def replan_stats(sc, repeats):
                 "expanded": info["lattice"]["expanded_nodes"],
                 "nodes": info["lattice"]["shape"][0] * info["lattice"]["shape"][1],
                 "ipopt_s": sum(e.get("transcription_s", 0.0) for e in done),
-                "shooting_s": sum(e.get("shooting_s", 0.0) for e in done),
+                # a failed attempt from the previous extremal included
+                "shooting_s": sum(e.get("shooting_s", 0.0) + (0.0 if e.get("reused") else
+                                  e.get("reuse_shooting_s", 0.0)) for e in done),
                 "seeded": info["seeded_by_previous_plan"], "corridors": len(info["corridors"]),
                 "heading_rad": info["necessary_conditions"]["heading_rad"],
                 "miss": info["necessary_conditions"]["miss"]}

@@ -39,7 +39,16 @@ the remembered plan knew (a pop-up threat appeared) is a re-plan:
   extremal's remaining stretch directly, without a transcription (the new threat only
   moves the extremal nearby, and Newton finds it). If Newton fails there, or the
   extremal it finds costs more than the corridor's lattice path (which lies above the
-  extremal refined from it), the corridor is refined as from scratch.
+  extremal refined from it), the corridor is refined as from scratch;
+* any other corridor (a threat on the path: the re-plan goes round it) is refined as from
+  scratch. Re-transcribing only the stretch where the corridor leaves the previous one, and
+  polishing it spliced into the previous extremal, was tried and dropped: on the 30 km
+  fractal route the extremal moves over a stretch three times as long as the corridor's
+  detour, Newton did not converge from the splice, and the transcription on the DEM from it
+  settled in a local optimum 0.13 % dearer than the one from scratch.
+
+Over analytic terrain the region searched is the box around the start and the target, so a
+re-plan from elsewhere gets another lattice and searches it from scratch.
 
 The answer is an extremal of the paper's system in either case, with its necessary
 conditions measured. :func:`forget_plans` empties the memory (a re-plan from scratch).
@@ -154,19 +163,28 @@ def _follows(path, before, tolerance) -> bool:
     return bool(np.all(np.isfinite(far_new)) and np.all(np.isfinite(far_old)))
 
 
-def _reseed(problem, seed, entry):
-    """The extremal polished from the remembered extremal's remaining stretch ``seed``:
-    ``(rows or None, shooting info)``, ``entry`` filled in."""
+def _from_previous(problem, corridor, before, seed, spacing, entry):
+    """A re-plan's corridor polished from the previous plan's extremal ``seed`` (its
+    remaining stretch) when it is the previous plan's corridor ``before`` (see the module
+    docstring): ``(rows, shooting info, how)``, or ``(None, None, None)``: refine it as from
+    scratch. ``entry`` filled in."""
+    from tfopt.solvers.lattice import SEPARATION
     from tfopt.solvers.multishoot import polish
 
-    rows, ms = polish(problem, seed[:, ROW.t], seed[:, ROW.x], seed[:, ROW.y],
-                      seed[:, ROW.psi], retries=0)
-    entry.update({"seeded_by_previous_plan": rows is not None,
-                  "seed_shooting_s": ms["wall_time_s"]})
-    if rows is not None:
-        entry.update({"segments": ms["segments"], "newton_iterations": ms["newton_iterations"],
-                      "shooting_residual": ms["residual"], "shooting_s": ms["wall_time_s"]})
-    return rows, ms
+    if not _follows(corridor.path, before, SEPARATION * spacing):
+        return None, None, None
+    rows, ms = polish(problem, *(seed[:, c] for c in (ROW.t, ROW.x, ROW.y, ROW.psi)),
+                      retries=0)
+    entry.update({"reuse_shooting_s": ms["wall_time_s"], "reuse_residual": ms["residual"],
+                  "reuse_cost": math.nan if rows is None else float(rows[-1, ROW.J])})
+    # a lattice path costs more than the extremal refined from it: a dearer one is not the
+    # corridor's optimum
+    if rows is None or rows[-1, ROW.J] > corridor.cost:
+        return None, None, None
+    entry.update({"segments": ms["segments"], "newton_iterations": ms["newton_iterations"],
+                  "shooting_residual": ms["residual"], "shooting_s": ms["wall_time_s"],
+                  "reused": "same corridor"})
+    return rows, ms, "polished from the previous plan's extremal (the same corridor; a re-plan)"
 
 
 def is_static(problem) -> bool:
@@ -247,7 +265,7 @@ def solve_corridor(problem, rng=None, options=None) -> SolverOutcome:
     The outcome carries the recorded extremal in ``trajectory`` (rows [t, x, y, H, psi, J]):
     it cannot be re-integrated from (H0, psi0) alone, being too sensitive to them.
     """
-    from tfopt.solvers.lattice import SEPARATION, corridors
+    from tfopt.solvers.lattice import corridors
     from tfopt.solvers.multishoot import necessary_conditions
 
     wall = time.perf_counter()
@@ -269,20 +287,17 @@ def solve_corridor(problem, rng=None, options=None) -> SolverOutcome:
         entry = {"lattice_cost": c.cost}
         info["corridors"].append(entry)
         rows = None
-        if seed is not None and _follows(c.path, memory.corridor,
-                                         SEPARATION * lattice.spacing):
-            rows, ms = _reseed(problem, seed, entry)
-            tr = None
-            if rows is not None and rows[-1, ROW.J] > c.cost:  # not this corridor's optimum
-                entry["seeded_by_previous_plan"] = False
-                rows = None
+        if seed is not None:
+            rows, ms, how = _from_previous(problem, c, memory.corridor, seed,
+                                           lattice.spacing, entry)
         if rows is None:
             rows, ms, tr = _refine(problem, c.path, entry)
+            how = None if tr is None else f"transcribed on {tr.intervals} intervals (IPOPT)"
         if rows is None:
             continue
         entry["cost"] = float(rows[-1, ROW.J])
         if best is None or rows[-1, ROW.J] < best[0][-1, ROW.J]:
-            best = (rows, ms, tr, c.path)
+            best = (rows, ms, how, c.path, entry.get("reused"))
     if best is None:
         info["wall_time_s"] = time.perf_counter() - wall
         edge = any(e.get("on_region_edge") for e in info["corridors"])
@@ -292,19 +307,17 @@ def solve_corridor(problem, rng=None, options=None) -> SolverOutcome:
                              + ", ".join(e.get("ipopt_status", "dropped")
                                          for e in info["corridors"]) + ")"
                              + why, None, [], info)
-    rows, ms, tr, path = best
+    rows, ms, how, path, reused = best
     _remember(problem, key, lattice.state if memory is None else memory.lattice, rows, path)
     nc = necessary_conditions(problem, rows, ms["junction_rows"])
     info["necessary_conditions"] = nc
-    info["seeded_by_previous_plan"] = tr is None
+    info["seeded_by_previous_plan"] = reused is not None
     info["wall_time_s"] = time.perf_counter() - wall
     end = rows[-1]
     miss = float(math.hypot(*(end[1:3] - problem.target_position(end[0]))))
     ev = Evaluation(h0=float(rows[0, 3]), psi0=float(math.remainder(rows[0, 4], 2 * math.pi)),
                     status=STATUS_ARRIVED, final_time=float(end[0]), miss=miss,
                     h_error=nc["transversality"] * problem.L0, cost=float(end[5]))
-    how = ("polished from the previous plan's extremal (the same corridor; a re-plan)"
-           if tr is None else f"transcribed on {tr.intervals} intervals (IPOPT)")
     message = (f"{KIND}: cheapest of {len(found)} corridors (lattice {lattice.spacing:.4g} "
                f"units, {lattice.directions} directions), {how}, multiple shooting on "
                f"{ms['segments']} segments; "
