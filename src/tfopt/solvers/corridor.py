@@ -58,6 +58,7 @@ from __future__ import annotations
 
 import math
 import time
+import weakref
 from collections import OrderedDict
 from dataclasses import dataclass
 
@@ -84,7 +85,9 @@ START_MATCH = 1e-9  # a re-plan starts on the remembered extremal within this (o
 class PlanMemory:
     """What a corridor solve leaves for a re-plan of its static problem."""
 
-    dem: object  # the DEM's coefficient array the plan used (compared by identity), or None
+    # a weak reference to the DEM's coefficient array the plan used (compared by identity;
+    # the memory does not keep a DEM alive), or None over analytic terrain
+    dem: weakref.ref | None
     lattice: object  # tfopt.solvers.lattice.LatticeState: its cost-to-go bounds a re-plan's
     threats: np.ndarray  # (m, 6) the threats the plan knew
     rows: np.ndarray  # its extremal, rows [t, x, y, H, psi, J]
@@ -119,7 +122,7 @@ def _recall(problem, key):
     if memory is None:
         return None
     dem = problem.fields.dem
-    if (memory.dem is None) != (dem is None) or (dem is not None and memory.dem is not dem[2]):
+    if (memory.dem is None) != (dem is None) or (dem is not None and memory.dem() is not dem[2]):
         return None
     extra = extra_threats(memory.threats, problem.fields.threats)
     if extra is None or extra.shape[0] == 0:
@@ -130,7 +133,7 @@ def _recall(problem, key):
 
 def _remember(problem, key, lattice_state, rows, path) -> None:
     dem = problem.fields.dem
-    _MEMORY[key] = PlanMemory(None if dem is None else dem[2], lattice_state,
+    _MEMORY[key] = PlanMemory(None if dem is None else weakref.ref(dem[2]), lattice_state,
                               np.array(problem.fields.threats, float), rows, path)
     _MEMORY.move_to_end(key)
     while len(_MEMORY) > REPLAN_MEMORY:
