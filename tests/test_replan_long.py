@@ -120,6 +120,13 @@ def test_replanned_corridors_over_a_dem_are_those_from_scratch():
     assert r_info.replanned
     _same_corridors(scratch, again)
     assert r_info.expanded < 0.5 * s_info.expanded
+    # the first search's cost-to-go is never above the one with the threat (both searched
+    # over the whole lattice), and is below it where the threat is in the way
+    old_to_go, new_to_go = info.state.cost_to_go, s_info.state.cost_to_go
+    assert np.array_equal(np.isfinite(old_to_go), np.isfinite(new_to_go))
+    finite = np.isfinite(new_to_go)
+    assert np.all(old_to_go[finite] <= new_to_go[finite])
+    assert np.any(old_to_go[finite] < new_to_go[finite])
     # a state of another problem (another target) is not used
     other = tfopt.scenario_from_dict({**POPUP_ROUTE, "threats": [threat],
                                       "target": {"lat": 36.62, "lon": -84.20}})

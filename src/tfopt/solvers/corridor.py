@@ -179,7 +179,7 @@ def _from_previous(problem, corridor, before, seed, spacing, entry):
     rows, ms = polish(problem, *(seed[:, c] for c in (ROW.t, ROW.x, ROW.y, ROW.psi)),
                       retries=0)
     entry.update({"reuse_shooting_s": ms["wall_time_s"], "reuse_residual": ms["residual"],
-                  "reuse_cost": math.nan if rows is None else float(rows[-1, ROW.J])})
+                  "reuse_cost": None if rows is None else float(rows[-1, ROW.J])})
     # a lattice path costs more than the extremal refined from it: a dearer one is not the
     # corridor's optimum
     if rows is None or rows[-1, ROW.J] > corridor.cost:
@@ -295,7 +295,7 @@ def solve_corridor(problem, rng=None, options=None) -> SolverOutcome:
                                            lattice.spacing, entry)
         if rows is None:
             rows, ms, tr = _refine(problem, c.path, entry)
-            how = None if tr is None else f"transcribed on {tr.intervals} intervals (IPOPT)"
+            how = f"transcribed on {tr.intervals} intervals (IPOPT)"
         if rows is None:
             continue
         entry["cost"] = float(rows[-1, ROW.J])
