@@ -108,12 +108,14 @@ class LatticeState:
     table: np.ndarray  # the half-lattice (L, f_x, f_y, u, v), see _half_lattice
     cost_to_go: np.ndarray  # (nx * ny,) lattice cost from every node to the target
 
-    def added_threats(self, problem, box, spacing, shape, target_node):
+    def added_threats(self, problem, box, spacing, shape, sub, target_node):
         """The threats ``problem`` has beyond this state's (an (k, 6) array), or None when
-        the state cannot bound ``problem``'s costs: another lattice, target, K, airspeed or
-        EOM, or a threat of the state's missing from the problem."""
+        the state cannot bound ``problem``'s costs as a search from scratch would cost them:
+        another lattice or sampling, target, K, airspeed or EOM, or a threat of the state's
+        missing from the problem."""
         if (tuple(box) != tuple(self.box) or spacing != self.spacing
-                or tuple(shape) != tuple(self.shape) or target_node != self.target_node
+                or tuple(shape) != tuple(self.shape) or sub != self.sub
+                or target_node != self.target_node
                 or float(problem.K) != self.K or float(problem.V) != self.V
                 or int(problem.eom) != self.eom):
             return None
@@ -455,7 +457,7 @@ def corridors(problem, count: int = 3, nodes: int = LATTICE_NODES,
     s_node = _nearest_node(problem.x0, problem.y0, box[0], box[2], h, nx, ny)
     t_node = _nearest_node(tx, ty, box[0], box[2], h, nx, ny)
     added = (None if previous is None
-             else previous.added_threats(problem, box, float(h), (nx, ny), t_node))
+             else previous.added_threats(problem, box, float(h), (nx, ny), sub, t_node))
     args = (nx, ny, offs, h, problem.V, problem.eom)
     if added is None:
         tab = _half_lattice(box[0], box[2], h, nx, ny, sub, problem.t0, problem.K,
@@ -469,7 +471,7 @@ def corridors(problem, count: int = 3, nodes: int = LATTICE_NODES,
         tab = previous.table
         if added.shape[0]:
             tab = tab.copy()
-            tab[0] += _penalty_table(box[0], box[2], h, nx, ny, previous.sub, problem.t0,
+            tab[0] += _penalty_table(box[0], box[2], h, nx, ny, sub, problem.t0,
                                      problem.K, problem.fields._replace(threats=added))
         slack = ALTERNATIVE_SLACK if count > 1 else 0.0
         d_s, pred = bounded_search(tab, *args, s_node, True, previous.cost_to_go, t_node, slack)
