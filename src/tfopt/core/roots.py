@@ -201,23 +201,6 @@ def _residual(z0, z1, branch, scale, origin, steps, dyn, fld, goal, ws, row):
     return math.isfinite(r0) and math.isfinite(r1), r0, r1
 
 
-@kernel()
-def _jacobian(z, r, branch, scale, origin, steps, dyn, fld, goal, own_base, ws, row, jac):
-    """Forward-difference Jacobian at ``z`` into ``jac`` (2 x 2), integrating with ``steps``;
-    the differences are taken from the residuals ``r`` at z, or, with ``own_base``, from
-    residuals at z integrated with ``steps`` too."""
-    b0, b1 = r[0], r[1]
-    if own_base:
-        _, b0, b1 = _residual(z[0], z[1], branch, scale, origin, steps, dyn, fld, goal, ws, row)
-    for k in range(2):
-        dz = DIFFERENCE_STEP * max(1.0, abs(z[k]))
-        za = z[0] + (dz if k == 0 else 0.0)
-        zb = z[1] + (dz if k == 1 else 0.0)
-        _, ra, rb = _residual(za, zb, branch, scale, origin, steps, dyn, fld, goal, ws, row)
-        jac[0, k] = (ra - b0) / dz
-        jac[1, k] = (rb - b1) / dz
-
-
 @kernel(inline="always")
 def _merged(z, branch, known, known_branch, nknown):
     """Whether ``z`` lies within :data:`MERGE_DISTANCE` of a root in ``known[:nknown]`` of
@@ -233,12 +216,15 @@ def _merged(z, branch, known, known_branch, nknown):
 def newton_pass(z, branch, tol, broyden, min_damping, scale, origin, steps, jac_steps,
                 own_base, dyn, fld, goal, ws, best, known, known_branch, nknown):
     """One damped Newton pass from ``z`` (updated in place) on the residuals integrated
-    with ``steps``, Jacobians from ``jac_steps`` (see :func:`_jacobian` for ``own_base``).
+    with ``steps``. The Jacobians are forward differences integrated with ``jac_steps``,
+    taken from the residuals at z, or with ``own_base`` from residuals at z integrated with
+    ``jac_steps`` too.
 
     ``best`` receives the summary at the final z. Returns :data:`ALIVE` (converged when its
     residual norm is below ``tol``, or out of iterations), :data:`FAILED` (given up) or
     :data:`MERGED` (it reached one of the roots ``known[:nknown]`` found before on its
-    pass)."""
+    pass). (One call site per integration: each one the compiler must inline or link
+    costs seconds of compilation.)"""
     row = np.empty(NSUMMARY)
     r = np.empty(2)
     jac = np.full((2, 2), np.nan)
@@ -248,23 +234,34 @@ def newton_pass(z, branch, tol, broyden, min_damping, scale, origin, steps, jac_
         return FAILED
     have = False
     fresh = False
+    refresh = False  # recompute the Jacobian before the next step
     for _ in range(NEWTON_ITERATIONS):
         norm = math.hypot(r[0], r[1])
         if norm < tol:
             return ALIVE
         if _merged(z, branch, known, known_branch, nknown):
             return MERGED
-        if (not have) if broyden else (not fresh):  # Broyden keeps a stale Jacobian
-            _jacobian(z, r, branch, scale, origin, jac_steps, dyn, fld, goal, own_base, ws,
-                      row, jac)
+        if refresh or ((not have) if broyden else (not fresh)):  # Broyden keeps a stale one
+            b0, b1 = r[0], r[1]
+            for k in range(-1, 2):  # the base (with own_base), then each unknown's step
+                if k < 0 and not own_base:
+                    continue
+                dz = DIFFERENCE_STEP * max(1.0, abs(z[max(k, 0)]))
+                _, ra, rb = _residual(z[0] + (dz if k == 0 else 0.0),
+                                      z[1] + (dz if k == 1 else 0.0), branch, scale, origin,
+                                      jac_steps, dyn, fld, goal, ws, row)
+                if k < 0:
+                    b0, b1 = ra, rb
+                else:
+                    jac[0, k] = (ra - b0) / dz
+                    jac[1, k] = (rb - b1) / dz
             have = fresh = True
+            refresh = False
         det = jac[0, 0] * jac[1, 1] - jac[0, 1] * jac[1, 0]
         if not (math.isfinite(det) and det != 0.0):
             if fresh:
                 return FAILED
-            _jacobian(z, r, branch, scale, origin, jac_steps, dyn, fld, goal, own_base, ws,
-                      row, jac)
-            fresh = True
+            refresh = True
             continue
         m0 = -(jac[1, 1] * r[0] - jac[0, 1] * r[1]) / det
         m1 = -(-jac[1, 0] * r[0] + jac[0, 0] * r[1]) / det
@@ -286,9 +283,7 @@ def newton_pass(z, branch, tol, broyden, min_damping, scale, origin, steps, jac_
         if not found:
             if fresh:
                 return FAILED
-            _jacobian(z, r, branch, scale, origin, jac_steps, dyn, fld, goal, own_base, ws,
-                      row, jac)
-            fresh = True
+            refresh = True
             continue
         if broyden:  # J += (dr - J dz) dz^T / |dz|^2
             d0, d1 = t0 - z[0], t1 - z[1]
@@ -306,38 +301,30 @@ def newton_pass(z, branch, tol, broyden, min_damping, scale, origin, steps, jac_
     return ALIVE
 
 
-@kernel()
-def _cheap_then_careful(z, z0, branch, tol, scale, origin, steps, jac_steps, own_base, dyn,
-                        fld, goal, ws, best, known, known_branch, nknown):
-    """The cheap pass from ``z0``, then the careful one from ``z0`` if it gave up."""
-    z[0], z[1] = z0[0], z0[1]
-    end = newton_pass(z, branch, tol, True, CHEAP_DAMPING, scale, origin, steps, jac_steps,
-                      own_base, dyn, fld, goal, ws, best, known, known_branch, nknown)
-    if end != FAILED:
-        return end
-    z[0], z[1] = z0[0], z0[1]
-    return newton_pass(z, branch, tol, False, CAREFUL_DAMPING, scale, origin, steps,
-                       jac_steps, own_base, dyn, fld, goal, ws, best, known, known_branch,
-                       nknown)
-
-
 @kernel(nogil=True)
 def _solve_one(i, z0, branch, tol, scale, origin, steps, jac_steps, dyn, fld, goal, z, ok,
                rows, known, known_branch):
     """Start i (see :func:`solve_starts`); ``known`` are the roots (and ``known_branch``
-    their passes) found so far. Returns whether it converged to a new root."""
+    their passes) found so far. Returns whether it converged to a new root.
+
+    Up to four passes from the start, until one does not give up: the cheap one, then the
+    careful one, with Jacobians at ``jac_steps`` (a coarser step: a small fraction of the
+    cost, and enough but where the extremal is sensitive), then both again with Jacobians
+    at the residuals' own step when that differs."""
     ws = workspace()
     coarser = jac_steps.dt != steps.dt
     zi = z[i]
     best = rows[i]
-    n = known.shape[0]
-    # Jacobians at the coarser step first (a small fraction of the cost, enough but where
-    # the extremal is sensitive), then at the residuals' own step
-    end = _cheap_then_careful(zi, z0[i], branch[i], tol, scale, origin, steps, jac_steps,
-                              coarser, dyn, fld, goal, ws, best, known, known_branch, n)
-    if end == FAILED and coarser:
-        end = _cheap_then_careful(zi, z0[i], branch[i], tol, scale, origin, steps, steps, False,
-                                  dyn, fld, goal, ws, best, known, known_branch, n)
+    end = FAILED
+    for attempt in range(4 if coarser else 2):
+        if end != FAILED:
+            break
+        zi[0], zi[1] = z0[i, 0], z0[i, 1]
+        cheap = attempt % 2 == 0
+        end = newton_pass(zi, branch[i], tol, cheap, CHEAP_DAMPING if cheap else CAREFUL_DAMPING,
+                          scale, origin, steps, jac_steps if attempt < 2 else steps,
+                          coarser and attempt < 2, dyn, fld, goal, ws, best, known,
+                          known_branch, known.shape[0])
     ok[i] = end == ALIVE
     norm = math.hypot(best[SUMMARY.miss] / scale[1], best[SUMMARY.h_error] / scale[2])
     return ok[i] and norm < tol
