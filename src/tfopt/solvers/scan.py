@@ -93,7 +93,6 @@ def _nan_inf(v):
     return v if math.isfinite(v) else math.inf
 
 
-@kernel()
 def dips(psi, m):
     """Intervals that may hide a pair of roots of the miss: a mask over the intervals
     [psi[i], psi[i + 1]] (the last one wraps round to psi[0] + 2 pi).
@@ -109,74 +108,81 @@ def dips(psi, m):
     them far nearer zero and beside a sign change (the miss may cross zero and come back,
     close to a fold, before the sign change that was seen).
     """
-    n = psi.shape[0]
-    flag = np.zeros(n, np.bool_)
-    if n < 3:
-        return flag
-    for b in range(m.shape[1]):
-        for i in range(n):
-            il = (i - 1) % n
-            ir = (i + 1) % n
-            xl = psi[il] - (2 * math.pi if i == 0 else 0.0)
-            xr = psi[ir] + (2 * math.pi if i == n - 1 else 0.0)
-            ml, mi, mr, mrr = m[il, b], m[i, b], m[ir, b], m[(i + 2) % n, b]
-            if math.isfinite(mi) != math.isfinite(mr):
-                flag[i] = True  # the edge of the headings that arrive
-            # change over the interval to the right of sample i against its neighbours'
-            d = abs(mr - mi)
-            near = min(_nan_inf(abs(mi - ml)), _nan_inf(abs(mrr - mr)))
-            if math.isfinite(d) and d > STEEP_CHANGE and math.isfinite(near) \
-                    and d > JUMP_RATIO * near:
-                flag[i] = True
-            if not (math.isfinite(ml) and math.isfinite(mi) and math.isfinite(mr)):
-                continue
-            sm = _sign(mi)
-            # a sample next to a sign change, far closer to zero than its neighbour on the
-            # other side: the miss may dip across zero and back between the two
-            if _sign(ml) == sm and _sign(mr) != sm and abs(mi) < NEAR_ZERO * abs(ml):
-                flag[il] = True
-            if _sign(mr) == sm and _sign(ml) != sm and abs(mi) < NEAR_ZERO * abs(mr):
-                flag[i] = True
-            if not (_sign(ml) == sm and _sign(mr) == sm and abs(mi) < abs(ml)
-                    and abs(mi) < abs(mr)):
-                continue
-            deep = abs(mi) < DEEP_DIP * min(abs(ml), abs(mr))
-            # vertex value of the parabola through the three samples (divided differences)
-            d1 = (mi - ml) / (psi[i] - xl)
-            d2 = ((mr - mi) / (xr - psi[i]) - d1) / (xr - xl)
-            crosses = False
-            if d2 != 0.0:
-                xv = 0.5 * (xl + psi[i]) - d1 / (2 * d2)
-                vertex = ml + d1 * (xv - xl) + d2 * (xv - xl) * (xv - psi[i])
-                crosses = _sign(vertex) != sm and xl < xv < xr
-            if deep or crosses:
-                flag[i] = True
-                flag[il] = True
-    return flag
+    psi = np.ascontiguousarray(psi, float)
+    return _flags(psi[None], np.ascontiguousarray(m, float)[None],
+                  np.array([psi.size], np.int64), np.ones(1, np.bool_))[0, :psi.size]
 
 
 @kernel()
-def _midpoints(psi, m, count, closed):
-    """The midpoints of every interval :func:`dips` flags, in every row: ``(rows,
-    headings)``. Row k's headings are ``psi[k, :count[k]]`` (increasing), its misses
-    ``m[k, :count[k]]`` (one column per branch); a ``closed`` row is the whole circle (its
-    last interval wraps round to the first heading), an open one a window of it."""
-    flags = []
-    total = 0
+def _flags(psi, m, count, closed):
+    """:func:`dips` of every row ``psi[k, :count[k]]``, ``m[k, :count[k]]``: a mask of
+    shape ``psi.shape``; an open row (not ``closed``: a window of the circle) has no
+    interval from its last heading back to its first."""
+    flags = np.zeros(psi.shape, np.bool_)
     for k in range(psi.shape[0]):
-        f = dips(psi[k, :count[k]], m[k, :count[k]])
-        if not closed[k] and count[k] > 0:
-            f[count[k] - 1] = False  # no interval from a window's end back to its start
-        flags.append(f)
-        total += int(f.sum())
+        n = count[k]
+        if n < 3:
+            continue
+        flag = flags[k]
+        for b in range(m.shape[2]):
+            for i in range(n):
+                il = (i - 1) % n
+                ir = (i + 1) % n
+                xl = psi[k, il] - (2 * math.pi if i == 0 else 0.0)
+                xr = psi[k, ir] + (2 * math.pi if i == n - 1 else 0.0)
+                ml, mi, mr, mrr = m[k, il, b], m[k, i, b], m[k, ir, b], m[k, (i + 2) % n, b]
+                if math.isfinite(mi) != math.isfinite(mr):
+                    flag[i] = True  # the edge of the headings that arrive
+                # change over the interval to the right of sample i against its neighbours'
+                d = abs(mr - mi)
+                near = min(_nan_inf(abs(mi - ml)), _nan_inf(abs(mrr - mr)))
+                if math.isfinite(d) and d > STEEP_CHANGE and math.isfinite(near) \
+                        and d > JUMP_RATIO * near:
+                    flag[i] = True
+                if not (math.isfinite(ml) and math.isfinite(mi) and math.isfinite(mr)):
+                    continue
+                sm = _sign(mi)
+                # a sample next to a sign change, far closer to zero than its neighbour on
+                # the other side: the miss may dip across zero and back between the two
+                if _sign(ml) == sm and _sign(mr) != sm and abs(mi) < NEAR_ZERO * abs(ml):
+                    flag[il] = True
+                if _sign(mr) == sm and _sign(ml) != sm and abs(mi) < NEAR_ZERO * abs(mr):
+                    flag[i] = True
+                if not (_sign(ml) == sm and _sign(mr) == sm and abs(mi) < abs(ml)
+                        and abs(mi) < abs(mr)):
+                    continue
+                deep = abs(mi) < DEEP_DIP * min(abs(ml), abs(mr))
+                # vertex value of the parabola through the three samples (divided
+                # differences)
+                d1 = (mi - ml) / (psi[k, i] - xl)
+                d2 = ((mr - mi) / (xr - psi[k, i]) - d1) / (xr - xl)
+                crosses = False
+                if d2 != 0.0:
+                    xv = 0.5 * (xl + psi[k, i]) - d1 / (2 * d2)
+                    vertex = ml + d1 * (xv - xl) + d2 * (xv - xl) * (xv - psi[k, i])
+                    crosses = _sign(vertex) != sm and xl < xv < xr
+                if deep or crosses:
+                    flag[i] = True
+                    flag[il] = True
+        if not closed[k]:
+            flag[n - 1] = False  # no interval from a window's end back to its start
+    return flags
+
+
+@kernel()
+def _midpoints(psi, count, closed, flags):
+    """The midpoints of every interval ``flags`` marks (:func:`_flags`), in every row:
+    ``(rows, headings)``. Row k's headings are ``psi[k, :count[k]]`` (increasing); a
+    ``closed`` row is the whole circle (its last interval wraps round to the first
+    heading), an open one a window of it."""
+    total = int(flags.sum())
     lev = np.empty(total, np.int64)
     mid = np.empty(total)
     j = 0
     for k in range(psi.shape[0]):
         c = count[k]
-        f = flags[k]
         for i in range(c):
-            if f[i]:
+            if flags[k, i]:
                 right = psi[k, i + 1] if i + 1 < c else psi[k, 0] + 2 * math.pi
                 lev[j] = k
                 mid[j] = 0.5 * (psi[k, i] + right)
@@ -189,43 +195,52 @@ def _midpoints(psi, m, count, closed):
 @kernel()
 def _merge(psi, m, count, lev, mid, new_m):
     """Insert the headings ``mid`` (in rows ``lev``, misses ``new_m``) into the rows'
-    sorted arrays, in place."""
+    sorted arrays, in place. (Plain loops: numba compiles argsort and fancy indexing
+    slowly, and the new headings of a row are few.)"""
     for k in range(psi.shape[0]):
-        sel = np.flatnonzero(lev == k)
-        if sel.size == 0:
-            continue
-        c = count[k]
-        allp = np.concatenate((psi[k, :c], mid[sel]))
-        allm = np.concatenate((m[k, :c], new_m[sel]))
-        order = np.argsort(allp, kind="mergesort")
-        for i in range(order.size):
-            psi[k, i] = allp[order[i]]
-            m[k, i] = allm[order[i]]
-        count[k] = c + sel.size
+        for j in range(lev.size):
+            if lev[j] != k:
+                continue
+            # insertion into the sorted row: shift the larger headings up by one
+            i = count[k]
+            while i > 0 and psi[k, i - 1] > mid[j]:
+                psi[k, i] = psi[k, i - 1]
+                for b in range(m.shape[2]):
+                    m[k, i, b] = m[k, i - 1, b]
+                i -= 1
+            psi[k, i] = mid[j]
+            for b in range(m.shape[2]):
+                m[k, i, b] = new_m[j, b]
+            count[k] += 1
 
 
 @kernel()
 def _sign_change_table(psi, m, count, closed):
     """Rows ``(row, branch, lo, hi, m(lo), m(hi))`` of every sign change of every branch in
     every row, between consecutive arrivals (in a closed row the last pair wraps round)."""
-    rows = []
-    for k in range(psi.shape[0]):
-        c = count[k]
-        for b in range(m.shape[2]):
-            idx = np.flatnonzero(np.isfinite(m[k, :c, b]))
-            n = idx.size
-            if n < 2:
-                continue
-            for j in range(n if closed[k] else n - 1):
-                i0, i1 = idx[j], idx[(j + 1) % n]
-                m0, m1 = m[k, i0, b], m[k, i1, b]
-                if _sign(m0) != _sign(m1):
-                    hi = psi[k, i1] if j + 1 < n else psi[k, i1] + 2 * math.pi
-                    rows.append((float(k), float(b), psi[k, i0], hi, m0, m1))
-    out = np.empty((len(rows), 6))
-    for r in range(len(rows)):
-        for c in range(6):
-            out[r, c] = rows[r][c]
+    out = np.empty((0, 6))
+    for sweep in range(2):  # count, then fill
+        n = 0
+        for k in range(psi.shape[0]):
+            c = count[k]
+            for b in range(m.shape[2]):
+                idx = np.flatnonzero(np.isfinite(m[k, :c, b]))
+                last = idx.size if closed[k] else idx.size - 1
+                if idx.size < 2:
+                    continue
+                for j in range(last):
+                    i0, i1 = idx[j], idx[(j + 1) % idx.size]
+                    if _sign(m[k, i0, b]) != _sign(m[k, i1, b]):
+                        if sweep == 1:
+                            out[n, 0] = k
+                            out[n, 1] = b
+                            out[n, 2] = psi[k, i0]
+                            out[n, 3] = psi[k, i1] + (2 * math.pi if j + 1 == idx.size else 0.0)
+                            out[n, 4] = m[k, i0, b]
+                            out[n, 5] = m[k, i1, b]
+                        n += 1
+        if sweep == 0:
+            out = np.empty((n, 6))
     return out
 
 
@@ -270,7 +285,7 @@ def scan(problem, hs, n, windows=None):
         m[r, :sizes[r]] = out[first[r]:first[r + 1], :, MISS] / problem.distance
     count = sizes.copy()
     for _ in range(SCAN_ROUNDS):
-        rows, mid = _midpoints(psi, m, count, closed)
+        rows, mid = _midpoints(psi, count, closed, _flags(psi, m, count, closed))
         if rows.size == 0:
             break
         o = problem.evaluate_batch(hs[row_level[rows]], mid, step=COARSE_STEP)
