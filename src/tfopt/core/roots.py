@@ -84,7 +84,7 @@ def evaluate(h0, psi0, branch, origin, steps, dyn, fld, goal, ws, row):
     return row[SUMMARY.miss]
 
 
-@kernel()
+@kernel(inline="always")
 def illinois(h0, a, b, fa, fb, branch, xtol, ftol, maxiter, jumps, origin, steps, dyn, fld,
              goal, ws, row):
     """The root psi0 of the miss at ``h0`` inside [a, b] (misses ``fa``, ``fb`` of opposite
