@@ -123,8 +123,9 @@ def _hill_bracket():
 
 def test_compiled_illinois_finds_the_root_brent_finds():
     problem, lo, hi, mlo, mhi, root = _hill_bracket()
-    roots, rows = bracketed_headings(np.zeros(1), [lo], [hi], [mlo], [mhi], [0], 1e-13, 0.0,
-                                     60, False, *_kernel_args(problem))
+    roots, rows, n = bracketed_headings(np.zeros(1), [lo], [hi], [mlo], [mhi], [0], 1e-13,
+                                        0.0, 60, False, *_kernel_args(problem))
+    assert 2 <= n <= 61  # a few secant steps from a one-degree bracket, at most the cap
     assert abs(roots[0] - root) < 1e-11
     assert rows[0, SUMMARY_COLUMNS.index("status")] == STATUS_ARRIVED
     assert abs(rows[0, SUMMARY_COLUMNS.index("miss")]) < 1e-6
@@ -137,7 +138,7 @@ def test_the_corrector_finds_a_root_near_its_prediction_and_no_other():
     near = problem.evaluate_batch(0.0, np.linspace(root + 1.0 - reach, root + 1.0 + reach, 64),
                                   COARSE_STEP, 0)[:, SUMMARY_COLUMNS.index("miss")]
     assert not (np.isfinite(near).all() and np.ptp(np.sign(near)) > 0)  # (none there)
-    found, _ = corrected_headings(np.zeros(3), pred, np.zeros(3, np.int64), math.radians(0.5),
+    found, _, _ = corrected_headings(np.zeros(3), pred, np.zeros(3, np.int64), math.radians(0.5),
                                   reach, 1e-13, 0.0, 60, *_kernel_args(problem))
     assert abs(found[0] - root) < 1e-11 and abs(found[1] - root) < 1e-11
     assert math.isnan(found[2])
@@ -202,3 +203,22 @@ def test_scan_windows_cover_the_neighbouring_roots_and_merge_across_pi():
     assert _windows({1: {0: (np.zeros(0), np.zeros(0))}}, (1,), half) is None  # no roots
     many = {3: {0: (np.linspace(-3.0, 3.0, 12), np.zeros(12))}}
     assert _windows(many, (3,), half) is None  # most of the circle: a whole scan
+
+
+def test_the_compiled_searches_count_the_extremals_they_integrate():
+    # solve_pairs adds its Newton's integrations to the problem's count: a start on a root
+    # costs one evaluation; one whose pass never arrives one per pass (cheap, careful)
+    problem = _moving_problem()
+    best = solve_auto(problem).best
+    h_scale = max(abs(v) for v in hamiltonian_range(problem))
+    before = problem.evaluations
+    solve_pairs(problem, np.array([[best.h0, best.psi0]]), h_scale, tol=1.0)
+    assert problem.evaluations - before == 1
+    before = problem.evaluations
+    with problem.cost_limit(1e-6):
+        solve_pairs(problem, np.array([[best.h0, best.psi0]]), h_scale)
+    assert problem.evaluations - before == 2
+    before = problem.evaluations
+    found = solve_pairs(problem, np.array([[best.h0, best.psi0 + 1e-4]]), h_scale, tol=1e-9)
+    assert found[0] is not None
+    assert problem.evaluations - before >= 3  # the start, a Jacobian's two differences, ...

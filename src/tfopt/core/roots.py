@@ -92,18 +92,19 @@ def illinois(h0, a, b, fa, fb, branch, xtol, ftol, maxiter, jumps, origin, steps
     |miss| <= ``ftol``; NaN if the miss turns non-finite inside the bracket or, with
     ``jumps``, the bracket shrinks below :data:`JUMP_SHRINK` of its width while |miss| at
     both its ends stays above :data:`JUMP_KEEP` of the smaller at the start. ``row``
-    receives the summary at the root (also after ``maxiter`` iterations)."""
+    receives the summary at the root (also after ``maxiter`` iterations). Returns ``(root,
+    extremals integrated)``."""
     width0 = abs(b - a)
     near0 = min(abs(fa), abs(fb))
     end_a, end_b = abs(fa), abs(fb)
     side = 0
-    for _ in range(maxiter):
+    for it in range(maxiter):
         c = (a * fb - b * fa) / (fb - fa)
         fc = evaluate(h0, c, branch, origin, steps, dyn, fld, goal, ws, row)
         if not math.isfinite(fc):
-            return np.nan
+            return np.nan, it + 1
         if abs(fc) <= ftol or abs(b - a) < xtol * max(1.0, abs(c)):
-            return c
+            return c, it + 1
         if (fc < 0.0) == (fa < 0.0):
             a, fa, end_a = c, fc, abs(fc)
             if side == -1:
@@ -115,35 +116,37 @@ def illinois(h0, a, b, fa, fb, branch, xtol, ftol, maxiter, jumps, origin, steps
                 fa *= 0.5
             side = 1
         if jumps and abs(b - a) < JUMP_SHRINK * width0 and min(end_a, end_b) > JUMP_KEEP * near0:
-            return np.nan
+            return np.nan, it + 1
     c = (a * fb - b * fa) / (fb - fa)
     evaluate(h0, c, branch, origin, steps, dyn, fld, goal, ws, row)
-    return c
+    return c, maxiter + 1
 
 
 @kernel(nogil=True)
 def _bracketed_strided(first, stride, h0, lo, hi, mlo, mhi, branch, xtol, ftol, maxiter,
-                       jumps, origin, steps, dyn, fld, goal, root, rows):
+                       jumps, origin, steps, dyn, fld, goal, root, rows, count):
     ws = workspace()
     for i in range(first, h0.shape[0], stride):
-        root[i] = illinois(h0[i], lo[i], hi[i], mlo[i], mhi[i], branch[i], xtol, ftol,
-                           maxiter, jumps, origin, steps, dyn, fld, goal, ws, rows[i])
+        root[i], count[i] = illinois(h0[i], lo[i], hi[i], mlo[i], mhi[i], branch[i], xtol,
+                                     ftol, maxiter, jumps, origin, steps, dyn, fld, goal, ws,
+                                     rows[i])
 
 
 def bracketed_headings(h0, lo, hi, mlo, mhi, branch, xtol, ftol, maxiter, jumps, origin,
                        steps, dyn, fld, goal):
     """:func:`illinois` on every bracket [lo[i], hi[i]] at H0 ``h0[i]``, pass ``branch[i]``:
-    ``(roots, summaries there)``, NaN roots where none was found."""
+    ``(roots, summaries there, extremals integrated)``, NaN roots where none was found."""
     n = h0.shape[0]
     root = np.full(n, np.nan)
     rows = np.full((n, NSUMMARY), np.nan)
+    count = np.zeros(n, np.int64)
     args = (np.ascontiguousarray(h0, float), np.ascontiguousarray(lo, float),
             np.ascontiguousarray(hi, float), np.ascontiguousarray(mlo, float),
             np.ascontiguousarray(mhi, float), np.ascontiguousarray(branch, np.int64),
             float(xtol), float(ftol), int(maxiter), bool(jumps), origin, steps, dyn, fld, goal,
-            root, rows)
+            root, rows, count)
     parallel_strided(_bracketed_strided, n, args, per_thread=2)
-    return root, rows
+    return root, rows, int(count.sum())
 
 
 @kernel(inline="always")
@@ -153,13 +156,14 @@ def _sign(v):
 
 @kernel(nogil=True)
 def _corrected_strided(first, stride, h0, pred, branch, width, reach, xtol, ftol, maxiter,
-                       origin, steps, dyn, fld, goal, root, rows):
+                       origin, steps, dyn, fld, goal, root, rows, count):
     ws = workspace()
     lo_row = np.empty(NSUMMARY)
     for i in range(first, h0.shape[0], stride):
         w = width
         found = False
         while w <= reach:
+            count[i] += 2
             flo = evaluate(h0[i], pred[i] - w, branch[i], origin, steps, dyn, fld, goal, ws,
                            lo_row)
             fhi = evaluate(h0[i], pred[i] + w, branch[i], origin, steps, dyn, fld, goal, ws,
@@ -171,8 +175,9 @@ def _corrected_strided(first, stride, h0, pred, branch, width, reach, xtol, ftol
         if not found:
             root[i] = np.nan
             continue
-        root[i] = illinois(h0[i], pred[i] - w, pred[i] + w, flo, fhi, branch[i], xtol, ftol,
-                           maxiter, True, origin, steps, dyn, fld, goal, ws, rows[i])
+        root[i], k = illinois(h0[i], pred[i] - w, pred[i] + w, flo, fhi, branch[i], xtol,
+                              ftol, maxiter, True, origin, steps, dyn, fld, goal, ws, rows[i])
+        count[i] += k
 
 
 def corrected_headings(h0, pred, branch, width, reach, xtol, ftol, maxiter, origin, steps,
@@ -180,15 +185,16 @@ def corrected_headings(h0, pred, branch, width, reach, xtol, ftol, maxiter, orig
     """The roots of the miss at ``h0[i]`` near ``pred[i]`` (pass ``branch[i]``): a bracket
     [pred - w, pred + w], w doubled from ``width`` up to ``reach`` until the miss changes
     sign across it, refined by :func:`illinois` (given up on a jump of the miss). Returns
-    ``(roots, summaries there)``, NaN where the corrector failed."""
+    ``(roots, summaries there, extremals integrated)``, NaN where the corrector failed."""
     n = h0.shape[0]
     root = np.full(n, np.nan)
     rows = np.full((n, NSUMMARY), np.nan)
+    count = np.zeros(n, np.int64)
     args = (np.ascontiguousarray(h0, float), np.ascontiguousarray(pred, float),
             np.ascontiguousarray(branch, np.int64), float(width), float(reach), float(xtol),
-            float(ftol), int(maxiter), origin, steps, dyn, fld, goal, root, rows)
+            float(ftol), int(maxiter), origin, steps, dyn, fld, goal, root, rows, count)
     parallel_strided(_corrected_strided, n, args, per_thread=2)
-    return root, rows
+    return root, rows, int(count.sum())
 
 
 @kernel(inline="always")
@@ -214,7 +220,7 @@ def _merged(z, branch, known, known_branch, nknown):
 
 @kernel()
 def newton_pass(z, branch, tol, broyden, min_damping, scale, origin, steps, jac_steps,
-                own_base, dyn, fld, goal, ws, best, known, known_branch, nknown):
+                own_base, dyn, fld, goal, ws, best, known, known_branch, nknown, calls):
     """One damped Newton pass from ``z`` (updated in place) on the residuals integrated
     with ``steps``. The Jacobians are forward differences integrated with ``jac_steps``,
     taken from the residuals at z, or with ``own_base`` from residuals at z integrated with
@@ -223,13 +229,14 @@ def newton_pass(z, branch, tol, broyden, min_damping, scale, origin, steps, jac_
     ``best`` receives the summary at the final z. Returns :data:`ALIVE` (converged when its
     residual norm is below ``tol``, or out of iterations), :data:`FAILED` (given up) or
     :data:`MERGED` (it reached one of the roots ``known[:nknown]`` found before on its
-    pass). (One call site per integration: each one the compiler must inline or link
-    costs seconds of compilation.)"""
+    pass). ``calls[0]`` counts the extremals integrated. (One call site per integration:
+    each one the compiler must inline or link costs seconds of compilation.)"""
     row = np.empty(NSUMMARY)
     r = np.empty(2)
     jac = np.full((2, 2), np.nan)
     ok, r[0], r[1] = _residual(z[0], z[1], branch, scale, origin, steps, dyn, fld, goal, ws,
                                best)
+    calls[0] += 1
     if not ok:
         return FAILED
     have = False
@@ -250,6 +257,7 @@ def newton_pass(z, branch, tol, broyden, min_damping, scale, origin, steps, jac_
                 _, ra, rb = _residual(z[0] + (dz if k == 0 else 0.0),
                                       z[1] + (dz if k == 1 else 0.0), branch, scale, origin,
                                       jac_steps, dyn, fld, goal, ws, row)
+                calls[0] += 1
                 if k < 0:
                     b0, b1 = ra, rb
                 else:
@@ -276,6 +284,7 @@ def newton_pass(z, branch, tol, broyden, min_damping, scale, origin, steps, jac_
             t1 = z[1] + lam * m1
             ok, q0, q1 = _residual(t0, t1, branch, scale, origin, steps, dyn, fld, goal, ws,
                                    row)
+            calls[0] += 1
             if ok and math.hypot(q0, q1) < norm:
                 found = True
                 break
@@ -303,9 +312,10 @@ def newton_pass(z, branch, tol, broyden, min_damping, scale, origin, steps, jac_
 
 @kernel(nogil=True)
 def _solve_one(i, z0, branch, tol, scale, origin, steps, jac_steps, dyn, fld, goal, z, ok,
-               rows, known, known_branch):
+               rows, count, known, known_branch):
     """Start i (see :func:`solve_starts`); ``known`` are the roots (and ``known_branch``
-    their passes) found so far. Returns whether it converged to a new root.
+    their passes) found so far; ``count[i]`` receives the extremals it integrated. Returns
+    whether it converged to a new root.
 
     Up to four passes from the start, until one does not give up: the cheap one, then the
     careful one, with Jacobians at ``jac_steps`` (a coarser step: a small fraction of the
@@ -324,7 +334,7 @@ def _solve_one(i, z0, branch, tol, scale, origin, steps, jac_steps, dyn, fld, go
         end = newton_pass(zi, branch[i], tol, cheap, CHEAP_DAMPING if cheap else CAREFUL_DAMPING,
                           scale, origin, steps, jac_steps if attempt < 2 else steps,
                           coarser and attempt < 2, dyn, fld, goal, ws, best, known,
-                          known_branch, known.shape[0])
+                          known_branch, known.shape[0], count[i:i + 1])
     ok[i] = end == ALIVE
     norm = math.hypot(best[SUMMARY.miss] / scale[1], best[SUMMARY.h_error] / scale[2])
     return ok[i] and norm < tol
@@ -339,9 +349,9 @@ def solve_starts(z0, branch, tol, scale, origin, steps, jac_steps, dyn, fld, goa
 
     A start that reaches a root found before (by any thread, when it began) stops there
     (merged: not ok).
-    Returns ``(z, ok, rows)``: the final points, whether each start was not given up (nor
-    merged), and the summary (:data:`~tfopt.core.layout.SUMMARY_COLUMNS`) of its pass
-    ``branch[i]`` at its final point.
+    Returns ``(z, ok, rows, evaluations)``: the final points, whether each start was not
+    given up (nor merged), the summary (:data:`~tfopt.core.layout.SUMMARY_COLUMNS`) of its
+    pass ``branch[i]`` at its final point, and the number of extremals integrated.
     """
     z0 = np.ascontiguousarray(z0, float)
     n = z0.shape[0]
@@ -349,8 +359,9 @@ def solve_starts(z0, branch, tol, scale, origin, steps, jac_steps, dyn, fld, goa
     ok = np.zeros(n, np.bool_)
     rows = np.full((n, NSUMMARY), np.nan)
 
+    count = np.zeros(n, np.int64)
     args = (z0, np.ascontiguousarray(branch, np.int64), float(tol), np.asarray(scale, float),
-            origin, steps, jac_steps, dyn, fld, goal, z, ok, rows)
+            origin, steps, jac_steps, dyn, fld, goal, z, ok, rows, count)
     found, lock = [], threading.Lock()  # the roots found so far, by any thread
 
     def run(i):
@@ -362,4 +373,4 @@ def solve_starts(z0, branch, tol, scale, origin, steps, jac_steps, dyn, fld, goa
                 found.append((z[i, 0], z[i, 1], int(branch[i])))
 
     parallel_items(run, n)
-    return z, ok, rows
+    return z, ok, rows, int(count.sum())

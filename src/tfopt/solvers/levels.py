@@ -96,9 +96,10 @@ def solve_pairs(problem, starts, h_scale, step=COARSE_STEP, branch=None, tol=ROO
     z0 = np.column_stack([starts[:, 0] / h_scale, starts[:, 1]])
     steps = problem._stepping(step)
     jac_steps = problem._stepping(COARSE_STEP) if step < COARSE_STEP else steps
-    z, ok, rows = solve_starts(z0, branch, tol, (h_scale, problem.distance, problem.L0),
+    z, ok, rows, n = solve_starts(z0, branch, tol, (h_scale, problem.distance, problem.L0),
                                problem.origin, steps, jac_steps, problem.dynamics,
                                problem.fields, problem.goal)
+    problem.evaluations += n
     return [Evaluation.from_summary(zi[0] * h_scale, wrap(zi[1]), row, b) if good else None
             for zi, good, row, b in zip(z, ok, rows, branch)]
 

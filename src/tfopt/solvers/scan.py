@@ -70,10 +70,11 @@ def bracketed_roots(problem, hs, br, miss_tolerance=MISS_TOLERANCE, jumps=False)
         return []
     h0 = hs[br.level]
     ftol = max(COARSE_MISS, miss_tolerance) * problem.distance
-    roots, rows = bracketed_headings(h0, br.lo, br.hi, br.mlo, br.mhi, br.branch, COARSE_XTOL,
+    roots, rows, n = bracketed_headings(h0, br.lo, br.hi, br.mlo, br.mhi, br.branch, COARSE_XTOL,
                                      ftol, COARSE_ITERATIONS, jumps, problem.origin,
                                      problem._stepping(COARSE_STEP), problem.dynamics,
                                      problem.fields, problem.goal)
+    problem.evaluations += n
     good = np.flatnonzero(np.isfinite(roots))
     psi = wrap(roots[good])
     return [Evaluation.from_summary(h0[i], p, rows[i], br.branch[i])

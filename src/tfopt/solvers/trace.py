@@ -42,10 +42,11 @@ def _correct(problem, h0, pred, branch, ftol):
     :data:`CORRECTOR_REACH` until the miss changes sign across it, refined by Illinois
     (given up on a jump of the miss). Returns ``(psi0, rows)`` of the roots, NaN psi0 where
     the corrector failed."""
-    root, rows = corrected_headings(h0, pred, branch, BRACKET_WIDTH, CORRECTOR_REACH,
+    root, rows, n = corrected_headings(h0, pred, branch, BRACKET_WIDTH, CORRECTOR_REACH,
                                     COARSE_XTOL, ftol, COARSE_ITERATIONS, problem.origin,
                                     problem._stepping(COARSE_STEP), problem.dynamics,
                                     problem.fields, problem.goal)
+    problem.evaluations += n
     good = (np.isfinite(root) & (rows[:, STATUS] == STATUS_ARRIVED)
             & (np.abs(rows[:, MISS]) <= ftol))
     return np.where(good, root, np.nan), rows
