@@ -222,3 +222,18 @@ def test_the_compiled_searches_count_the_extremals_they_integrate():
     found = solve_pairs(problem, np.array([[best.h0, best.psi0 + 1e-4]]), h_scale, tol=1e-9)
     assert found[0] is not None
     assert problem.evaluations - before >= 3  # the start, a Jacobian's two differences, ...
+
+
+def test_the_answer_does_not_depend_on_the_threads():
+    # the Newton starts go to whichever thread is free, so which starts have finished when
+    # another begins varies; the answer must not (bit for bit, one thread or two, run again)
+    sc = tfopt.load_scenario(EXAMPLES / "moving_target_simplified.toml")
+    answers = set()
+    try:
+        for threads in (1, 2, 2, 2, 1):
+            set_batch_threads(threads)
+            best = solve_auto(ShootingProblem.from_scenario(sc)).best
+            answers.add((best.cost, best.h0, best.psi0))
+    finally:
+        set_batch_threads(BATCH_THREADS)
+    assert len(answers) == 1

@@ -347,8 +347,9 @@ def solve_starts(z0, branch, tol, scale, origin, steps, jac_steps, dyn, fld, goa
     differ (a coarser step) a start that fails is run again with Jacobians at ``steps``
     (one random case lost its optimum without this). ``scale`` is (h_scale, distance, L0).
 
-    A start that reaches a root found before (by any thread, when it began) stops there
-    (merged: not ok).
+    A start that reaches a root an earlier start has found (by any thread, when it began)
+    stops there, and of two starts that both converge onto one root only the earlier one is
+    kept (merged: not ok), so that the answer does not depend on the threads' timing.
     Returns ``(z, ok, rows, evaluations)``: the final points, whether each start was not
     given up (nor merged), the summary (:data:`~tfopt.core.layout.SUMMARY_COLUMNS`) of its
     pass ``branch[i]`` at its final point, and the number of extremals integrated.
@@ -362,15 +363,26 @@ def solve_starts(z0, branch, tol, scale, origin, steps, jac_steps, dyn, fld, goa
     count = np.zeros(n, np.int64)
     args = (z0, np.ascontiguousarray(branch, np.int64), float(tol), np.asarray(scale, float),
             origin, steps, jac_steps, dyn, fld, goal, z, ok, rows, count)
-    found, lock = [], threading.Lock()  # the roots found so far, by any thread
+    found, lock = [], threading.Lock()  # (start, z0, z1, branch) of the roots found so far
 
     def run(i):
-        with lock:
-            known = np.array([r[:2] for r in found]).reshape(-1, 2)
-            known_branch = np.array([r[2] for r in found], np.int64)
+        with lock:  # only the roots of earlier starts: see below
+            earlier = [r for r in found if r[0] < i]
+        known = np.array([r[1:3] for r in earlier]).reshape(-1, 2)
+        known_branch = np.array([r[3] for r in earlier], np.int64)
         if _solve_one(i, *args, known, known_branch):
             with lock:
-                found.append((z[i, 0], z[i, 1], int(branch[i])))
+                found.append((i, z[i, 0], z[i, 1], int(branch[i])))
 
     parallel_items(run, n)
+    # Which earlier starts have finished when a start begins depends on the threads' timing,
+    # so a start may converge itself onto a root an earlier one also reaches. Keeping only
+    # the earliest start's copy of each root makes the answer independent of that timing:
+    # the earliest start that reaches a root never merges into it.
+    for i, zi0, zi1, bi in sorted(found):
+        for j, zj0, zj1, bj in found:
+            if j < i and bj == bi and abs(zi0 - zj0) < MERGE_DISTANCE \
+                    and abs(zi1 - zj1) < MERGE_DISTANCE:
+                ok[i] = False
+                break
     return z, ok, rows, int(count.sum())
