@@ -4,20 +4,24 @@ References: A* with a consistent heuristic expands every node in order of cost-p
 and returns exact shortest-path costs (Hart, Nilsson & Raphael 1968, IEEE Trans. SSC 4(2),
 theorems 1-3); a threat adds a non-negative penalty to the running cost J = int L dt
 (Menon & Kim's cost with the threat term), so the cost-to-go without it bounds the one with
-it from below; Dijkstra (:func:`tfopt.solvers.lattice.dijkstra`) on the new costs is the
-reference. The re-plan's extremal against the corridor method run from scratch, and
-against Pontryagin's necessary conditions (:func:`tfopt.solvers.multishoot.necessary_conditions`).
+it from below; scipy's Dijkstra (``scipy.sparse.csgraph.dijkstra``) on the lattice's edges,
+written out as a sparse graph, is the reference (tfopt's own ``dijkstra`` is the bounded
+search with a zero bound, so it cannot be one). The re-plan's extremal against the corridor
+method run from scratch, and against Pontryagin's necessary conditions
+(:func:`tfopt.solvers.multishoot.necessary_conditions`).
 """
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
+import scipy.sparse
+import scipy.sparse.csgraph
 
 import tfopt
 from tfopt.problem import ShootingProblem
 from tfopt.solvers import corridor
-from tfopt.solvers.lattice import ALTERNATIVE_SLACK, bounded_search, corridors, dijkstra
+from tfopt.solvers.lattice import ALTERNATIVE_SLACK, _edge_cost, bounded_search, corridors
 from tfopt.verify.grid import stencil
 
 from .conftest import scenario
@@ -41,6 +45,24 @@ def _random_tables(rng, mx, my):
     return old, new
 
 
+def _scipy_costs(tab, nx, ny, offs, h, V, eom, node, forward):
+    """Shortest-path costs from ``node`` (forward) or to it (backward) by scipy's Dijkstra on
+    the lattice's edges (each costed by the lattice's own edge rule) as an explicit graph."""
+    rows, cols, costs = [], [], []
+    for i in range(nx):
+        for j in range(ny):
+            for oi, oj in offs:
+                ii, jj = i + int(oi), j + int(oj)
+                if 0 <= ii < nx and 0 <= jj < ny:
+                    c = _edge_cost(i, j, int(oi), int(oj), h, V, eom, tab)
+                    if c >= 0.0:
+                        rows.append(i * ny + j)
+                        cols.append(ii * ny + jj)
+                        costs.append(c)
+    graph = scipy.sparse.csr_matrix((costs, (rows, cols)), shape=(nx * ny, nx * ny))
+    return scipy.sparse.csgraph.dijkstra(graph if forward else graph.T.tocsr(), indices=node)
+
+
 @pytest.mark.parametrize("seed", [1, 2, 3])
 def test_a_star_with_the_old_cost_to_go_is_dijkstra_on_the_new_costs(seed):
     rng = np.random.default_rng(seed)
@@ -49,9 +71,9 @@ def test_a_star_with_the_old_cost_to_go_is_dijkstra_on_the_new_costs(seed):
     offs = stencil(4)
     args = (nx, ny, offs, 1.0, 1.0, 1)
     source, goal = 2 * ny + 3, (nx - 3) * ny + ny - 2
-    d_t_old, _ = dijkstra(old, *args, goal, False)
-    d_s, _ = dijkstra(new, *args, source, True)
-    d_t, _ = dijkstra(new, *args, goal, False)
+    d_t_old = _scipy_costs(old, *args, goal, False)
+    d_s = _scipy_costs(new, *args, source, True)
+    d_t = _scipy_costs(new, *args, goal, False)
     # the heuristic is never above the true cost-to-go, and only those nodes' differ
     assert np.all(d_t_old <= d_t)
     assert np.any(d_t_old < d_t)

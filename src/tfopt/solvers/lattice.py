@@ -249,60 +249,16 @@ def _heap_pop(hk, hv, n):
     return key, val, n
 
 
-@kernel()
 def dijkstra(tab, nx, ny, offs, h, V, eom, source, forward):
     """Costs from node ``source`` (forward) or to it (backward) over the implicit lattice.
 
     Node a = i * ny + j. Returns ``(dist, link)``: ``link[a]`` is the predecessor of a on its
     best path from the source (forward) or its successor on its best path to it (backward),
-    -1 at the source and at unreached nodes.
+    -1 at the source and at unreached nodes. It is :func:`bounded_search` with a zero bound
+    and no goal: every reachable node is expanded, in order of cost.
     """
-    n = nx * ny
-    dist = np.full(n, np.inf)
-    link = np.full(n, -1, np.int64)
-    done = np.zeros(n, np.bool_)
-    cap = 1024
-    hk = np.empty(cap)
-    hv = np.empty(cap, np.int64)
-    size = 0
-    dist[source] = 0.0
-    size = _heap_push(hk, hv, size, 0.0, source)
-    no = offs.shape[0]
-    while size > 0:
-        d, a, size = _heap_pop(hk, hv, size)
-        if done[a]:
-            continue
-        done[a] = True
-        i = a // ny
-        j = a % ny
-        for k in range(no):
-            oi = offs[k, 0]
-            oj = offs[k, 1]
-            ii = i + oi
-            jj = j + oj
-            if ii < 0 or ii >= nx or jj < 0 or jj >= ny:
-                continue
-            b = ii * ny + jj
-            if done[b]:
-                continue
-            # forward: the edge a -> b; backward: the edge b -> a (from b along -offset)
-            c = (_edge_cost(i, j, oi, oj, h, V, eom, tab) if forward
-                 else _edge_cost(ii, jj, -oi, -oj, h, V, eom, tab))
-            if c < 0.0:
-                continue
-            nd = d + c
-            if nd < dist[b]:
-                dist[b] = nd
-                link[b] = a
-                if size >= cap:
-                    cap *= 2
-                    hk2 = np.empty(cap)
-                    hv2 = np.empty(cap, np.int64)
-                    hk2[:size] = hk[:size]
-                    hv2[:size] = hv[:size]
-                    hk, hv = hk2, hv2
-                size = _heap_push(hk, hv, size, nd, b)
-    return dist, link
+    return bounded_search(tab, nx, ny, offs, h, V, eom, source, forward,
+                          np.zeros(nx * ny), -1, 0.0)
 
 
 @kernel()
