@@ -208,10 +208,10 @@ def _residual(z0, z1, branch, scale, origin, steps, dyn, fld, goal, ws, row):
 
 
 @kernel(inline="always")
-def _merged(z, branch, known, known_branch, nknown):
-    """Whether ``z`` lies within :data:`MERGE_DISTANCE` of a root in ``known[:nknown]`` of
-    the same pass of the target."""
-    for k in range(nknown):
+def _merged(z, branch, known, known_branch):
+    """Whether ``z`` lies within :data:`MERGE_DISTANCE` of a root in ``known`` of the same
+    pass of the target."""
+    for k in range(known.shape[0]):
         if known_branch[k] == branch and abs(z[0] - known[k, 0]) < MERGE_DISTANCE \
                 and abs(z[1] - known[k, 1]) < MERGE_DISTANCE:
             return True
@@ -220,7 +220,7 @@ def _merged(z, branch, known, known_branch, nknown):
 
 @kernel()
 def newton_pass(z, branch, tol, broyden, min_damping, scale, origin, steps, jac_steps,
-                own_base, dyn, fld, goal, ws, best, known, known_branch, nknown, calls):
+                own_base, dyn, fld, goal, ws, best, known, known_branch, calls):
     """One damped Newton pass from ``z`` (updated in place) on the residuals integrated
     with ``steps``. The Jacobians are forward differences integrated with ``jac_steps``,
     taken from the residuals at z, or with ``own_base`` from residuals at z integrated with
@@ -228,7 +228,7 @@ def newton_pass(z, branch, tol, broyden, min_damping, scale, origin, steps, jac_
 
     ``best`` receives the summary at the final z. Returns :data:`ALIVE` (converged when its
     residual norm is below ``tol``, or out of iterations), :data:`FAILED` (given up) or
-    :data:`MERGED` (it reached one of the roots ``known[:nknown]`` found before on its
+    :data:`MERGED` (it reached one of the roots ``known`` found before on its
     pass). ``calls[0]`` counts the extremals integrated. (One call site per integration:
     each one the compiler must inline or link costs seconds of compilation.)"""
     row = np.empty(NSUMMARY)
@@ -246,7 +246,7 @@ def newton_pass(z, branch, tol, broyden, min_damping, scale, origin, steps, jac_
         norm = math.hypot(r[0], r[1])
         if norm < tol:
             return ALIVE
-        if _merged(z, branch, known, known_branch, nknown):
+        if _merged(z, branch, known, known_branch):
             return MERGED
         if refresh or ((not have) if broyden else (not fresh)):  # Broyden keeps a stale one
             b0, b1 = r[0], r[1]
@@ -334,7 +334,7 @@ def _solve_one(i, z0, branch, tol, scale, origin, steps, jac_steps, dyn, fld, go
         end = newton_pass(zi, branch[i], tol, cheap, CHEAP_DAMPING if cheap else CAREFUL_DAMPING,
                           scale, origin, steps, jac_steps if attempt < 2 else steps,
                           coarser and attempt < 2, dyn, fld, goal, ws, best, known,
-                          known_branch, known.shape[0], count[i:i + 1])
+                          known_branch, count[i:i + 1])
     ok[i] = end == ALIVE
     norm = math.hypot(best[SUMMARY.miss] / scale[1], best[SUMMARY.h_error] / scale[2])
     return ok[i] and norm < tol

@@ -35,6 +35,7 @@ LINK_HEADINGS = 8  # roots on adjacent H0 levels this many scan steps apart may 
 # more than WINDOW_COVER of the circle
 WINDOW_HEADINGS = 12
 WINDOW_COVER = 0.6
+WINDOW_HALF = WINDOW_HEADINGS * 2 * math.pi / GRID_HEADINGS  # (rad)
 ROOT_TOLERANCE = 1e-10  # on the dimensionless residual
 COARSE_ROOT_TOLERANCE = 1e-7  # ... of roots at the scan's step, which are re-solved
 # the roots of the scan at each level of H0 are refined until their miss is this small
@@ -150,8 +151,8 @@ def _changing(levels, scanned, reach):
             and not all(_same_curves(levels[a].get(b, _EMPTY)[0], levels[c].get(b, _EMPTY)[0],
                                      reach) for b in range(BRANCHES))]
     new = [(a + c) // 2 for a, c in mids]
-    half = WINDOW_HEADINGS * 2 * math.pi / GRID_HEADINGS
-    return new, {j: w for j, (a, c) in zip(new, mids) if (w := _windows(levels, (a, c), half))}
+    return new, {j: w for j, (a, c) in zip(new, mids)
+                 if (w := _windows(levels, (a, c), WINDOW_HALF))}
 
 
 def _windows(levels, around, half):
@@ -204,7 +205,6 @@ def _curves(problem, hs):
     levels, scanned = {}, []
     info = {"scan_points": 0, "scan_status": {}}
     reach = LINK_HEADINGS * 2 * math.pi / GRID_HEADINGS
-    half = WINDOW_HEADINGS * 2 * math.pi / GRID_HEADINGS
     new, windows = _scanned_levels(hs.size), {}
     while new:
         while new:
@@ -215,7 +215,7 @@ def _curves(problem, hs):
         new = sorted(lost - set(scanned))
         # a curve was lost there: scanned near the roots of the levels beside it
         windows = {j: w for j in new if (w := _windows(
-            levels, [k for k in (j - 1, j + 1) if k in levels], half))}
+            levels, [k for k in (j - 1, j + 1) if k in levels], WINDOW_HALF))}
     info["scanned_levels"] = len(scanned)
     return {k: {b: levels.get(k, {}).get(b, _EMPTY) for b in range(BRANCHES)}
             for k in range(hs.size)}, info
