@@ -46,6 +46,9 @@ REFERENCE = {"auto": {"HEADING_SAMPLES": 1440},
              "scan": {"SCAN_ROUNDS": 6},
              "levels": {"GRID_HEADINGS": 960, "GRID_HAMILTONIANS": 63, "NEWTON_STARTS": 200,
                         "LEVEL_MISS": 1e-6}}
+# over a DEM the scan's step is set by the cells (tfopt.problem.COARSE_STEPS_PER_FEATURE):
+# the reference also scans at a step half as long
+REFERENCE_DEM = {**REFERENCE, "problem": {"COARSE_STEPS_PER_FEATURE": 4}}
 
 
 def random_case(rng: np.random.Generator, moving: bool) -> dict:
@@ -84,13 +87,53 @@ def random_case(rng: np.random.Generator, moving: bool) -> dict:
     return data
 
 
+# the DEM cases: Jacksboro (matplotlib's sample DEM, lat 36.446-36.733, lon -84.414 to
+# -84.078), start and target this far inside its edges and this far apart
+DEM_INSET_DEG = 0.03
+DEM_ROUTE_M = (2000.0, 7000.0)
+M_PER_DEG_LAT = 111_000.0
+
+
+def random_dem_case(rng: np.random.Generator) -> dict:
+    """A random fixed-target scenario over the Jacksboro DEM: a 2-7 km route, either EOM,
+    up to two static threats near the straight line, sometimes a uniform wind."""
+    lat0, lat1, lon0, lon1 = 36.446, 36.733, -84.414, -84.078
+    m_per_deg_lon = M_PER_DEG_LAT * math.cos(math.radians(36.6))
+    while True:
+        lat = float(rng.uniform(lat0 + DEM_INSET_DEG, lat1 - DEM_INSET_DEG))
+        lon = float(rng.uniform(lon0 + DEM_INSET_DEG, lon1 - DEM_INSET_DEG))
+        d, a = float(rng.uniform(*DEM_ROUTE_M)), float(rng.uniform(0, 2 * math.pi))
+        tlat, tlon = lat + d * math.cos(a) / M_PER_DEG_LAT, lon + d * math.sin(a) / m_per_deg_lon
+        if (lat0 + DEM_INSET_DEG < tlat < lat1 - DEM_INSET_DEG
+                and lon0 + DEM_INSET_DEG < tlon < lon1 - DEM_INSET_DEG):
+            break
+    threats = []
+    for _ in range(int(rng.integers(0, 3))):
+        f, off = float(rng.uniform(0.2, 0.8)), float(rng.uniform(-800, 800))
+        threats.append({"lat": lat + f * (tlat - lat) - off * math.sin(a) / M_PER_DEG_LAT,
+                        "lon": lon + f * (tlon - lon) + off * math.cos(a) / m_per_deg_lon,
+                        "height": float(rng.uniform(100, 400)),
+                        "area": float(rng.uniform(3e4, 2e5))})
+    data = {"name": "random-dem", "units": "m",
+            "vehicle": {"speed": 60.0, "eom": str(rng.choice(["tangent", "simplified"]))},
+            "cost": {"K": float(rng.choice([0.002, 0.005, 0.01]))},
+            "start": {"lat": lat, "lon": lon}, "target": {"lat": tlat, "lon": tlon},
+            "terrain": {"dem": "mpl-sample:jacksboro_fault_dem.npz", "crs": "EPSG:4326",
+                        "smoothing": 1.0},
+            "threats": threats}
+    if rng.integers(0, 2):
+        data["wind"] = {"uniform": [float(rng.uniform(-8, 8)), float(rng.uniform(-8, 8))]}
+    return data
+
+
 @contextlib.contextmanager
 def settings(values: dict):
     """tfopt.solvers with ``values`` (``{module: {name: value}}``, modules of
-    tfopt.solvers), restored afterwards."""
+    tfopt.solvers, or ``problem`` for tfopt.problem), restored afterwards."""
     import importlib
 
-    modules = {m: importlib.import_module(f"tfopt.solvers.{m}") for m in values}
+    modules = {m: importlib.import_module("tfopt.problem" if m == "problem"
+                                          else f"tfopt.solvers.{m}") for m in values}
     saved = {(m, k): getattr(modules[m], k) for m, kv in values.items() for k in kv}
     for m, kv in values.items():
         for k, v in kv.items():
@@ -104,9 +147,10 @@ def settings(values: dict):
             setattr(modules[m], k, v)
 
 
-def reference_settings():
-    """tfopt.solvers with the dense :data:`REFERENCE` settings, restored afterwards."""
-    return settings(REFERENCE)
+def reference_settings(kind: str = "fixed"):
+    """tfopt.solvers with the dense :data:`REFERENCE` settings (:data:`REFERENCE_DEM` for
+    the DEM cases), restored afterwards."""
+    return settings(REFERENCE_DEM if kind == "dem" else REFERENCE)
 
 
 def parse_settings(items: list[str]) -> dict:
@@ -135,7 +179,8 @@ def run(kind: str, cases: int, seed: int, cache: dict | None = None,
     rows = []
     for i in range(cases):
         case_seed = seed * 100_000 + i
-        data = random_case(np.random.default_rng(case_seed), kind == "moving")
+        rng = np.random.default_rng(case_seed)
+        data = random_dem_case(rng) if kind == "dem" else random_case(rng, kind == "moving")
         sc = scenario_from_dict(data, f"random-{kind}-{case_seed}")
         with settings(shipped_settings or {}):
             t = time.perf_counter()
@@ -143,7 +188,7 @@ def run(kind: str, cases: int, seed: int, cache: dict | None = None,
             elapsed = time.perf_counter() - t
         key = f"{kind}-{case_seed}"
         if key not in cache:
-            with reference_settings():
+            with reference_settings(kind):
                 ref = tfopt.solve(sc)
             cache[key] = ref.cost if ref.success else math.inf
         j, jr = shipped.cost if shipped.success else math.inf, cache[key]
@@ -165,7 +210,8 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--cases", type=int, default=200)
     ap.add_argument("--seed", type=int, default=1)
-    ap.add_argument("--kind", choices=["fixed", "moving", "both"], default="both")
+    ap.add_argument("--kind", choices=["fixed", "moving", "dem", "both", "all"], default="both",
+                    help="both: fixed and moving; all: also the DEM cases")
     ap.add_argument("--reference-cache", type=Path, metavar="JSON",
                     help="reuse (and extend) the reference costs kept in this file")
     ap.add_argument("--set", nargs="*", default=[], metavar="MODULE.NAME=VALUE",
@@ -173,7 +219,8 @@ def main(argv=None) -> int:
     ap.add_argument("--rows", type=Path, metavar="JSON", help="write every case's row here")
     args = ap.parse_args(argv)
     shipped = parse_settings(args.set)
-    kinds = ["fixed", "moving"] if args.kind == "both" else [args.kind]
+    kinds = {"both": ["fixed", "moving"], "all": ["fixed", "moving", "dem"]}.get(args.kind,
+                                                                              [args.kind])
     path = args.reference_cache
     cache = json.loads(path.read_text()) if path and path.exists() else {}
     try:
