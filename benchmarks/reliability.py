@@ -196,13 +196,15 @@ def run(kind: str, cases: int, seed: int, cache: dict | None = None,
         best = min(jr, bound)  # what is known to be flyable
         rel = j / best - 1.0 if math.isfinite(best) else math.nan
         miss = (math.isfinite(best) and not math.isfinite(j)) or rel > TOLERANCE
+        evaluations = int(shipped.solver.get("evaluations", 0))
         rows.append({"kind": kind, "seed": case_seed, "J": j, "J_ref": jr, "bound": bound,
-                     "rel": rel, "ms": 1e3 * elapsed, "miss": miss,
+                     "rel": rel, "ms": 1e3 * elapsed, "evaluations": evaluations, "miss": miss,
                      "both": miss and bound < jr * (1 - TOLERANCE)})
         flag = ("MISS (the reference too: a two-leg path is cheaper)" if rows[-1]["both"]
                 else "MISS" if miss else "ok")
         print(f"{kind:7s} seed {case_seed:8d}: J {j:12.6f}  ref {jr:12.6f}  two-leg "
-              f"{bound:12.6f}  rel {rel:+.2e}  {1e3 * elapsed:7.1f} ms  {flag}", flush=True)
+              f"{bound:12.6f}  rel {rel:+.2e}  {1e3 * elapsed:7.1f} ms  {evaluations:6d} "
+              f"extremals  {flag}", flush=True)
     return rows
 
 
@@ -237,8 +239,9 @@ def main(argv=None) -> int:
         both = [r["seed"] for r in sub if r["both"]]
         print(f"{k}: {len(sub) - len(misses)}/{len(sub)} within {TOLERANCE:.0e} of the best "
               f"known J (worst {worst:+.1e}); median {np.median([r['ms'] for r in sub]):.1f} "
-              f"ms; misses: {misses or 'none'}; of them the reference missed too (a two-leg "
-              f"path is cheaper): {both or 'none'}")
+              f"ms, {sum(r['evaluations'] for r in sub)} extremals in all; misses: "
+              f"{misses or 'none'}; of them the reference missed too (a two-leg path is "
+              f"cheaper): {both or 'none'}")
     return 1 if any(r["miss"] for r in rows) else 0
 
 

@@ -237,3 +237,35 @@ def test_the_answer_does_not_depend_on_the_threads():
     finally:
         set_batch_threads(BATCH_THREADS)
     assert len(answers) == 1
+
+
+def test_newton_starts_dearer_than_the_bound_are_dropped_without_losing_the_optimum():
+    # grid_roots' cost_limit: on the moving example several starts lead to the roots
+    # costing about 5 % more than the two-leg bound; dropping them keeps the optimum, which
+    # costs less than the bound (an upper bound of J*), and every root found costs no more
+    # than the limit at the start
+    import tfopt.solvers.levels as levels
+
+    sc = tfopt.load_scenario(EXAMPLES / "moving_target_simplified.toml")
+    problem = ShootingProblem.from_scenario(sc)
+    bound = problem.cost_bound
+    with problem.cost_limit(bound * 1.1):
+        every, info_all = levels.grid_roots(problem)
+        cheap, info = levels.grid_roots(problem, cost_limit=bound)
+    assert info_all["newton_starts_too_costly"] == 0
+    assert info["newton_starts_too_costly"] >= 1
+    assert info["newton_starts"] < info_all["newton_starts"]
+    best_all = min(ev.cost for ev in every)
+    assert best_all < bound
+    assert min(ev.cost for ev in cheap) == best_all
+    assert any(ev.cost > 1.02 * bound for ev in every)  # what was dropped: the dearer roots
+    # the whole solve, with and without the limit, gives the same answer
+    with_limit = solve_auto(ShootingProblem.from_scenario(sc)).best
+    saved = levels.SEED_SLACK
+    try:
+        levels.SEED_SLACK = math.inf
+        without = solve_auto(ShootingProblem.from_scenario(sc)).best
+    finally:
+        levels.SEED_SLACK = saved
+    assert (with_limit.cost, with_limit.h0, with_limit.psi0) == (without.cost, without.h0,
+                                                                 without.psi0)

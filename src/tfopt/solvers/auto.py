@@ -29,7 +29,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from tfopt.solvers import SolverOutcome, converged
+from tfopt.solvers import SolverOutcome, converged, levels
 from tfopt.solvers.corridor import is_long_route, solve_corridor, unsupported_note
 from tfopt.solvers.fallback import fall_back
 from tfopt.solvers.levels import grid_roots, solve_pairs
@@ -117,12 +117,13 @@ def _outcome(problem, full, info):
     return SolverOutcome(True, message, full[0], full, info)
 
 
-def _solve(problem):
-    """Scan, refine and re-solve (see the module docstring): the outcome."""
+def _solve(problem, seed_limit=np.inf):
+    """Scan, refine and re-solve (see the module docstring): the outcome. Newton starts
+    costing more than ``seed_limit`` are not started (:func:`grid_roots`)."""
     if problem.hamiltonian_known:
         roots, info = _heading_roots(problem)
     else:
-        roots, info = grid_roots(problem)
+        roots, info = grid_roots(problem, seed_limit)
     found = _distinct([ev for ev in roots if converged(problem, ev)])
     info["extremals_found"] = len(found)
     if not found:
@@ -167,7 +168,8 @@ def global_search(problem, rng, options):
     if is_long_route(problem):
         return solve_corridor(problem, rng, options)
     with problem.cost_limit(problem.cost_bound * (1.0 + CUT_SLACK)) as tighter:
-        out = _solve(problem)
+        out = _solve(problem, problem.cost_bound * (1.0 + levels.SEED_SLACK) if tighter
+                     else np.inf)
     if tighter and (out.best is None or problem.beaten_by_bound(out.best.cost)):
         first = out.info
         out = _solve(problem)

@@ -22,6 +22,7 @@ from tfopt.solvers.trace import add_root, trace_curves
 
 MISS = SUMMARY_COLUMNS.index("miss")
 H_ERROR = SUMMARY_COLUMNS.index("h_error")
+COST = SUMMARY_COLUMNS.index("J")
 
 GRID_HEADINGS = 120
 GRID_HAMILTONIANS = 21  # levels of H0 (over hamiltonian_range) the curves are sampled at
@@ -29,6 +30,10 @@ GRID_HAMILTONIANS = 21  # levels of H0 (over hamiltonian_range) the curves are s
 # extremals a curve and level, against hundreds for a scan)
 LEVEL_STRIDE = 4
 NEWTON_STARTS = 40
+# a Newton start whose extremal (at the scan's step) costs more than the two-leg bound by this
+# fraction is not started (grid_roots' cost_limit): its root lies on the same miss = 0 curve
+# close by, and the optimum costs no more than the bound
+SEED_SLACK = 0.05
 LINK_HEADINGS = 8  # roots on adjacent H0 levels this many scan steps apart may be linked
 # a level scanned because the curves of its scanned neighbours differ is scanned only within
 # this many scan steps of their roots (the curves it must tell apart), unless that covers
@@ -242,7 +247,7 @@ def _link_starts(hs, levels, reach):
     return starts
 
 
-def grid_roots(problem):
+def grid_roots(problem, cost_limit=math.inf):
     """All (H0, psi0) roots found by following the miss = 0 curves across levels of H0.
 
     At every :data:`LEVEL_STRIDE`-th H0 on :func:`hamiltonian_grid` a scan of psi0 brackets
@@ -252,7 +257,8 @@ def grid_roots(problem):
     transversality error changes sign where an extremal satisfies both conditions. Roots are
     linked level to level by the nearest heading, every sign change of the error along a link
     (and the roots with the smallest error) starts a damped Newton iteration on both
-    unknowns.
+    unknowns; a start whose extremal at the scan's step costs more than ``cost_limit`` is
+    not started.
     """
     hs, (lo, hi) = hamiltonian_grid(problem, GRID_HAMILTONIANS)
     h_scale = max(abs(lo), abs(hi), 1e-12)
@@ -262,6 +268,14 @@ def grid_roots(problem):
     flat = [(abs(err), hs[k], psi, b) for k, roots in levels.items()
             for b, (pa, ea) in roots.items() for psi, err in zip(pa, ea)]
     seeds = sorted(starts)[:NEWTON_STARTS] + sorted(flat)[:NEWTON_STARTS // 4]
+    dropped = 0
+    if seeds and math.isfinite(cost_limit):
+        rows = problem.evaluate_batch(np.array([s[1] for s in seeds]),
+                                      np.array([s[2] for s in seeds]), step=COARSE_STEP,
+                                      branch=np.array([s[3] for s in seeds], np.int64))
+        keep = ~(rows[:, COST] > cost_limit)  # (an extremal that does not arrive is kept)
+        dropped = int(np.sum(~keep))
+        seeds = [s for s, k in zip(seeds, keep) if k]
     found = []
     if seeds:
         evs = solve_pairs(problem, np.array([(h0, p0) for _, h0, p0, _ in seeds]), h_scale,
@@ -269,5 +283,5 @@ def grid_roots(problem):
                           tol=COARSE_ROOT_TOLERANCE)
         found = [ev for ev in evs if ev is not None]
     info.update({"hamiltonian_levels": len(levels), "hamiltonian_range": [lo, hi],
-                 "newton_starts": len(seeds)})
+                 "newton_starts": len(seeds), "newton_starts_too_costly": dropped})
     return found, info
