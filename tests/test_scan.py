@@ -56,6 +56,26 @@ def test_a_sample_near_zero_beside_a_sign_change_is_refined():
     assert not _dips(psi, m_far)[1]
 
 
+def test_a_sign_change_the_samples_do_not_resolve_is_refined():
+    # random Jacksboro case 100162 (benchmarks/reliability.py, DEM kind): over one 0.125 deg
+    # interval the miss fell from +0.15 D to -0.05 D through three roots, the cheapest not
+    # the one the bracket's Illinois finds. A sign change over which the miss changes by
+    # more than UNRESOLVED_CHANGE of D is refined; a sign change of a smoothly sampled miss
+    # (sin, change 0.1 * 0.1 rad per interval) is not
+    from tfopt.solvers.scan import UNRESOLVED_CHANGE
+
+    psi = np.linspace(-math.pi, math.pi, 64, endpoint=False)
+    m = (0.1 * np.sin(psi + 0.37))[:, None]
+    i = int(np.searchsorted(psi, 1.0))
+    assert not _dips(psi, m)[i]
+    # a steep ramp through zero, equally steep on either side (so that no jump shows):
+    # refined where it crosses zero if the change there exceeds UNRESOLVED_CHANGE
+    for scale, refined in ((1.2, True), (0.9, False)):
+        ramp = m.copy()
+        ramp[i - 1:i + 3, 0] = scale * UNRESOLVED_CHANGE * np.array([1.5, 0.5, -0.5, -1.5])
+        assert _dips(psi, np.ascontiguousarray(ramp))[i] == refined
+
+
 def test_window_headings_are_the_circle_s_samples_inside_the_window():
     n = 120
     circle = np.linspace(-math.pi, math.pi, n, endpoint=False)

@@ -32,6 +32,10 @@ JUMP_RATIO = 2.0  # an interval whose change of the miss exceeds a neighbour's t
 STEEP_CHANGE = 0.05  # ... and this fraction of the start-target distance is refined
 NEAR_ZERO = 0.05  # a sample beside a sign change this much nearer zero than its other side
 DEEP_DIP = 0.25  # a local minimum of |miss| this much below both neighbours is refined
+# a sign change over which the miss changes by more than this fraction of the distance is
+# refined: the miss is not resolved there (where extremals thread through rough terrain it
+# changes sign every tenth of a degree), and such an interval may hide three roots
+UNRESOLVED_CHANGE = 0.1
 # roots at the scan's step are re-solved at the full step: they need be only this exact (rad)
 COARSE_XTOL = 1e-9
 COARSE_MISS = 1e-9  # ... or to this miss, relative to the distance
@@ -139,6 +143,8 @@ def _flags(psi, m, count, closed):
                 near = min(_nan_inf(abs(mi - ml)), _nan_inf(abs(mrr - mr)))
                 if math.isfinite(d) and d > STEEP_CHANGE and math.isfinite(near) \
                         and d > JUMP_RATIO * near:
+                    flag[i] = True
+                if d > UNRESOLVED_CHANGE and _sign(mi) != _sign(mr):
                     flag[i] = True
                 if not (math.isfinite(ml) and math.isfinite(mi) and math.isfinite(mr)):
                     continue
