@@ -109,9 +109,11 @@ def dips(psi, m):
     interval over which m changes far more than over a neighbour: a fold of the extremal
     field, or a jump of the arrival from one pass of the target to another, which can both
     hide roots; an interval from an arrival to a non-arrival (a root can sit right at the
-    edge of the headings that arrive); and an interval whose ends have one sign, one of
-    them far nearer zero and beside a sign change (the miss may cross zero and come back,
-    close to a fold, before the sign change that was seen).
+    edge of the headings that arrive); an interval whose ends have one sign, one of them
+    far nearer zero and beside a sign change (the miss may cross zero and come back, close
+    to a fold, before the sign change that was seen); and a sign change over which the miss
+    changes by more than :data:`UNRESOLVED_CHANGE` (of the distance): the samples do not
+    resolve the miss there, and the interval may hold three roots instead of one.
     """
     psi = np.ascontiguousarray(psi, float)
     return _flags(psi[None], np.ascontiguousarray(m, float)[None],
