@@ -5,14 +5,24 @@ floating-point error model: a division by zero gives inf or NaN, as in numpy, in
 Python exception. The kernels already treat a non-finite state as leaving the domain of the
 reduced formulation, and the check-free divisions are about three times faster on the
 reduced-order right-hand side (measured: 190 ns against 64 ns per evaluation on the hill).
-IEEE semantics are kept (no fastmath): NaN and infinity tests must stay meaningful.
+
+Of LLVM's fast-math flags only two are allowed: ``contract`` (a multiply and an add may fuse
+into one rounding) and ``arcp`` (a division may become a product by the reciprocal, so that
+one reciprocal serves several divisions). Both change results in their last bits only; the
+scan's extremals over a DEM integrate about 10 % faster with them (a 360-heading scan over
+Jacksboro: 9.5 ms against 8.5 ms of CPU time; the tangent-EOM moving example 6 %). The flags
+that assume no NaN, no infinity or reassociation are not: the kernels' NaN and infinity
+tests must stay meaningful, and sums must keep their order.
 """
 
 from __future__ import annotations
 
 from numba import njit
 
+FASTMATH = ("contract", "arcp")  # LLVM fast-math flags allowed (see the module docstring)
+
 
 def kernel(*, inline: str = "never", nogil: bool = False):
     """Decorator: compile a kernel with tfopt's policy (see the module docstring)."""
-    return njit(cache=True, error_model="numpy", inline=inline, nogil=nogil)
+    return njit(cache=True, error_model="numpy", inline=inline, nogil=nogil,
+                fastmath=set(FASTMATH))
