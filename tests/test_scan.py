@@ -76,6 +76,28 @@ def test_a_sign_change_the_samples_do_not_resolve_is_refined():
         assert _dips(psi, np.ascontiguousarray(ramp))[i] == refined
 
 
+def test_a_narrow_island_of_arrivals_is_refined_throughout():
+    # random Jacksboro case 300036 (benchmarks/reliability.py, DEM kind): the optimum's
+    # extremals arrive only over a 1 deg run of headings, between headings that are cut,
+    # and their miss changes sign every tenth of a degree there; the smooth samples the
+    # scan has of it show nothing. Every interval of such a run narrower than ISLAND_WIDTH
+    # is refined; of a wider run only its edges are
+    from tfopt.solvers.scan import ISLAND_WIDTH
+
+    step = ISLAND_WIDTH / 5
+    psi = -1.0 + step * np.arange(40)
+    m = np.full((40, 1), np.nan)
+    m[10:13, 0] = [-0.30, -0.31, -0.32]  # between non-arrivals 4 steps apart
+    m[20:32, 0] = np.linspace(-0.3, -0.4, 12)  # a wide run
+    flags = _dips(psi, np.ascontiguousarray(m))
+    assert flags[9:13].all()  # the edges and every interval inside the narrow run
+    assert flags[19] and flags[31]  # the wide run's edges
+    assert not flags[21:30].any()  # but not its inside
+    m[8:10, 0] = [-0.28, -0.29]  # two more arrivals: 6 steps, wider than ISLAND_WIDTH
+    flags = _dips(psi, np.ascontiguousarray(m))
+    assert flags[7] and flags[12] and not flags[9:12].any()
+
+
 def test_window_headings_are_the_circle_s_samples_inside_the_window():
     n = 120
     circle = np.linspace(-math.pi, math.pi, n, endpoint=False)

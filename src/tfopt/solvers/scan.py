@@ -36,6 +36,11 @@ DEEP_DIP = 0.25  # a local minimum of |miss| this much below both neighbours is 
 # refined: the miss is not resolved there (where extremals thread through rough terrain it
 # changes sign every tenth of a degree), and such an interval may hide three roots
 UNRESOLVED_CHANGE = 0.1
+# a run of arriving headings narrower than this (rad) between headings that do not arrive is
+# refined throughout: extremals that thread a gap in the terrain arrive only there, and their
+# miss can change sign every tenth of a degree (random Jacksboro case 300036: the optimum in
+# a 1 deg island; at 1.2 deg 2 % more extremals over 600 DEM cases, at 2 deg 6 %)
+ISLAND_WIDTH = math.radians(1.2)
 # roots at the scan's step are re-solved at the full step: they need be only this exact (rad)
 COARSE_XTOL = 1e-9
 COARSE_MISS = 1e-9  # ... or to this miss, relative to the distance
@@ -113,11 +118,36 @@ def dips(psi, m):
     far nearer zero and beside a sign change (the miss may cross zero and come back, close
     to a fold, before the sign change that was seen); and a sign change over which the miss
     changes by more than :data:`UNRESOLVED_CHANGE` (of the distance): the samples do not
-    resolve the miss there, and the interval may hold three roots instead of one.
+    resolve the miss there, and the interval may hold three roots instead of one. Every
+    interval of a run of arrivals narrower than :data:`ISLAND_WIDTH` between two
+    non-arrivals is flagged too (:func:`_islands`).
     """
     psi = np.ascontiguousarray(psi, float)
     return _flags(psi[None], np.ascontiguousarray(m, float)[None],
                   np.array([psi.size], np.int64), np.ones(1, np.bool_))[0, :psi.size]
+
+
+@kernel(inline="always")
+def _islands(psi, m, n, closed, flag):
+    """Flag every interval of each run of arrivals (finite ``m``) narrower than
+    :data:`ISLAND_WIDTH` between two headings that do not arrive (row of n headings)."""
+    start = -1  # the last heading that did not arrive
+    first = -1
+    for i in range(n):
+        if not math.isfinite(m[i]):
+            if first < 0:
+                first = i
+            if start >= 0 and i - start > 1 and psi[i] - psi[start] < ISLAND_WIDTH:
+                for j in range(start, i):
+                    flag[j] = True
+            start = i
+    if closed and first >= 0 and start >= 0 and (first + n) - start > 1:
+        # the run wrapping round from the last non-arrival to the first
+        if psi[first] + 2 * math.pi - psi[start] < ISLAND_WIDTH:
+            for j in range(start, n):
+                flag[j] = True
+            for j in range(first):
+                flag[j] = True
 
 
 @kernel()
@@ -132,6 +162,7 @@ def _flags(psi, m, count, closed):
             continue
         flag = flags[k]
         for b in range(m.shape[2]):
+            _islands(psi[k], m[k, :, b], n, closed[k], flag)
             for i in range(n):
                 il = (i - 1) % n
                 ir = (i + 1) % n
