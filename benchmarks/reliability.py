@@ -4,15 +4,20 @@ Run from the repository root::
 
     python -m benchmarks.reliability                 # 200 fixed-target + 200 moving-target cases
     python -m benchmarks.reliability --cases 20 --seed 7 --kind moving
+    python -m benchmarks.reliability --kind dem       # 200 routes over the Jacksboro DEM
     python -m benchmarks.reliability --reference-cache /tmp/ref.json   # references once
     python -m benchmarks.reliability --set auto.HEADING_SAMPLES=120    # try a setting
 
 Each case is a random scenario on the paper's geometry (start (500, 1800) ft, target
 (500, 200) ft or a moving one): one to three hills, up to two threats (static for the
-fixed-target cases, moving for the others), a uniform wind or a vortex, either EOM. It is
+fixed-target cases, moving for the others), a uniform wind or a vortex, either EOM; or, for
+``--kind dem``, a fixed-target route of 2-7 km over the Jacksboro DEM (real terrain, 75 m
+cells after reprojection) in any direction, up to two static threats near the straight line,
+sometimes a uniform wind, either EOM, K = 0.002, 0.005 or 0.01 (:func:`random_dem_case`). It is
 solved by ``tfopt.solve`` with the shipped settings and by the *reference*: the same
 shooting problem searched far more densely (:data:`REFERENCE`: 8x the headings, 3x the
-levels of H0, 5x the Newton starts, one more refinement round). A case *misses* when the
+levels of H0, 5x the Newton starts, one more refinement round; over the DEM also at half
+the scan's step). A case *misses* when the
 shipped solver's J exceeds by more than 0.1 % (the issue's tolerance) the best J known:
 the reference's, or the cost of the cheapest flyable two-leg path
 (``ShootingProblem.cost_bound``: an independent upper bound, which exposes cases where
