@@ -224,6 +224,25 @@ def test_the_compiled_searches_count_the_extremals_they_integrate():
     assert problem.evaluations - before >= 3  # the start, a Jacobian's two differences, ...
 
 
+def test_a_start_that_is_not_careful_gets_the_cheap_pass_only():
+    # grid_roots' fallback starts (the roots with the smallest transversality errors) get the
+    # cheap Newton pass only: a start whose pass never arrives then costs one extremal
+    # instead of two (cheap, careful), and a start on a root converges all the same
+    problem = _moving_problem()
+    best = solve_auto(problem).best
+    h_scale = max(abs(v) for v in hamiltonian_range(problem))
+    start = np.array([[best.h0, best.psi0]])
+    with problem.cost_limit(1e-6):  # nothing arrives
+        for careful, cost in ((np.array([True]), 2), (np.array([False]), 1)):
+            before = problem.evaluations
+            assert solve_pairs(problem, start, h_scale, careful=careful)[0] is None
+            assert problem.evaluations - before == cost
+    near = np.array([[best.h0, best.psi0 + 1e-4]])
+    cheap = solve_pairs(problem, near, h_scale, tol=1e-9, careful=np.array([False]))[0]
+    both = solve_pairs(problem, near, h_scale, tol=1e-9)[0]
+    assert cheap is not None and (cheap.h0, cheap.psi0) == (both.h0, both.psi0)
+
+
 def test_the_answer_does_not_depend_on_the_threads():
     # the Newton starts go to whichever thread is free, so which starts have finished when
     # another begins varies; the answer must not (bit for bit, one thread or two, run again)

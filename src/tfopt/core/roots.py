@@ -311,16 +311,16 @@ def newton_pass(z, branch, tol, broyden, min_damping, scale, origin, steps, jac_
 
 
 @kernel(nogil=True)
-def _solve_one(i, z0, branch, tol, scale, origin, steps, jac_steps, dyn, fld, goal, z, ok,
-               rows, count, known, known_branch):
+def _solve_one(i, z0, branch, careful, tol, scale, origin, steps, jac_steps, dyn, fld, goal,
+               z, ok, rows, count, known, known_branch):
     """Start i (see :func:`solve_starts`); ``known`` are the roots (and ``known_branch``
     their passes) found so far; ``count[i]`` receives the extremals it integrated. Returns
     whether it converged to a new root.
 
     Up to four passes from the start, until one does not give up: the cheap one, then the
-    careful one, with Jacobians at ``jac_steps`` (a coarser step: a small fraction of the
-    cost, and enough but where the extremal is sensitive), then both again with Jacobians
-    at the residuals' own step when that differs."""
+    careful one (unless ``careful[i]`` is false), with Jacobians at ``jac_steps`` (a coarser
+    step: a small fraction of the cost, and enough but where the extremal is sensitive),
+    then both again with Jacobians at the residuals' own step when that differs."""
     ws = workspace()
     coarser = jac_steps.dt != steps.dt
     zi = z[i]
@@ -329,8 +329,10 @@ def _solve_one(i, z0, branch, tol, scale, origin, steps, jac_steps, dyn, fld, go
     for attempt in range(4 if coarser else 2):
         if end != FAILED:
             break
-        zi[0], zi[1] = z0[i, 0], z0[i, 1]
         cheap = attempt % 2 == 0
+        if not (cheap or careful[i]):
+            continue
+        zi[0], zi[1] = z0[i, 0], z0[i, 1]
         end = newton_pass(zi, branch[i], tol, cheap, CHEAP_DAMPING if cheap else CAREFUL_DAMPING,
                           scale, origin, steps, jac_steps if attempt < 2 else steps,
                           coarser and attempt < 2, dyn, fld, goal, ws, best, known,
@@ -340,12 +342,15 @@ def _solve_one(i, z0, branch, tol, scale, origin, steps, jac_steps, dyn, fld, go
     return ok[i] and norm < tol
 
 
-def solve_starts(z0, branch, tol, scale, origin, steps, jac_steps, dyn, fld, goal):
+def solve_starts(z0, branch, tol, scale, origin, steps, jac_steps, dyn, fld, goal,
+                 careful=None):
     """Damped Newton from every start ``z0[i]`` (scaled unknowns (H0 / h_scale, psi0)) on
     the residuals of pass ``branch[i]``, integrated with ``steps`` (a
     :class:`~tfopt.core.layout.Stepping`), Jacobians from ``jac_steps``: where these
     differ (a coarser step) a start that fails is run again with Jacobians at ``steps``
     (one random case lost its optimum without this). ``scale`` is (h_scale, distance, L0).
+    A start whose ``careful`` entry is false (default: all true) is given the cheap passes
+    only.
 
     A start that reaches a root an earlier start has found (by any thread, when it began)
     stops there, and of two starts that both converge onto one root only the earlier one is
@@ -361,7 +366,9 @@ def solve_starts(z0, branch, tol, scale, origin, steps, jac_steps, dyn, fld, goa
     rows = np.full((n, NSUMMARY), np.nan)
 
     count = np.zeros(n, np.int64)
-    args = (z0, np.ascontiguousarray(branch, np.int64), float(tol), np.asarray(scale, float),
+    careful = np.ones(n, np.bool_) if careful is None else np.asarray(careful, np.bool_)
+    args = (z0, np.ascontiguousarray(branch, np.int64), careful, float(tol),
+            np.asarray(scale, float),
             origin, steps, jac_steps, dyn, fld, goal, z, ok, rows, count)
     found, lock = [], threading.Lock()  # (start, z0, z1, branch) of the roots found so far
 

@@ -30,6 +30,10 @@ GRID_HAMILTONIANS = 21  # levels of H0 (over hamiltonian_range) the curves are s
 # extremals a curve and level, against hundreds for a scan)
 LEVEL_STRIDE = 4
 NEWTON_STARTS = 40
+# the fallback starts (the roots with the smallest transversality errors, not a sign change of
+# it) get Newton's cheap pass only, not the careful one: on the moving example one of them
+# failed both at the cost of 352 extremals; over 400 random moving cases the same J
+FLAT_CHEAP_ONLY = True
 # a Newton start whose extremal (at the scan's step) costs more than the two-leg bound by this
 # fraction is not started (grid_roots' cost_limit): its root lies on the same miss = 0 curve
 # close by, and the optimum costs no more than the bound
@@ -88,7 +92,8 @@ def hamiltonian_grid(problem, n):
     return s * np.sinh(np.linspace(math.asinh(lo / s), math.asinh(hi / s), n)), (lo, hi)
 
 
-def solve_pairs(problem, starts, h_scale, step=COARSE_STEP, branch=None, tol=ROOT_TOLERANCE):
+def solve_pairs(problem, starts, h_scale, step=COARSE_STEP, branch=None, tol=ROOT_TOLERANCE,
+                careful=None):
     """Damped Newton on the two dimensionless residuals (miss / distance, H error / L0) from
     many ``starts`` (rows (H0, psi0)), in the unknowns z = (H0 / h_scale, psi0), integrating
     at ``step`` (:func:`tfopt.core.roots.solve_starts`, compiled: start after start, the
@@ -104,7 +109,7 @@ def solve_pairs(problem, starts, h_scale, step=COARSE_STEP, branch=None, tol=ROO
     jac_steps = problem._stepping(COARSE_STEP) if step < COARSE_STEP else steps
     z, ok, rows, n = solve_starts(z0, branch, tol, (h_scale, problem.distance, problem.L0),
                                problem.origin, steps, jac_steps, problem.dynamics,
-                               problem.fields, problem.goal)
+                               problem.fields, problem.goal, careful)
     problem.evaluations += n
     return [Evaluation.from_summary(zi[0] * h_scale, wrap(zi[1]), row, b) if good else None
             for zi, good, row, b in zip(z, ok, rows, branch)]
@@ -256,9 +261,9 @@ def grid_roots(problem, cost_limit=math.inf):
     levels in between (:mod:`tfopt.solvers.trace`); along each curve the
     transversality error changes sign where an extremal satisfies both conditions. Roots are
     linked level to level by the nearest heading, every sign change of the error along a link
-    (and the roots with the smallest error) starts a damped Newton iteration on both
-    unknowns; a start whose extremal at the scan's step costs more than ``cost_limit`` is
-    not started.
+    (and the roots with the smallest error, with the cheap pass only) starts a damped Newton
+    iteration on both unknowns; a start whose extremal at the scan's step costs more than
+    ``cost_limit`` is not started.
     """
     hs, (lo, hi) = hamiltonian_grid(problem, GRID_HAMILTONIANS)
     h_scale = max(abs(lo), abs(hi), 1e-12)
@@ -267,7 +272,10 @@ def grid_roots(problem, cost_limit=math.inf):
     starts = _link_starts(hs, levels, reach)
     flat = [(abs(err), hs[k], psi, b) for k, roots in levels.items()
             for b, (pa, ea) in roots.items() for psi, err in zip(pa, ea)]
-    seeds = sorted(starts)[:NEWTON_STARTS] + sorted(flat)[:NEWTON_STARTS // 4]
+    seeds = sorted(starts)[:NEWTON_STARTS]
+    linked = len(seeds)
+    seeds += sorted(flat)[:NEWTON_STARTS // 4]
+    careful = np.arange(len(seeds)) < linked if FLAT_CHEAP_ONLY else None
     dropped = 0
     if seeds and math.isfinite(cost_limit):
         rows = problem.evaluate_batch(np.array([s[1] for s in seeds]),
@@ -276,11 +284,13 @@ def grid_roots(problem, cost_limit=math.inf):
         keep = ~(rows[:, COST] > cost_limit)  # (an extremal that does not arrive is kept)
         dropped = int(np.sum(~keep))
         seeds = [s for s, k in zip(seeds, keep) if k]
+        if careful is not None:
+            careful = careful[keep]
     found = []
     if seeds:
         evs = solve_pairs(problem, np.array([(h0, p0) for _, h0, p0, _ in seeds]), h_scale,
                           branch=np.array([b for *_, b in seeds], np.int64),
-                          tol=COARSE_ROOT_TOLERANCE)
+                          tol=COARSE_ROOT_TOLERANCE, careful=careful)
         found = [ev for ev in evs if ev is not None]
     info.update({"hamiltonian_levels": len(levels), "hamiltonian_range": [lo, hi],
                  "newton_starts": len(seeds), "newton_starts_too_costly": dropped})
