@@ -95,6 +95,40 @@ def test_direct_fallback_beats_the_missed_extremal_and_is_honest():
     assert r.cost == pytest.approx(fine.cost, rel=1e-3)
 
 
+# random moving case 300140 of benchmarks/reliability.py: no extremal meets the target (the
+# dense reference finds none either) and SLSQP's direct transcription from the two-leg path
+# stops at its iteration limit with headings that, flown, miss the target
+NO_EXTREMAL = {
+    "name": "random", "units": "ft", "vehicle": {"speed": 100.0, "eom": "simplified"},
+    "cost": {"K": 0.03}, "start": {"x": 500.0, "y": 1800.0},
+    "target": {"x": 720.2330829238432, "y": 235.8777127641641, "speed": 39.036300193381535,
+               "heading_deg": 111.57274173953395},
+    "terrain": {"hills": [{"x": 266.1521039999309, "y": 899.0412356894279,
+                           "height": 224.6994394069155, "area": 178982.52391590454},
+                          {"x": 792.2342863364438, "y": 888.2784871956832,
+                           "height": 332.7466100254321, "area": 142886.45337842702}]},
+    "wind": {"uniform": [-8.114056958750218, -8.215686578672425]},
+}
+
+
+def test_the_two_leg_path_is_the_answer_when_nothing_else_meets_the_target():
+    from .helpers import check_honest
+
+    sc = tfopt.scenario_from_dict(NO_EXTREMAL)
+    p = ShootingProblem.from_scenario(sc)
+    assert global_search(p, None, None).best is None  # the premise: shooting finds nothing
+    r = tfopt.solve(sc)
+    assert r.success and r.message.startswith("two-leg path")
+    # the bound's own path, flown leg by leg on its tracks: it costs what the bound says (to
+    # the bound's quadrature error) and meets the target
+    assert r.cost == pytest.approx(p.cost_bound, rel=1e-3)
+    check_honest(r)  # airspeed V along the path, meets the target, J is the path's integral
+    tr = r.trajectory
+    corner = np.argmin(np.hypot(tr["x"] - p.bound_path[1, 0], tr["y"] - p.bound_path[1, 1]))
+    assert np.hypot(tr["x"][corner] - p.bound_path[1, 0],
+                    tr["y"][corner] - p.bound_path[1, 1]) < 1e-9 * p.distance
+
+
 def test_direct_plan_cut_at_a_popup_time():
     from tfopt.planning import fly_until
 

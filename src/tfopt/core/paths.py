@@ -12,7 +12,7 @@ import math
 
 import numpy as np
 
-from tfopt.core.eom import ground_speed, velocity
+from tfopt.core.eom import direction, ground_speed, velocity
 from tfopt.core.fields import cost_rate, terrain, wind
 from tfopt.core.jit import kernel
 from tfopt.core.layout import FLOWN
@@ -44,6 +44,59 @@ def straight_leg(x0, y0, t0, seg0, seg1, n, dyn, fld):
         t += dt
         cost += dt * cost_rate(x, y, t0 + t - 0.5 * dt, dyn.K, fld)
     return t, cost
+
+
+@kernel()
+def track_heading(eom, V, d0, d1, gs, u, v, fx, fy):
+    """The heading psi that flies the ground velocity gs (d0, d1) in the wind (u, v):
+    V a(psi) = gs d - w, a = M (cos psi, sin psi) (:func:`tfopt.core.eom.direction`)."""
+    r0 = gs * d0 - u
+    r1 = gs * d1 - v
+    m11, m21 = direction(eom, 1.0, 0.0, fx, fy)[:2]  # M's columns
+    m12, m22 = direction(eom, 0.0, 1.0, fx, fy)[:2]
+    det = m11 * m22 - m12 * m21
+    return math.atan2((m11 * r1 - m21 * r0) / det, (m22 * r0 - m12 * r1) / det)
+
+
+@kernel()
+def record_leg(x0, y0, t0, j0, seg0, seg1, n, dyn, fld, out):
+    """:func:`straight_leg` recorded: ``out[k]`` = [t, x, y, psi, J] (a
+    :data:`~tfopt.core.layout.FLOWN` row) at s = k / n, k = 0..n, from time ``t0`` and cost
+    ``j0``, psi the heading that holds the track there. Returns False where some piece has no
+    positive ground speed (``out`` is then incomplete)."""
+    length = math.hypot(seg0, seg1)
+    d0 = seg0 / length
+    d1 = seg1 / length
+    t = 0.0
+    cost = 0.0
+    for k in range(n + 1):
+        x = x0 + k / n * seg0
+        y = y0 + k / n * seg1
+        fx, fy = terrain(x, y, fld)[1:3]
+        u, v = wind(x, y, fld)[:2]
+        gs = ground_speed(dyn.eom, dyn.V, d0, d1, u, v, fx, fy)
+        if gs <= 0.0:
+            return False
+        out[k, FLOWN.t] = t0 + t
+        out[k, FLOWN.x] = x
+        out[k, FLOWN.y] = y
+        out[k, FLOWN.psi] = track_heading(dyn.eom, dyn.V, d0, d1, gs, u, v, fx, fy)
+        out[k, FLOWN.J] = j0 + cost
+        if k == n:
+            break
+        # piece k by the midpoint rule, as straight_leg
+        s = (k + 0.5) / n
+        xm = x0 + s * seg0
+        ym = y0 + s * seg1
+        fx, fy = terrain(xm, ym, fld)[1:3]
+        u, v = wind(xm, ym, fld)[:2]
+        gs = ground_speed(dyn.eom, dyn.V, d0, d1, u, v, fx, fy)
+        if gs <= 0.0:
+            return False
+        dt = length / n / gs
+        t += dt
+        cost += dt * cost_rate(xm, ym, t0 + t - 0.5 * dt, dyn.K, fld)
+    return True
 
 
 @kernel()

@@ -8,7 +8,10 @@ threat). A static problem then goes to the global corridor search and multiple s
 direct transcription is started from the two-leg path, and its headings are
 flown through the same equations of motion as the extremals, so the plan is a real path
 with a real cost. It is a local optimum of the direct method, and the plan's message says
-so.
+so. Where that transcription fails, or its flown path misses the target or costs more than
+the bound, the two-leg path itself is the answer (:func:`two_leg_plan`: flyable and meeting
+the target by construction, and the message says it is far from optimal): ``success`` is
+false only where no path meeting the target is known.
 """
 
 from __future__ import annotations
@@ -20,7 +23,8 @@ import numpy as np
 from tfopt.core.fields import penalties
 from tfopt.core.layout import ROW
 from tfopt.core.optimality import terminal_hamiltonian
-from tfopt.core.paths import fly_headings
+from tfopt.core.paths import fly_headings, record_leg
+from tfopt.problem import BOUND_PIECES
 from tfopt.solvers.corridor import is_static, solve_corridor
 
 # the direct transcription's meshes (each warm-started from the last); the largest miss of
@@ -54,19 +58,60 @@ def fall_back(problem, outcome) -> None:
             outcome.info["corridor"] = alt.info
             return  # an extremal, recorded
     direct, d = direct_plan(problem)
+    miss = math.inf
+    if direct is not None:
+        end = direct[-1]
+        miss = math.hypot(*(end[ROW.x:ROW.y + 1] - problem.target_position(end[ROW.t])))
+        outcome.info["direct_fallback"] = {"cost": d.cost, "knots": int(d.t.size),
+                                           "max_defect": d.max_defect,
+                                           "wall_time_s": d.wall_time}
+    met = direct is not None and miss <= DIRECT_MISS * problem.distance
+    legs = None if met and direct[-1, ROW.J] <= problem.cost_bound else two_leg_plan(problem)
+    if legs is not None and legs[-1, ROW.J] < cost and not (met and direct[-1, ROW.J]
+                                                            <= legs[-1, ROW.J]):
+        # the direct transcription failed, missed the target or cost more: the bound's own
+        # path, flyable and meeting the target by construction, is the answer
+        why = ("the direct transcription from it failed" if direct is None else
+               f"the direct transcription from it, flown, missed the target by {miss:.3g}"
+               if not met else
+               f"the direct transcription from it, flown, cost {direct[-1, ROW.J]:.6g}")
+        outcome.success = True
+        outcome.message = (f"two-leg path: start, waypoint, then straight to the target, "
+                           f"each leg flown on its track: J {legs[-1, ROW.J]:.6g}; {found}; "
+                           f"{why} (a flyable path, far from optimal: the problem's upper "
+                           "bound)")
+        outcome.trajectory, outcome.direct = legs, True
+        return
     if direct is None or direct[-1, ROW.J] >= cost:
         return
-    end = direct[-1]
-    miss = math.hypot(*(end[ROW.x:ROW.y + 1] - problem.target_position(end[ROW.t])))
-    outcome.success = miss <= DIRECT_MISS * problem.distance
+    outcome.success = met
     outcome.message = (f"local direct path: direct transcription ({d.t.size} knots) "
                        "started from a two-leg path "
-                       f"costing {problem.cost_bound:.6g}, flown: J {end[ROW.J]:.6g}, "
+                       f"costing {problem.cost_bound:.6g}, flown: J {direct[-1, ROW.J]:.6g}, "
                        f"miss {miss:.3g}; {found} (a local optimum of the direct method, "
                        "not an extremal of the global scan)")
-    outcome.info["direct_fallback"] = {"cost": d.cost, "knots": int(d.t.size),
-                                       "max_defect": d.max_defect, "wall_time_s": d.wall_time}
     outcome.trajectory, outcome.direct = direct, True
+
+
+def two_leg_plan(problem):
+    """The problem's two-leg path (its cost bound's: start, waypoint, where it meets the
+    target), flown leg by leg on its ground tracks (:func:`tfopt.core.paths.record_leg`):
+    rows [t, x, y, H, psi, J] as :func:`direct_plan`'s, None if there is no such path."""
+    path = problem.bound_path
+    if path is None:
+        return None
+    pieces, t, j = [], problem.t0, 0.0
+    for a, b in zip(path[:-1], path[1:]):
+        # pieces about a full integration step long, as an extremal's rows
+        n = max(BOUND_PIECES, math.ceil(math.hypot(*(b - a)) / (problem.V * problem.dt)))
+        out = np.empty((n + 1, 5))
+        if not record_leg(float(a[0]), float(a[1]), t, j, float(b[0] - a[0]),
+                          float(b[1] - a[1]), n, problem.dynamics, problem.fields, out):
+            return None
+        pieces.append(out if not pieces else out[1:])  # (the waypoint once)
+        t, j = float(out[-1, 0]), float(out[-1, 4])
+    out = np.vstack(pieces)
+    return np.column_stack([out[:, :3], _hamiltonian_along(problem, out), out[:, 3:]])
 
 
 def direct_plan(problem):
