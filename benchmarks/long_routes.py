@@ -87,7 +87,9 @@ def measure(sc, repeats):
                 parts.append(f"corridor dropped (lattice J {e['lattice_cost']:.6g})")
                 continue
             parts.append(f"IPOPT {e['transcription_s']:.2f} s ({e['intervals']}"
-                         + (f"+{e['refined_intervals']}" if "refined_intervals" in e else "")
+                         + (f"+{e['blocks']}x{e['block_intervals']} at "
+                            f"{e['refined_cells_per_interval']:g} cells"
+                            if "blocks" in e else "")
                          + " int, "
                          f"{e['ipopt_iterations']} it, {e['trust_rounds']} rounds)"
                          + (f" + shooting {e['shooting_s']:.2f} s ({e['segments']} seg)"

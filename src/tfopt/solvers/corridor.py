@@ -79,6 +79,12 @@ LATTICE_ERROR = 0.01
 KIND = "multiple-shooting extremal seeded by the global search"
 REPLAN_MEMORY = 2  # static problems remembered for re-plans (a lattice table: about 6 MB each)
 START_MATCH = 1e-9  # a re-plan starts on the remembered extremal within this (of the route)
+# Newton gives up on a transcript after this many iterations in a row that hardly reduce its
+# residual (tfopt.solvers.multishoot.STALL_FACTOR): the transcript is then refined
+COARSE_PATIENCE = 2
+# the refinements' meshes over a DEM (cells per interval), block by block, tried in turn while
+# Newton fails: on the 100 km fractal route it failed from 4 cells and converged from 2 and 1
+REFINE_CELLS_PER_INTERVAL = (2.0, 1.0)
 
 
 @dataclass
@@ -230,10 +236,11 @@ def _on_edge(problem, tr, cells=0.01) -> bool:
 
 
 def _refine(problem, path, entry):
-    """One corridor transcribed (coarse mesh, then once on the cells if Newton needs it)
-    and polished; ``(rows or None, shooting info, transcript)``, ``entry`` filled in."""
-    from tfopt.solvers.multishoot import polish
-    from tfopt.solvers.transcription import REFINE_TOL, transcribe
+    """One corridor transcribed (coarse mesh, then block by block on finer ones while Newton
+    needs it) and polished; ``(rows or None, shooting info, transcript)``, ``entry`` filled
+    in."""
+    from tfopt.solvers.multishoot import RETRIES, polish
+    from tfopt.solvers.transcription import BLOCK_INTERVALS, transcribe, transcribe_blocks
 
     tr = transcribe(problem, path)
     entry.update({"transcription_cost": tr.cost, "intervals": tr.intervals,
@@ -242,11 +249,17 @@ def _refine(problem, path, entry):
                   "on_region_edge": _on_edge(problem, tr)})
     if not tr.success:
         return None, {}, tr
-    rows, ms = polish(problem, tr.t, tr.x, tr.y, tr.psi, retries=0)
+    meshes = () if problem.fields.dem is None else REFINE_CELLS_PER_INTERVAL
+    rows, ms = polish(problem, tr.t, tr.x, tr.y, tr.psi, retries=0,
+                      patience=COARSE_PATIENCE if meshes else None)
     shooting_s = ms["wall_time_s"]
-    if rows is None and problem.fields.dem is not None:
-        tr = transcribe(problem, tr, cells_per_interval=1, coarse_stage=False, tol=REFINE_TOL)
+    for level, cells in enumerate(meshes):
+        if rows is not None:
+            break
+        tr = transcribe_blocks(problem, tr, cells_per_interval=cells)
         entry.update({"refined_intervals": tr.intervals, "refined_cost": tr.cost,
+                      "blocks": tr.intervals // BLOCK_INTERVALS,
+                      "block_intervals": BLOCK_INTERVALS, "refined_cells_per_interval": cells,
                       "ipopt_status": tr.status,
                       "ipopt_iterations": entry["ipopt_iterations"] + tr.iterations,
                       "trust_rounds": entry["trust_rounds"] + tr.rounds,
@@ -254,7 +267,9 @@ def _refine(problem, path, entry):
                       "on_region_edge": _on_edge(problem, tr)})
         if not tr.success:
             return None, ms, tr
-        rows, ms = polish(problem, tr.t, tr.x, tr.y, tr.psi)
+        finest = level == len(meshes) - 1
+        rows, ms = polish(problem, tr.t, tr.x, tr.y, tr.psi, retries=RETRIES if finest else 0,
+                          patience=None if finest else COARSE_PATIENCE)
         shooting_s += ms["wall_time_s"]
     entry.update({"segments": ms["segments"], "newton_iterations": ms["newton_iterations"],
                   "shooting_residual": ms["residual"], "shooting_s": shooting_s})

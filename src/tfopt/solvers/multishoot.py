@@ -50,6 +50,11 @@ NEWTON_ITERATIONS = 30
 TOLERANCE = 1e-10  # on the scaled residual (positions / segment length, H / L0, psi)
 FD_STEP = 1e-7  # finite-difference step on the scaled unknowns
 RETRIES = 2  # on failure, the segments are halved this many times
+# Newton from a start in its basin reduced the residual at least 8.8-fold an iteration
+# (fractal 10, 30 and 100 km routes); from one outside it (the 100 km route's transcript at
+# 4 cells per interval) 1.5-fold, then 1.1-fold, and stalled at 1e-2 after 8 iterations. With
+# ``patience``, Newton gives up after that many iterations in a row reducing it less than this
+STALL_FACTOR = 2.0
 
 
 class _Segments:
@@ -182,13 +187,17 @@ class _Segments:
         return np.vstack(pieces), np.array(joins[1:], np.int64)
 
 
-def _newton(seg, z):
-    """Damped Newton on the scaled residual; ``(z, residual norm, iterations)``."""
+def _newton(seg, z, patience=None):
+    """Damped Newton on the scaled residual, given up after ``patience`` iterations in a row
+    that reduce it less than :data:`STALL_FACTOR`-fold (None: never);
+    ``(z, residual norm, iterations)``."""
     r = seg.residual(z)
     norm = float(np.max(np.abs(r))) if np.all(np.isfinite(r)) else math.inf
-    it = 0
+    it = stalled = 0
     while it < NEWTON_ITERATIONS:
         if norm <= TOLERANCE or not math.isfinite(norm):
+            break
+        if patience is not None and stalled >= patience:
             break
         it += 1
         try:
@@ -203,6 +212,7 @@ def _newton(seg, z):
             rn = seg.residual(zn)
             nn = float(np.max(np.abs(rn))) if np.all(np.isfinite(rn)) else math.inf
             if nn < norm:
+                stalled = stalled + 1 if nn * STALL_FACTOR > norm else 0
                 z, r, norm = zn, rn, nn
                 break
             lam *= 0.5
@@ -233,9 +243,11 @@ def segments_for(problem, duration) -> int:
     return max(1, math.ceil(max(by_feature, by_steps)))
 
 
-def polish(problem, t, x, y, psi, retries: int = RETRIES):
+def polish(problem, t, x, y, psi, retries: int = RETRIES, patience: int | None = None):
     """The extremal nearest a path sampled at times ``t`` (positions, headings), by
-    multiple shooting, on twice as many segments after each failure (``retries`` times).
+    multiple shooting, on twice as many segments after each failure (``retries`` times);
+    Newton gives up after ``patience`` iterations in a row that reduce the residual less
+    than :data:`STALL_FACTOR`-fold (None: it runs its :data:`NEWTON_ITERATIONS`).
     Returns ``(rows, info)``; rows None if Newton did not converge."""
     wall = time.perf_counter()
     t, x, y, psi = (np.asarray(a, float) for a in (t, x, y, psi))
@@ -249,7 +261,7 @@ def polish(problem, t, x, y, psi, retries: int = RETRIES):
         tk = problem.t0 + duration * np.arange(S) / S
         states = np.column_stack([np.interp(tk, t, x), np.interp(tk, t, y),
                                   np.interp(tk, t, H), np.interp(tk, t, psi)])
-        z, norm, its = _newton(seg, seg.pack(duration, states))
+        z, norm, its = _newton(seg, seg.pack(duration, states), patience)
         info = {"segments": S, "newton_iterations": its, "residual": norm,
                 "attempts": attempt + 1}
         if norm <= TOLERANCE:

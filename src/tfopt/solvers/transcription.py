@@ -29,6 +29,7 @@ length share it.
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import math
 import time
@@ -75,7 +76,8 @@ EXPAND = True
 
 @dataclass
 class Transcript:
-    """A collocation solution at its 2N + 1 points (knots at even indices)."""
+    """A collocation solution at its 2N + 1 points (knots at even indices), or the blocks of
+    :func:`transcribe_blocks` joined (``t`` then uniform only within each block)."""
 
     cost: float
     duration: float
@@ -246,10 +248,9 @@ def _guess(problem, path, M):
 
 def _resampled(tr, M):
     """A transcript's positions, headings and duration at M points evenly spaced in time."""
-    s = np.linspace(0.0, 1.0, M)
-    s_old = np.linspace(0.0, 1.0, tr.x.size)
-    return (np.interp(s, s_old, tr.x), np.interp(s, s_old, tr.y),
-            np.interp(s, s_old, np.unwrap(tr.psi)), tr.duration)
+    t = np.linspace(tr.t[0], tr.t[-1], M)
+    return (np.interp(t, tr.t, tr.x), np.interp(t, tr.t, tr.y),
+            np.interp(t, tr.t, np.unwrap(tr.psi)), tr.duration)
 
 
 def _held(w, lo, hi, domain_lo, domain_hi, fraction=None):
@@ -413,5 +414,98 @@ def transcribe(problem, path, cells_per_interval: float | None = None,
                       t=problem.t0 + T * np.linspace(0.0, 1.0, M),
                       x=problem.x0 + D * w[:M], y=problem.y0 + D * w[M:2 * M],
                       psi=w[2 * M:3 * M].copy(), intervals=N, success=success, status=status,
+                      iterations=iterations, rounds=rounds,
+                      wall_time=time.perf_counter() - wall)
+
+
+# -- block refinement --------------------------------------------------------------------
+# A refinement re-solves the route block by block (see transcribe_blocks), each block one NLP
+# of BLOCK_INTERVALS intervals: on the 100 km fractal route 18 blocks of 128 intervals at 2
+# cells took 1.6 s (IPOPT) where the whole route at one interval per cell took 13 s and 2.4 GB
+# to build, and multiple shooting from either found the same extremal (the blocks' one 0.002 %
+# cheaper). At 4 cells per interval Newton did not converge from the blocks either.
+BLOCK_INTERVALS = 128
+BLOCK_OVERLAP = 0.25  # of a block's duration, re-solved by the next block
+
+
+def _block_problem(problem, x0, y0, t0, xT, yT):
+    """``problem`` flown from (x0, y0) at t0 to the fixed point (xT, yT)."""
+    return dataclasses.replace(problem, x0=float(x0), y0=float(y0), t0=float(t0),
+                               target=np.array([xT, yT, 0.0, 0.0]))
+
+
+def route_cost(problem, t, x, y) -> float:
+    """J of a route sampled at times ``t`` (positions ``x``, ``y``) by the trapezoidal rule."""
+    from tfopt.core.fields import heights, penalties
+
+    x, y, t = (np.ascontiguousarray(a, float) for a in (x, y, t))
+    L = 1.0 - problem.K + problem.K * (heights(x, y, problem.fields)
+                                       + penalties(x, y, t, problem.fields))
+    return float(np.sum(0.5 * (L[1:] + L[:-1]) * np.diff(t)))
+
+
+def transcribe_blocks(problem, start: Transcript, cells_per_interval: float = 2.0,
+                      intervals: int = BLOCK_INTERVALS,
+                      tol: float = REFINE_TOL) -> Transcript:
+    """Refine the transcript ``start`` of the static ``problem`` over its DEM block by block.
+
+    The problem is static and its final time free, so its cost does not depend on when a
+    stretch is flown: every sub-arc of the optimal route is itself the optimal route between
+    its end points (the principle of optimality). A block is the stretch of the route over
+    ``intervals * cells_per_interval`` DEM cells of flight (at the airspeed) from a point of
+    it; it is solved as the problem between its end points (:func:`transcribe` on
+    ``intervals`` intervals, on the DEM, to ``tol``, started from the route's stretch: one
+    NLP, built once, for every block), and its answer replaces that stretch. Blocks are swept
+    from the start to the target, each starting :data:`BLOCK_OVERLAP` of the previous one's
+    duration before its end (so its start lies on the previous block's answer, away from that
+    block's end, which was the coarser route's), the last ending on the target.
+
+    One sweep, not a fixed point of sweeps: the answer seeds multiple shooting, which solves
+    the necessary conditions over the whole route itself. Returns the route as a
+    :class:`Transcript` (``intervals``: all blocks' intervals; ``cost``: :func:`route_cost`;
+    ``success`` False, with the failing block's status, if a block's NLP failed).
+    """
+    wall = time.perf_counter()
+    t, x, y = start.t.copy(), start.x.copy(), start.y.copy()
+    psi = np.unwrap(start.psi)
+    cell = 0.5 * problem.feature_length
+    span = intervals * cells_per_interval * cell / problem.V
+    M = 2 * intervals + 1
+    blocks = iterations = rounds = 0
+    status, success = "not solved", True
+    a = t[0]
+    while success:
+        last = a + span >= t[-1]
+        if last:
+            a = max(t[0], t[-1] - span)
+        b = min(a + span, t[-1])
+        s = np.linspace(a, b, M)
+        bx, by, bpsi = np.interp(s, t, x), np.interp(s, t, y), np.interp(s, t, psi)
+        end = problem.target[:2] if last else (bx[-1], by[-1])
+        sub = _block_problem(problem, bx[0], by[0], a, *end)
+        seed = Transcript(cost=math.nan, duration=b - a, t=s, x=bx, y=by, psi=bpsi,
+                          intervals=intervals, success=True, status="seed", iterations=0,
+                          rounds=0, wall_time=0.0)
+        block = transcribe(sub, seed, coarse_stage=False, n_intervals=intervals, tol=tol)
+        blocks += 1
+        iterations += block.iterations
+        rounds += block.rounds
+        status, success = block.status, block.success
+        if not success:
+            break
+        # the block's answer replaces the stretch [a, b]; what follows is flown later or
+        # earlier by the change of the stretch's duration
+        before, after = t < a, t > b
+        shift = block.duration - (b - a)
+        t = np.concatenate([t[before], block.t, t[after] + shift])
+        x = np.concatenate([x[before], block.x, x[after]])
+        y = np.concatenate([y[before], block.y, y[after]])
+        psi = np.unwrap(np.concatenate([psi[before], block.psi, psi[after]]))
+        if last:
+            break
+        a += (1.0 - BLOCK_OVERLAP) * block.duration
+    return Transcript(cost=route_cost(problem, t, x, y) if success else math.nan,
+                      duration=float(t[-1] - t[0]), t=t, x=x, y=y, psi=psi,
+                      intervals=blocks * intervals, success=success, status=status,
                       iterations=iterations, rounds=rounds,
                       wall_time=time.perf_counter() - wall)
