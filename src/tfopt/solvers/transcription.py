@@ -428,7 +428,7 @@ BLOCK_INTERVALS = 128
 BLOCK_OVERLAP = 0.25  # of a block's duration, re-solved by the next block
 
 
-def _block_problem(problem, x0, y0, t0, xT, yT):
+def block_problem(problem, x0, y0, t0, xT, yT):
     """``problem`` flown from (x0, y0) at t0 to the fixed point (xT, yT)."""
     return dataclasses.replace(problem, x0=float(x0), y0=float(y0), t0=float(t0),
                                target=np.array([xT, yT, 0.0, 0.0]))
@@ -482,7 +482,7 @@ def transcribe_blocks(problem, start: Transcript, cells_per_interval: float = 2.
         s = np.linspace(a, b, M)
         bx, by, bpsi = np.interp(s, t, x), np.interp(s, t, y), np.interp(s, t, psi)
         end = problem.target[:2] if last else (bx[-1], by[-1])
-        sub = _block_problem(problem, bx[0], by[0], a, *end)
+        sub = block_problem(problem, bx[0], by[0], a, *end)
         seed = Transcript(cost=math.nan, duration=b - a, t=s, x=bx, y=by, psi=bpsi,
                           intervals=intervals, success=True, status="seed", iterations=0,
                           rounds=0, wall_time=0.0)
