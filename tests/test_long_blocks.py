@@ -25,6 +25,8 @@ from tfopt.solvers.transcription import (
     transcribe_blocks,
 )
 
+from .test_long_routes import HEADING_TOLERANCE_RAD, MISS_TOLERANCE
+
 # 11.2 km on the Jacksboro DEM (75 m cells): long enough for several blocks of 32 cells, short
 # enough for the whole route's NLP at one interval per cell (192 intervals)
 ROUTE = {
@@ -119,3 +121,35 @@ def test_a_block_of_the_optimum_is_the_optimum_between_its_ends(route):
     assert block.cost == pytest.approx(at(tb, 5) - at(ta, 5), rel=STRETCH_RTOL)
     gap = np.hypot(block.x - at(block.t, 1), block.y - at(block.t, 2))
     assert cells(p, gap.max()) <= STRETCH_GAP_CELLS
+
+
+def test_a_corridor_newton_cannot_polish_is_refined_block_by_block(route, monkeypatch):
+    # the corridor method's path when multiple shooting fails from the coarse transcript (as
+    # on the 100 km fractal route): refined block by block and polished again, it must give
+    # the extremal that the coarse transcript gives directly here, with its necessary
+    # conditions
+    from tfopt.solvers import corridor, multishoot
+
+    p, _ = route
+    path = corridors(p, 1)[0][0].path
+    direct = {}
+    rows, _, _ = corridor._refine(p, path, direct)
+    assert rows is not None and "blocks" not in direct
+    real_polish = multishoot.polish
+    calls = []
+
+    def fails_first(*args, **kwargs):
+        calls.append(kwargs)
+        if len(calls) == 1:
+            return None, {"wall_time_s": 0.0}
+        return real_polish(*args, **kwargs)
+
+    monkeypatch.setattr(multishoot, "polish", fails_first)
+    entry = {}
+    refined, ms, tr = corridor._refine(p, path, entry)
+    assert len(calls) == 2 and refined is not None
+    assert entry["blocks"] >= 1
+    assert entry["refined_cells_per_interval"] == corridor.REFINE_CELLS_PER_INTERVAL[0]
+    assert refined[-1, 5] == pytest.approx(rows[-1, 5], rel=SAME_EXTREMAL_RTOL)
+    nc = multishoot.necessary_conditions(p, refined, ms["junction_rows"])
+    assert nc["heading_rad"] <= HEADING_TOLERANCE_RAD and nc["miss"] <= MISS_TOLERANCE

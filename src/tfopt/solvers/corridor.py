@@ -13,8 +13,11 @@ global answer another way, and still returns an extremal of the paper's system:
 3. :func:`tfopt.solvers.multishoot.polish`: each transcription is polished into an extremal
    of the reduced-order system (x, y, H, psi) by multiple shooting, started from its
    positions and headings and from H(t) given by transversality and H' = K g_t; where the
-   coarse mesh is not close enough for Newton, the transcription is refined once to one
-   interval per DEM cell (warm, on the DEM, to a tighter tolerance) and polished again;
+   coarse mesh is not close enough for Newton (it stalls), the transcription is refined
+   block by block (:func:`tfopt.solvers.transcription.transcribe_blocks`: the route
+   re-solved stretch after stretch between fixed end points, on the DEM, to a tighter
+   tolerance, one small NLP for every stretch) at two cells per interval, then if need be
+   at one, and polished again;
 4. corridors are refined in order of their lattice cost, and one costing more than
    :data:`LATTICE_ERROR` above the best extremal so far is dropped unrefined (a lattice path
    is flyable and its cost came within 0.16-0.5 % above the extremal refined from it);
@@ -276,6 +279,16 @@ def _refine(problem, path, entry):
     return rows, ms, tr
 
 
+def _transcribed(entry) -> str:
+    """How :func:`_refine` transcribed a corridor, for the solver's message."""
+    how = f"transcribed on {entry['intervals']} intervals"
+    if "blocks" in entry:
+        how += (f", then block by block ({entry['blocks']} blocks of "
+                f"{entry['block_intervals']} intervals at "
+                f"{entry['refined_cells_per_interval']:g} DEM cells)")
+    return how + " (IPOPT)"
+
+
 def solve_corridor(problem, rng=None, options=None) -> SolverOutcome:
     """The cheapest extremal over the competing corridors (see the module docstring; a
     re-plan of a remembered problem reuses what its plan computed).
@@ -310,7 +323,7 @@ def solve_corridor(problem, rng=None, options=None) -> SolverOutcome:
                                            lattice.spacing, entry)
         if rows is None:
             rows, ms, tr = _refine(problem, c.path, entry)
-            how = f"transcribed on {tr.intervals} intervals (IPOPT)"
+            how = _transcribed(entry)
         if rows is None:
             continue
         entry["cost"] = float(rows[-1, ROW.J])

@@ -25,6 +25,12 @@ threat reuses the NLP.
 One NLP (and its IPOPT instance) is built per mesh size and field structure and cached; the
 mesh size is rounded up to a multiple of :data:`MESH_QUANTUM` so that routes of similar
 length share it.
+
+:func:`transcribe_blocks` refines a long route's transcript on a finer mesh without the
+whole route's NLP: the problem is static with a free final time, so every stretch of the
+optimal route is the optimal route between its own end points, and the route is re-solved
+stretch after stretch (overlapping blocks of :data:`BLOCK_INTERVALS` intervals, one NLP for
+all of them) by :func:`transcribe` on :func:`block_problem`.
 """
 
 from __future__ import annotations
@@ -60,8 +66,9 @@ MAX_ROUNDS = 16  # trust-region rounds (re-assignments of points to cells)
 # in 35 IPOPT iterations instead of 37 with mu_init = 0.1 on a 10 km fractal route). The
 # transcription only seeds multiple shooting, which solves for the extremal itself: tol 1e-6
 # (instead of 1e-9: 33 iterations instead of 57 on a 30 km fractal route, the same extremal).
-# A refinement on the cells is solved to REFINE_TOL: Newton did not converge from a refinement
-# at 1e-6 on the 100 km fractal route, and did at 1e-9
+# A refinement on the cells is solved to REFINE_TOL: on the 100 km fractal route Newton did
+# not converge from a refinement at 1e-6 (the whole route, or blocks of 256 intervals at one
+# cell), and did at 1e-9 (and from blocks at 1e-8)
 REFINE_TOL = 1e-9
 IPOPT_OPTIONS = {"ipopt.print_level": 0, "ipopt.sb": "yes", "print_time": False,
                  "ipopt.tol": 1e-6, "ipopt.max_iter": 500, "ipopt.mu_init": 1e-5,
