@@ -427,10 +427,13 @@ def transcribe(problem, path, cells_per_interval: float | None = None,
 
 # -- block refinement --------------------------------------------------------------------
 # A refinement re-solves the route block by block (see transcribe_blocks), each block one NLP
-# of BLOCK_INTERVALS intervals: on the 100 km fractal route 18 blocks of 128 intervals at 2
+# of BLOCK_INTERVALS intervals. On the 100 km fractal route 18 blocks of 128 intervals at 2
 # cells took 1.6 s (IPOPT) where the whole route at one interval per cell took 13 s and 2.4 GB
-# to build, and multiple shooting from either found the same extremal (the blocks' one 0.002 %
-# cheaper). At 4 cells per interval Newton did not converge from the blocks either.
+# to build; Newton converged from both, from the blocks onto a neighbouring extremal 1.6e-6
+# cheaper. Newton did not converge from blocks at 4 cells per interval, nor from blocks of
+# 96 intervals (overlap 0.2). The overlap: at 0.1 Newton did not converge; 0.15, 0.25, 0.3,
+# 0.35 and 0.5 led it to three extremals within 2e-6 of each other, 0.25 (and 0.35, 0.5) to the
+# cheapest
 BLOCK_INTERVALS = 128
 BLOCK_OVERLAP = 0.25  # of a block's duration, re-solved by the next block
 
