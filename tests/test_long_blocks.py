@@ -123,12 +123,11 @@ def test_a_block_of_the_optimum_is_the_optimum_between_its_ends(route):
     assert cells(p, gap.max()) <= STRETCH_GAP_CELLS
 
 
-@pytest.mark.parametrize("why", ["Newton fails", "long corridor"])
-def test_a_corridor_newton_cannot_polish_is_refined_block_by_block(route, monkeypatch, why):
-    # the corridor method's path when multiple shooting fails from the coarse transcript, and
-    # that of a corridor longer than BLOCKS_ONLY_CELLS (as on the 100 km routes, where it
-    # failed): refined block by block and polished again, it must give the extremal that the
-    # coarse transcript gives directly here, with its necessary conditions
+def test_a_corridor_newton_cannot_polish_is_refined_block_by_block(route, monkeypatch):
+    # the corridor method's path when multiple shooting fails from the coarse transcript (as
+    # on the 100 km fractal route): refined block by block and polished again, it must give
+    # the extremal that the coarse transcript gives directly here, with its necessary
+    # conditions
     from tfopt.solvers import corridor, multishoot
 
     p, _ = route
@@ -141,16 +140,14 @@ def test_a_corridor_newton_cannot_polish_is_refined_block_by_block(route, monkey
 
     def fails_first(*args, **kwargs):
         calls.append(kwargs)
-        if why == "Newton fails" and len(calls) == 1:
+        if len(calls) == 1:
             return None, {"wall_time_s": 0.0}
         return real_polish(*args, **kwargs)
 
     monkeypatch.setattr(multishoot, "polish", fails_first)
-    if why == "long corridor":
-        monkeypatch.setattr(corridor, "BLOCKS_ONLY_CELLS", 0.0)
     entry = {}
     refined, ms, tr = corridor._refine(p, path, entry)
-    assert len(calls) == (2 if why == "Newton fails" else 1) and refined is not None
+    assert len(calls) == 2 and refined is not None
     assert entry["blocks"] >= 1
     assert entry["refined_cells_per_interval"] == corridor.REFINE_CELLS_PER_INTERVAL[0]
     assert refined[-1, 5] == pytest.approx(rows[-1, 5], rel=SAME_EXTREMAL_RTOL)

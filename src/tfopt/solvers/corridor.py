@@ -17,8 +17,7 @@ global answer another way, and still returns an extremal of the paper's system:
    block by block (:func:`tfopt.solvers.transcription.transcribe_blocks`: the route
    re-solved stretch after stretch between fixed end points, on the DEM, to a tighter
    tolerance, one small NLP for every stretch) at two cells per interval, then if need be
-   at one, and polished again; a corridor longer than :data:`BLOCKS_ONLY_CELLS` DEM cells
-   is refined so from the coarse DEM's transcription directly;
+   at one, and polished again;
 4. corridors are refined in order of their lattice cost, and one costing more than
    :data:`LATTICE_ERROR` above the best extremal so far is dropped unrefined (a lattice path
    is flyable and its cost came within 0.16-0.5 % above the extremal refined from it);
@@ -89,12 +88,6 @@ COARSE_PATIENCE = 2
 # the refinements' meshes over a DEM (cells per interval), block by block, tried in turn while
 # Newton fails: on the 100 km fractal route it failed from 4 cells and converged from 2 and 1
 REFINE_CELLS_PER_INTERVAL = (2.0, 1.0)
-# a corridor longer than this many DEM cells goes from the coarse DEM's transcription straight
-# to the blocks: on both 100 km routes measured (about 3480 cells) Newton failed from the
-# coarse mesh on the DEM, whose rounds and that attempt cost 1.5 s (the blocks from the
-# coarse DEM's answer took 0.2 s longer, and led to the same extremal); from the 10-30 km
-# fractal and 11-28 km Jacksboro routes (at most 1044 cells) it converged
-BLOCKS_ONLY_CELLS = 2048
 
 
 @dataclass
@@ -252,21 +245,17 @@ def _refine(problem, path, entry):
     from tfopt.solvers.multishoot import RETRIES, polish
     from tfopt.solvers.transcription import BLOCK_INTERVALS, transcribe, transcribe_blocks
 
-    meshes = () if problem.fields.dem is None else REFINE_CELLS_PER_INTERVAL
-    cells = float(np.sum(np.hypot(*np.diff(path, axis=0).T))) / (0.5 * problem.feature_length)
-    blocks_only = bool(meshes) and cells > BLOCKS_ONLY_CELLS
-    tr = transcribe(problem, path, dem_stage=not blocks_only)
+    tr = transcribe(problem, path)
     entry.update({"transcription_cost": tr.cost, "intervals": tr.intervals,
                   "ipopt_status": tr.status, "ipopt_iterations": tr.iterations,
                   "trust_rounds": tr.rounds, "transcription_s": tr.wall_time,
                   "on_region_edge": _on_edge(problem, tr)})
     if not tr.success:
         return None, {}, tr
-    rows, ms = None, {}
-    if not blocks_only:
-        rows, ms = polish(problem, tr.t, tr.x, tr.y, tr.psi, retries=0,
-                          patience=COARSE_PATIENCE if meshes else None)
-    shooting_s = ms.get("wall_time_s", 0.0)
+    meshes = () if problem.fields.dem is None else REFINE_CELLS_PER_INTERVAL
+    rows, ms = polish(problem, tr.t, tr.x, tr.y, tr.psi, retries=0,
+                      patience=COARSE_PATIENCE if meshes else None)
+    shooting_s = ms["wall_time_s"]
     for level, cells in enumerate(meshes):
         if rows is not None:
             break

@@ -354,7 +354,7 @@ def _solve_nlp(solver, w, lo, hi, params, multipliers):
 
 def transcribe(problem, path, cells_per_interval: float | None = None,
                coarse_stage: bool = True, n_intervals: int | None = None,
-               tol: float = IPOPT_OPTIONS["ipopt.tol"], dem_stage: bool = True) -> Transcript:
+               tol: float = IPOPT_OPTIONS["ipopt.tol"]) -> Transcript:
     """Solve the collocation NLP of the static ``problem`` started from ``path`` ((n, 2)
     points, start to target, or a :class:`Transcript` to refine); the mesh has
     ``n_intervals``, by default :func:`intervals_for` at ``cells_per_interval``
@@ -363,9 +363,8 @@ def transcribe(problem, path, cells_per_interval: float | None = None,
 
     Over a DEM, with ``coarse_stage``, the trust-region rounds run first on
     :func:`coarse_dem` (windows :data:`CELLS_PER_INTERVAL` times as wide: the path crosses
-    to its valley in few rounds), then (unless not ``dem_stage``: the coarse DEM's answer,
-    for :func:`transcribe_blocks` to refine) on the DEM itself, each stage until no point is
-    held by its window. ``tol``: IPOPT's tolerance (one NLP is built per tolerance)."""
+    to its valley in few rounds), then on the DEM itself, each stage until no point is held
+    by its window. ``tol``: IPOPT's tolerance (one NLP is built per tolerance)."""
     wall = time.perf_counter()
     start = path if isinstance(path, Transcript) else None
     path = start.path if start is not None else np.asarray(path, float)
@@ -392,8 +391,7 @@ def transcribe(problem, path, cells_per_interval: float | None = None,
     status, success = "not solved", False
     windows = np.zeros((WINDOW_NUMBERS, M))
     stages = [None] if dem is None else (
-        [_coarse_for(dem), dem][:2 if dem_stage else 1]
-        if coarse_stage and CELLS_PER_INTERVAL > 1 else [dem])
+        [_coarse_for(dem), dem] if coarse_stage and CELLS_PER_INTERVAL > 1 else [dem])
     for stage in stages:
         stage_rounds = 0
         while stage_rounds < MAX_ROUNDS:
