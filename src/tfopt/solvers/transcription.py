@@ -183,7 +183,7 @@ def _threat_numbers(threats, slots):
 
 
 @functools.lru_cache(maxsize=16)
-def _solver(n_intervals, eom, V, K, fields_key, with_dem, slots, tol):
+def _solver(n_intervals, eom, V, K, fields_key, with_dem, slots, tol, mu_init):
     """The IPOPT instance of the NLP on ``n_intervals`` intervals (see the module docstring).
 
     NLP parameters: the windows' WINDOW_NUMBERS numbers per point, then ``[x0, y0, xT, yT,
@@ -215,7 +215,8 @@ def _solver(n_intervals, eom, V, K, fields_key, with_dem, slots, tol):
     nlp = {"x": ca.vertcat(X, Y, P, Ts), "p": ca.vertcat(ca.vec(cells), g, thr), "f": J / Jref,
            "g": ca.vertcat(*cons)}
     return ca.nlpsol("transcription", "ipopt", nlp,
-                     {**IPOPT_OPTIONS, "ipopt.tol": tol, "expand": EXPAND})
+                     {**IPOPT_OPTIONS, "ipopt.tol": tol, "ipopt.mu_init": mu_init,
+                      "expand": EXPAND})
 
 
 # the field arrays behind a cache key (FieldArrays holds unhashable arrays); the threats are
@@ -354,7 +355,8 @@ def _solve_nlp(solver, w, lo, hi, params, multipliers):
 
 def transcribe(problem, path, cells_per_interval: float | None = None,
                coarse_stage: bool = True, n_intervals: int | None = None,
-               tol: float = IPOPT_OPTIONS["ipopt.tol"]) -> Transcript:
+               tol: float = IPOPT_OPTIONS["ipopt.tol"],
+               mu_init: float = IPOPT_OPTIONS["ipopt.mu_init"]) -> Transcript:
     """Solve the collocation NLP of the static ``problem`` started from ``path`` ((n, 2)
     points, start to target, or a :class:`Transcript` to refine); the mesh has
     ``n_intervals``, by default :func:`intervals_for` at ``cells_per_interval``
@@ -364,7 +366,8 @@ def transcribe(problem, path, cells_per_interval: float | None = None,
     Over a DEM, with ``coarse_stage``, the trust-region rounds run first on
     :func:`coarse_dem` (windows :data:`CELLS_PER_INTERVAL` times as wide: the path crosses
     to its valley in few rounds), then on the DEM itself, each stage until no point is held
-    by its window. ``tol``: IPOPT's tolerance (one NLP is built per tolerance)."""
+    by its window. ``tol``, ``mu_init``: IPOPT's tolerance and initial barrier parameter
+    (one NLP is built per pair)."""
     wall = time.perf_counter()
     start = path if isinstance(path, Transcript) else None
     path = start.path if start is not None else np.asarray(path, float)
@@ -372,7 +375,7 @@ def transcribe(problem, path, cells_per_interval: float | None = None,
     dem = fld.dem
     slots = threat_slots(fld.threats.shape[0])
     rest = (problem.eom, float(problem.V), float(problem.K), _fields_key(fld), dem is not None,
-            slots, float(tol))
+            slots, float(tol), float(mu_init))
     N = int(n_intervals if n_intervals is not None
             else _mesh_size(problem, path, cells_per_interval, rest))
     key = (N, *rest)
@@ -436,6 +439,9 @@ def transcribe(problem, path, cells_per_interval: float | None = None,
 # cheapest
 BLOCK_INTERVALS = 128
 BLOCK_OVERLAP = 0.25  # of a block's duration, re-solved by the next block
+# a block starts next to its answer: on the 100 km fractal route the blocks took 197 IPOPT
+# iterations in all instead of 244 with the transcription's mu_init (1e-9: 172, but no faster)
+BLOCK_MU_INIT = 1e-7
 
 
 def block_problem(problem, x0, y0, t0, xT, yT):
@@ -496,7 +502,8 @@ def transcribe_blocks(problem, start: Transcript, cells_per_interval: float = 2.
         seed = Transcript(cost=math.nan, duration=b - a, t=s, x=bx, y=by, psi=bpsi,
                           intervals=intervals, success=True, status="seed", iterations=0,
                           rounds=0, wall_time=0.0)
-        block = transcribe(sub, seed, coarse_stage=False, n_intervals=intervals, tol=tol)
+        block = transcribe(sub, seed, coarse_stage=False, n_intervals=intervals, tol=tol,
+                           mu_init=BLOCK_MU_INIT)
         blocks += 1
         iterations += block.iterations
         rounds += block.rounds
