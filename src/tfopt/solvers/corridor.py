@@ -82,8 +82,8 @@ LATTICE_ERROR = 0.01
 KIND = "multiple-shooting extremal seeded by the global search"
 REPLAN_MEMORY = 2  # static problems remembered for re-plans (a lattice table: about 6 MB each)
 START_MATCH = 1e-9  # a re-plan starts on the remembered extremal within this (of the route)
-# Newton gives up on a transcript after this many iterations in a row that hardly reduce its
-# residual (tfopt.solvers.multishoot.STALL_FACTOR): the transcript is then refined
+# Newton gives up on a transcript when each of its first this many iterations hardly reduced
+# its residual (tfopt.solvers.multishoot.STALL_FACTOR): the transcript is then refined
 COARSE_PATIENCE = 2
 # the refinements' meshes over a DEM (cells per interval), block by block, tried in turn while
 # Newton fails: on the 100 km fractal route it failed from 4 cells and converged from 2 and 1

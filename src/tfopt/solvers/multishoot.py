@@ -50,10 +50,11 @@ NEWTON_ITERATIONS = 30
 TOLERANCE = 1e-10  # on the scaled residual (positions / segment length, H / L0, psi)
 FD_STEP = 1e-7  # finite-difference step on the scaled unknowns
 RETRIES = 2  # on failure, the segments are halved this many times
-# Newton from a start in its basin reduced the residual at least 8.8-fold an iteration
-# (fractal 10, 30 and 100 km routes); from one outside it (the 100 km route's transcript at
-# 4 cells per interval) 1.5-fold, then 1.1-fold, and stalled at 1e-2 after 8 iterations. With
-# ``patience``, Newton gives up after that many iterations in a row reducing it less than this
+# Newton from a start in its basin reduced the residual at least 8.8-fold in each of its
+# first iterations (fractal 10, 30 and 100 km routes); from one outside it (the 100 km route's
+# transcript at 4 cells per interval) 1.5-fold, then 1.1-fold, and stalled at 1e-2 after 8
+# iterations. With ``patience``, Newton gives up when each of its first ``patience``
+# iterations reduced it less than this
 STALL_FACTOR = 2.0
 
 
@@ -188,8 +189,8 @@ class _Segments:
 
 
 def _newton(seg, z, patience=None):
-    """Damped Newton on the scaled residual, given up after ``patience`` iterations in a row
-    that reduce it less than :data:`STALL_FACTOR`-fold (None: never);
+    """Damped Newton on the scaled residual, given up when each of its first ``patience``
+    iterations reduced it less than :data:`STALL_FACTOR`-fold (None: never);
     ``(z, residual norm, iterations)``."""
     r = seg.residual(z)
     norm = float(np.max(np.abs(r))) if np.all(np.isfinite(r)) else math.inf
@@ -197,7 +198,7 @@ def _newton(seg, z, patience=None):
     while it < NEWTON_ITERATIONS:
         if norm <= TOLERANCE or not math.isfinite(norm):
             break
-        if patience is not None and stalled >= patience:
+        if it == patience and stalled == patience:
             break
         it += 1
         try:
@@ -212,7 +213,7 @@ def _newton(seg, z, patience=None):
             rn = seg.residual(zn)
             nn = float(np.max(np.abs(rn))) if np.all(np.isfinite(rn)) else math.inf
             if nn < norm:
-                stalled = stalled + 1 if nn * STALL_FACTOR > norm else 0
+                stalled += int(nn * STALL_FACTOR > norm)
                 z, r, norm = zn, rn, nn
                 break
             lam *= 0.5
@@ -246,7 +247,7 @@ def segments_for(problem, duration) -> int:
 def polish(problem, t, x, y, psi, retries: int = RETRIES, patience: int | None = None):
     """The extremal nearest a path sampled at times ``t`` (positions, headings), by
     multiple shooting, on twice as many segments after each failure (``retries`` times);
-    Newton gives up after ``patience`` iterations in a row that reduce the residual less
+    Newton gives up when each of its first ``patience`` iterations reduced the residual less
     than :data:`STALL_FACTOR`-fold (None: it runs its :data:`NEWTON_ITERATIONS`).
     Returns ``(rows, info)``; rows None if Newton did not converge."""
     wall = time.perf_counter()
