@@ -88,8 +88,9 @@ def measure(sc, repeats):
                 continue
             parts.append(f"IPOPT {e['transcription_s']:.2f} s ({e['intervals']}"
                          + (f"+{e['blocks']}x{e['block_intervals']} at "
-                            f"{e['refined_cells_per_interval']:g} cells"
-                            if "blocks" in e else "")
+                            f"{e['refined_cells_per_interval']:g} cells" if "blocks" in e
+                            else f"+{e['refined_intervals']}" if "refined_intervals" in e
+                            else "")
                          + " int, "
                          f"{e['ipopt_iterations']} it, {e['trust_rounds']} rounds)"
                          + (f" + shooting {e['shooting_s']:.2f} s ({e['segments']} seg)"

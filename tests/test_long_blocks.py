@@ -123,10 +123,14 @@ def test_a_block_of_the_optimum_is_the_optimum_between_its_ends(route):
     assert cells(p, gap.max()) <= STRETCH_GAP_CELLS
 
 
-def test_a_corridor_newton_cannot_polish_is_refined_block_by_block(route, monkeypatch):
+@pytest.mark.parametrize(("failures", "refinement", "cells"),
+                         [(1, "blocks", 2.0), (2, "blocks", 1.0), (3, "whole route", 1.0)])
+def test_a_corridor_newton_cannot_polish_is_refined(route, monkeypatch, failures, refinement,
+                                                    cells):
     # the corridor method's path when multiple shooting fails from the coarse transcript (as
-    # on the 100 km fractal route): refined block by block and polished again, it must give
-    # the extremal that the coarse transcript gives directly here, with its necessary
+    # on the 100 km fractal route), and from the refinements after it: refined block by block
+    # at two cells per interval, then at one, then as a whole, and polished again, it must
+    # give the extremal that the coarse transcript gives directly here, with its necessary
     # conditions
     from tfopt.solvers import corridor, multishoot
 
@@ -134,22 +138,23 @@ def test_a_corridor_newton_cannot_polish_is_refined_block_by_block(route, monkey
     path = corridors(p, 1)[0][0].path
     direct = {}
     rows, _, _ = corridor._refine(p, path, direct)
-    assert rows is not None and "blocks" not in direct
+    assert rows is not None and "refinement" not in direct
     real_polish = multishoot.polish
     calls = []
 
     def fails_first(*args, **kwargs):
         calls.append(kwargs)
-        if len(calls) == 1:
+        if len(calls) <= failures:
             return None, {"wall_time_s": 0.0}
         return real_polish(*args, **kwargs)
 
     monkeypatch.setattr(multishoot, "polish", fails_first)
     entry = {}
-    refined, ms, tr = corridor._refine(p, path, entry)
-    assert len(calls) == 2 and refined is not None
-    assert entry["blocks"] >= 1
-    assert entry["refined_cells_per_interval"] == corridor.REFINE_CELLS_PER_INTERVAL[0]
+    refined, ms, _ = corridor._refine(p, path, entry)
+    assert len(calls) == failures + 1 and refined is not None
+    assert entry["refinement"] == refinement
+    assert entry["refined_cells_per_interval"] == cells
+    assert ("blocks" in entry) == (refinement == "blocks")
     assert refined[-1, 5] == pytest.approx(rows[-1, 5], rel=SAME_EXTREMAL_RTOL)
     nc = multishoot.necessary_conditions(p, refined, ms["junction_rows"])
     assert nc["heading_rad"] <= HEADING_TOLERANCE_RAD and nc["miss"] <= MISS_TOLERANCE

@@ -16,8 +16,8 @@ global answer another way, and still returns an extremal of the paper's system:
    coarse mesh is not close enough for Newton (it stalls), the transcription is refined
    block by block (:func:`tfopt.solvers.transcription.transcribe_blocks`: the route
    re-solved stretch after stretch between fixed end points, on the DEM, to a tighter
-   tolerance, one small NLP for every stretch) at two cells per interval, then if need be
-   at one, and polished again;
+   tolerance, one small NLP for every stretch) at two cells per interval, if need be at
+   one, and as a last resort as a whole at one interval per cell, and polished again;
 4. corridors are refined in order of their lattice cost, and one costing more than
    :data:`LATTICE_ERROR` above the best extremal so far is dropped unrefined (a lattice path
    is flyable and its cost came within 0.16-0.5 % above the extremal refined from it);
@@ -86,7 +86,9 @@ START_MATCH = 1e-9  # a re-plan starts on the remembered extremal within this (o
 # its residual (tfopt.solvers.multishoot.STALL_FACTOR): the transcript is then refined
 COARSE_PATIENCE = 2
 # the refinements' meshes over a DEM (cells per interval), block by block, tried in turn while
-# Newton fails: on the 100 km fractal route it failed from 4 cells and converged from 2 and 1
+# Newton fails (on the 100 km fractal route it failed from 4 cells and converged from 2 and
+# 1), then the whole route's NLP at one cell per interval (the old refinement, 2.4 GB to build
+# on that route: the last resort)
 REFINE_CELLS_PER_INTERVAL = (2.0, 1.0)
 
 
@@ -238,44 +240,67 @@ def _on_edge(problem, tr, cells=0.01) -> bool:
                 or np.any(tr.y <= b[2] + tol) or np.any(tr.y >= b[3] - tol))
 
 
-def _refine(problem, path, entry):
-    """One corridor transcribed (coarse mesh, then block by block on finer ones while Newton
-    needs it) and polished; ``(rows or None, shooting info, transcript)``, ``entry`` filled
-    in."""
-    from tfopt.solvers.multishoot import RETRIES, polish
-    from tfopt.solvers.transcription import BLOCK_INTERVALS, transcribe, transcribe_blocks
+def _refined(problem, coarse, tr, cells):
+    """A refinement of a corridor's transcript: block by block at ``cells`` DEM cells per
+    interval from the finest transcript so far ``tr``, or with ``cells`` None the whole
+    route at one interval per cell from the ``coarse`` one; ``(transcript, what to record of
+    it)``."""
+    from tfopt.solvers.transcription import (
+        BLOCK_INTERVALS,
+        REFINE_TOL,
+        transcribe,
+        transcribe_blocks,
+    )
 
-    tr = transcribe(problem, path)
+    if cells is None:
+        refined = transcribe(problem, coarse, cells_per_interval=1, coarse_stage=False,
+                             tol=REFINE_TOL)
+        return refined, {"refinement": "whole route", "refined_cells_per_interval": 1.0}
+    refined = transcribe_blocks(problem, tr, cells_per_interval=cells)
+    return refined, {"refinement": "blocks", "blocks": refined.intervals // BLOCK_INTERVALS,
+                     "block_intervals": BLOCK_INTERVALS, "refined_cells_per_interval": cells}
+
+
+def _refine(problem, path, entry):
+    """One corridor transcribed (coarse mesh, then, while Newton needs it, block by block on
+    finer meshes and as a last resort whole on the cells) and polished; ``(rows or None,
+    shooting info, transcript)``, ``entry`` filled in."""
+    from tfopt.solvers.multishoot import RETRIES, polish
+    from tfopt.solvers.transcription import transcribe
+
+    tr = coarse = transcribe(problem, path)
     entry.update({"transcription_cost": tr.cost, "intervals": tr.intervals,
                   "ipopt_status": tr.status, "ipopt_iterations": tr.iterations,
                   "trust_rounds": tr.rounds, "transcription_s": tr.wall_time,
                   "on_region_edge": _on_edge(problem, tr)})
     if not tr.success:
         return None, {}, tr
-    meshes = () if problem.fields.dem is None else REFINE_CELLS_PER_INTERVAL
+    over_dem = problem.fields.dem is not None
     rows, ms = polish(problem, tr.t, tr.x, tr.y, tr.psi, retries=0,
-                      patience=COARSE_PATIENCE if meshes else None)
+                      patience=COARSE_PATIENCE if over_dem else None)
     shooting_s = ms["wall_time_s"]
-    for level, cells in enumerate(meshes):
+    for cells in (*REFINE_CELLS_PER_INTERVAL, None) if over_dem else ():
         if rows is not None:
             break
-        tr = transcribe_blocks(problem, tr, cells_per_interval=cells)
-        entry.update({"refined_intervals": tr.intervals, "refined_cost": tr.cost,
-                      "blocks": tr.intervals // BLOCK_INTERVALS,
-                      "block_intervals": BLOCK_INTERVALS, "refined_cells_per_interval": cells,
-                      "ipopt_status": tr.status,
-                      "ipopt_iterations": entry["ipopt_iterations"] + tr.iterations,
-                      "trust_rounds": entry["trust_rounds"] + tr.rounds,
-                      "transcription_s": entry["transcription_s"] + tr.wall_time,
-                      "on_region_edge": _on_edge(problem, tr)})
-        if not tr.success:
-            return None, ms, tr
-        finest = level == len(meshes) - 1
-        rows, ms = polish(problem, tr.t, tr.x, tr.y, tr.psi, retries=RETRIES if finest else 0,
-                          patience=None if finest else COARSE_PATIENCE)
+        refined, how = _refined(problem, coarse, tr, cells)
+        for stale in ("blocks", "block_intervals"):
+            entry.pop(stale, None)
+        entry.update({**how, "refined_intervals": refined.intervals,
+                      "refined_cost": refined.cost, "ipopt_status": refined.status,
+                      "ipopt_iterations": entry["ipopt_iterations"] + refined.iterations,
+                      "trust_rounds": entry["trust_rounds"] + refined.rounds,
+                      "transcription_s": entry["transcription_s"] + refined.wall_time,
+                      "on_region_edge": _on_edge(problem, refined)})
+        if not refined.success:
+            continue
+        tr = refined
+        rows, ms = polish(problem, tr.t, tr.x, tr.y, tr.psi,
+                          retries=RETRIES if cells is None else 0,
+                          patience=None if cells is None else COARSE_PATIENCE)
         shooting_s += ms["wall_time_s"]
-    entry.update({"segments": ms["segments"], "newton_iterations": ms["newton_iterations"],
-                  "shooting_residual": ms["residual"], "shooting_s": shooting_s})
+    if "segments" in ms:
+        entry.update({"segments": ms["segments"], "newton_iterations": ms["newton_iterations"],
+                      "shooting_residual": ms["residual"], "shooting_s": shooting_s})
     return rows, ms, tr
 
 
@@ -286,6 +311,8 @@ def _transcribed(entry) -> str:
         how += (f", then block by block ({entry['blocks']} blocks of "
                 f"{entry['block_intervals']} intervals at "
                 f"{entry['refined_cells_per_interval']:g} DEM cells)")
+    elif "refined_intervals" in entry:
+        how += f", then on {entry['refined_intervals']}"
     return how + " (IPOPT)"
 
 
