@@ -13,8 +13,11 @@ global answer another way, and still returns an extremal of the paper's system:
 3. :func:`tfopt.solvers.multishoot.polish`: each transcription is polished into an extremal
    of the reduced-order system (x, y, H, psi) by multiple shooting, started from its
    positions and headings and from H(t) given by transversality and H' = K g_t; where the
-   coarse mesh is not close enough for Newton, the transcription is refined once to one
-   interval per DEM cell (warm, on the DEM, to a tighter tolerance) and polished again;
+   coarse mesh is not close enough for Newton (it stalls), the transcription is refined
+   block by block (:func:`tfopt.solvers.transcription.transcribe_blocks`: the route
+   re-solved stretch after stretch between fixed end points, on the DEM, to a tighter
+   tolerance, one small NLP for every stretch) at two cells per interval, if need be at
+   one, and as a last resort as a whole at one interval per cell, and polished again;
 4. corridors are refined in order of their lattice cost, and one costing more than
    :data:`LATTICE_ERROR` above the best extremal so far is dropped unrefined (a lattice path
    is flyable and its cost came within 0.16-0.5 % above the extremal refined from it);
@@ -79,6 +82,14 @@ LATTICE_ERROR = 0.01
 KIND = "multiple-shooting extremal seeded by the global search"
 REPLAN_MEMORY = 2  # static problems remembered for re-plans (a lattice table: about 6 MB each)
 START_MATCH = 1e-9  # a re-plan starts on the remembered extremal within this (of the route)
+# Newton gives up on a transcript when each of its first this many iterations hardly reduced
+# its residual (tfopt.solvers.multishoot.STALL_FACTOR): the transcript is then refined
+COARSE_PATIENCE = 2
+# the refinements' meshes over a DEM (cells per interval), block by block, tried in turn while
+# Newton fails (on the 100 km fractal route it failed from 4 cells and converged from 2 and
+# 1), then the whole route's NLP at one cell per interval (the old refinement, 2.4 GB to build
+# on that route: the last resort)
+REFINE_CELLS_PER_INTERVAL = (2.0, 1.0)
 
 
 @dataclass
@@ -229,36 +240,80 @@ def _on_edge(problem, tr, cells=0.01) -> bool:
                 or np.any(tr.y <= b[2] + tol) or np.any(tr.y >= b[3] - tol))
 
 
-def _refine(problem, path, entry):
-    """One corridor transcribed (coarse mesh, then once on the cells if Newton needs it)
-    and polished; ``(rows or None, shooting info, transcript)``, ``entry`` filled in."""
-    from tfopt.solvers.multishoot import polish
-    from tfopt.solvers.transcription import REFINE_TOL, transcribe
+def _refined(problem, coarse, tr, cells):
+    """A refinement of a corridor's transcript: block by block at ``cells`` DEM cells per
+    interval from the finest transcript so far ``tr``, or with ``cells`` None the whole
+    route at one interval per cell from the ``coarse`` one; ``(transcript, what to record of
+    it)``."""
+    from tfopt.solvers.transcription import (
+        BLOCK_INTERVALS,
+        REFINE_TOL,
+        transcribe,
+        transcribe_blocks,
+    )
 
-    tr = transcribe(problem, path)
+    if cells is None:
+        refined = transcribe(problem, coarse, cells_per_interval=1, coarse_stage=False,
+                             tol=REFINE_TOL)
+        return refined, {"refinement": "whole route", "refined_cells_per_interval": 1.0}
+    refined = transcribe_blocks(problem, tr, cells_per_interval=cells)
+    return refined, {"refinement": "blocks", "blocks": refined.intervals // BLOCK_INTERVALS,
+                     "block_intervals": BLOCK_INTERVALS, "refined_cells_per_interval": cells}
+
+
+def _refine(problem, path, entry):
+    """One corridor transcribed (coarse mesh, then, while Newton needs it, block by block on
+    finer meshes and as a last resort whole on the cells) and polished; ``(rows or None,
+    shooting info, transcript)``, ``entry`` filled in."""
+    from tfopt.solvers.multishoot import RETRIES, polish
+    from tfopt.solvers.transcription import transcribe
+
+    tr = coarse = transcribe(problem, path)
     entry.update({"transcription_cost": tr.cost, "intervals": tr.intervals,
                   "ipopt_status": tr.status, "ipopt_iterations": tr.iterations,
                   "trust_rounds": tr.rounds, "transcription_s": tr.wall_time,
                   "on_region_edge": _on_edge(problem, tr)})
     if not tr.success:
         return None, {}, tr
-    rows, ms = polish(problem, tr.t, tr.x, tr.y, tr.psi, retries=0)
+    over_dem = problem.fields.dem is not None
+    rows, ms = polish(problem, tr.t, tr.x, tr.y, tr.psi, retries=0,
+                      patience=COARSE_PATIENCE if over_dem else None)
     shooting_s = ms["wall_time_s"]
-    if rows is None and problem.fields.dem is not None:
-        tr = transcribe(problem, tr, cells_per_interval=1, coarse_stage=False, tol=REFINE_TOL)
-        entry.update({"refined_intervals": tr.intervals, "refined_cost": tr.cost,
-                      "ipopt_status": tr.status,
-                      "ipopt_iterations": entry["ipopt_iterations"] + tr.iterations,
-                      "trust_rounds": entry["trust_rounds"] + tr.rounds,
-                      "transcription_s": entry["transcription_s"] + tr.wall_time,
-                      "on_region_edge": _on_edge(problem, tr)})
-        if not tr.success:
-            return None, ms, tr
-        rows, ms = polish(problem, tr.t, tr.x, tr.y, tr.psi)
+    for cells in (*REFINE_CELLS_PER_INTERVAL, None) if over_dem else ():
+        if rows is not None:
+            break
+        refined, how = _refined(problem, coarse, tr, cells)
+        for stale in ("blocks", "block_intervals"):
+            entry.pop(stale, None)
+        entry.update({**how, "refined_intervals": refined.intervals,
+                      "refined_cost": refined.cost, "ipopt_status": refined.status,
+                      "ipopt_iterations": entry["ipopt_iterations"] + refined.iterations,
+                      "trust_rounds": entry["trust_rounds"] + refined.rounds,
+                      "transcription_s": entry["transcription_s"] + refined.wall_time,
+                      "on_region_edge": _on_edge(problem, refined)})
+        if not refined.success:
+            continue
+        tr = refined
+        rows, ms = polish(problem, tr.t, tr.x, tr.y, tr.psi,
+                          retries=RETRIES if cells is None else 0,
+                          patience=None if cells is None else COARSE_PATIENCE)
         shooting_s += ms["wall_time_s"]
-    entry.update({"segments": ms["segments"], "newton_iterations": ms["newton_iterations"],
-                  "shooting_residual": ms["residual"], "shooting_s": shooting_s})
+    if "segments" in ms:
+        entry.update({"segments": ms["segments"], "newton_iterations": ms["newton_iterations"],
+                      "shooting_residual": ms["residual"], "shooting_s": shooting_s})
     return rows, ms, tr
+
+
+def _transcribed(entry) -> str:
+    """How :func:`_refine` transcribed a corridor, for the solver's message."""
+    how = f"transcribed on {entry['intervals']} intervals"
+    if "blocks" in entry:
+        how += (f", then block by block ({entry['blocks']} blocks of "
+                f"{entry['block_intervals']} intervals at "
+                f"{entry['refined_cells_per_interval']:g} DEM cells)")
+    elif "refined_intervals" in entry:
+        how += f", then on {entry['refined_intervals']}"
+    return how + " (IPOPT)"
 
 
 def solve_corridor(problem, rng=None, options=None) -> SolverOutcome:
@@ -295,7 +350,7 @@ def solve_corridor(problem, rng=None, options=None) -> SolverOutcome:
                                            lattice.spacing, entry)
         if rows is None:
             rows, ms, tr = _refine(problem, c.path, entry)
-            how = f"transcribed on {tr.intervals} intervals (IPOPT)"
+            how = _transcribed(entry)
         if rows is None:
             continue
         entry["cost"] = float(rows[-1, ROW.J])

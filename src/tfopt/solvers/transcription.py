@@ -25,10 +25,17 @@ threat reuses the NLP.
 One NLP (and its IPOPT instance) is built per mesh size and field structure and cached; the
 mesh size is rounded up to a multiple of :data:`MESH_QUANTUM` so that routes of similar
 length share it.
+
+:func:`transcribe_blocks` refines a long route's transcript on a finer mesh without the
+whole route's NLP: the problem is static with a free final time, so every stretch of the
+optimal route is the optimal route between its own end points, and the route is re-solved
+stretch after stretch (overlapping blocks of :data:`BLOCK_INTERVALS` intervals, one NLP for
+all of them) by :func:`transcribe` on :func:`block_problem`.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import math
 import time
@@ -59,8 +66,9 @@ MAX_ROUNDS = 16  # trust-region rounds (re-assignments of points to cells)
 # in 35 IPOPT iterations instead of 37 with mu_init = 0.1 on a 10 km fractal route). The
 # transcription only seeds multiple shooting, which solves for the extremal itself: tol 1e-6
 # (instead of 1e-9: 33 iterations instead of 57 on a 30 km fractal route, the same extremal).
-# A refinement on the cells is solved to REFINE_TOL: Newton did not converge from a refinement
-# at 1e-6 on the 100 km fractal route, and did at 1e-9
+# A refinement on the cells is solved to REFINE_TOL: on the 100 km fractal route Newton did
+# not converge from a refinement at 1e-6 (the whole route, or blocks of 256 intervals at one
+# cell), and did at 1e-9 (and from blocks at 1e-8)
 REFINE_TOL = 1e-9
 IPOPT_OPTIONS = {"ipopt.print_level": 0, "ipopt.sb": "yes", "print_time": False,
                  "ipopt.tol": 1e-6, "ipopt.max_iter": 500, "ipopt.mu_init": 1e-5,
@@ -75,7 +83,8 @@ EXPAND = True
 
 @dataclass
 class Transcript:
-    """A collocation solution at its 2N + 1 points (knots at even indices)."""
+    """A collocation solution at its 2N + 1 points (knots at even indices), or the blocks of
+    :func:`transcribe_blocks` joined (``t`` then uniform only within each block)."""
 
     cost: float
     duration: float
@@ -174,7 +183,7 @@ def _threat_numbers(threats, slots):
 
 
 @functools.lru_cache(maxsize=16)
-def _solver(n_intervals, eom, V, K, fields_key, with_dem, slots, tol):
+def _solver(n_intervals, eom, V, K, fields_key, with_dem, slots, tol, mu_init):
     """The IPOPT instance of the NLP on ``n_intervals`` intervals (see the module docstring).
 
     NLP parameters: the windows' WINDOW_NUMBERS numbers per point, then ``[x0, y0, xT, yT,
@@ -206,7 +215,8 @@ def _solver(n_intervals, eom, V, K, fields_key, with_dem, slots, tol):
     nlp = {"x": ca.vertcat(X, Y, P, Ts), "p": ca.vertcat(ca.vec(cells), g, thr), "f": J / Jref,
            "g": ca.vertcat(*cons)}
     return ca.nlpsol("transcription", "ipopt", nlp,
-                     {**IPOPT_OPTIONS, "ipopt.tol": tol, "expand": EXPAND})
+                     {**IPOPT_OPTIONS, "ipopt.tol": tol, "ipopt.mu_init": mu_init,
+                      "expand": EXPAND})
 
 
 # the field arrays behind a cache key (FieldArrays holds unhashable arrays); the threats are
@@ -246,10 +256,9 @@ def _guess(problem, path, M):
 
 def _resampled(tr, M):
     """A transcript's positions, headings and duration at M points evenly spaced in time."""
-    s = np.linspace(0.0, 1.0, M)
-    s_old = np.linspace(0.0, 1.0, tr.x.size)
-    return (np.interp(s, s_old, tr.x), np.interp(s, s_old, tr.y),
-            np.interp(s, s_old, np.unwrap(tr.psi)), tr.duration)
+    t = np.linspace(tr.t[0], tr.t[-1], M)
+    return (np.interp(t, tr.t, tr.x), np.interp(t, tr.t, tr.y),
+            np.interp(t, tr.t, np.unwrap(tr.psi)), tr.duration)
 
 
 def _held(w, lo, hi, domain_lo, domain_hi, fraction=None):
@@ -346,7 +355,8 @@ def _solve_nlp(solver, w, lo, hi, params, multipliers):
 
 def transcribe(problem, path, cells_per_interval: float | None = None,
                coarse_stage: bool = True, n_intervals: int | None = None,
-               tol: float = IPOPT_OPTIONS["ipopt.tol"]) -> Transcript:
+               tol: float = IPOPT_OPTIONS["ipopt.tol"],
+               mu_init: float = IPOPT_OPTIONS["ipopt.mu_init"]) -> Transcript:
     """Solve the collocation NLP of the static ``problem`` started from ``path`` ((n, 2)
     points, start to target, or a :class:`Transcript` to refine); the mesh has
     ``n_intervals``, by default :func:`intervals_for` at ``cells_per_interval``
@@ -356,7 +366,8 @@ def transcribe(problem, path, cells_per_interval: float | None = None,
     Over a DEM, with ``coarse_stage``, the trust-region rounds run first on
     :func:`coarse_dem` (windows :data:`CELLS_PER_INTERVAL` times as wide: the path crosses
     to its valley in few rounds), then on the DEM itself, each stage until no point is held
-    by its window. ``tol``: IPOPT's tolerance (one NLP is built per tolerance)."""
+    by its window. ``tol``, ``mu_init``: IPOPT's tolerance and initial barrier parameter
+    (one NLP is built per pair)."""
     wall = time.perf_counter()
     start = path if isinstance(path, Transcript) else None
     path = start.path if start is not None else np.asarray(path, float)
@@ -364,7 +375,7 @@ def transcribe(problem, path, cells_per_interval: float | None = None,
     dem = fld.dem
     slots = threat_slots(fld.threats.shape[0])
     rest = (problem.eom, float(problem.V), float(problem.K), _fields_key(fld), dem is not None,
-            slots, float(tol))
+            slots, float(tol), float(mu_init))
     N = int(n_intervals if n_intervals is not None
             else _mesh_size(problem, path, cells_per_interval, rest))
     key = (N, *rest)
@@ -413,5 +424,105 @@ def transcribe(problem, path, cells_per_interval: float | None = None,
                       t=problem.t0 + T * np.linspace(0.0, 1.0, M),
                       x=problem.x0 + D * w[:M], y=problem.y0 + D * w[M:2 * M],
                       psi=w[2 * M:3 * M].copy(), intervals=N, success=success, status=status,
+                      iterations=iterations, rounds=rounds,
+                      wall_time=time.perf_counter() - wall)
+
+
+# -- block refinement --------------------------------------------------------------------
+# A refinement re-solves the route block by block (see transcribe_blocks), each block one NLP
+# of BLOCK_INTERVALS intervals. On the 100 km fractal route 18 blocks of 128 intervals at 2
+# cells took 1.6 s (IPOPT) where the whole route at one interval per cell took 13 s and 2.4 GB
+# to build; Newton converged from both, from the blocks onto a neighbouring extremal 1.6e-6
+# cheaper. Newton did not converge from blocks at 4 cells per interval, nor from blocks of
+# 96 intervals (overlap 0.2). The overlap: at 0.1 Newton did not converge; 0.15, 0.25, 0.3,
+# 0.35 and 0.5 led it to three extremals within 2e-6 of each other, 0.25 (and 0.35, 0.5) to the
+# cheapest
+BLOCK_INTERVALS = 128
+BLOCK_OVERLAP = 0.25  # of a block's duration, re-solved by the next block
+# a block starts next to its answer: on the 100 km fractal route the blocks took 197 IPOPT
+# iterations in all instead of 244 with the transcription's mu_init (1e-9: 172, but no faster)
+BLOCK_MU_INIT = 1e-7
+
+
+def block_problem(problem, x0, y0, t0, xT, yT):
+    """``problem`` flown from (x0, y0) at t0 to the fixed point (xT, yT)."""
+    return dataclasses.replace(problem, x0=float(x0), y0=float(y0), t0=float(t0),
+                               target=np.array([xT, yT, 0.0, 0.0]))
+
+
+def route_cost(problem, t, x, y) -> float:
+    """J of a route sampled at times ``t`` (positions ``x``, ``y``) by the trapezoidal rule."""
+    from tfopt.core.fields import heights, penalties
+
+    x, y, t = (np.ascontiguousarray(a, float) for a in (x, y, t))
+    L = 1.0 - problem.K + problem.K * (heights(x, y, problem.fields)
+                                       + penalties(x, y, t, problem.fields))
+    return float(np.sum(0.5 * (L[1:] + L[:-1]) * np.diff(t)))
+
+
+def transcribe_blocks(problem, start: Transcript, cells_per_interval: float = 2.0,
+                      intervals: int = BLOCK_INTERVALS,
+                      tol: float = REFINE_TOL) -> Transcript:
+    """Refine the transcript ``start`` of the static ``problem`` over its DEM block by block.
+
+    The problem is static and its final time free, so its cost does not depend on when a
+    stretch is flown: every sub-arc of the optimal route is itself the optimal route between
+    its end points (the principle of optimality). A block is the stretch of the route over
+    ``intervals * cells_per_interval`` DEM cells of flight (at the airspeed) from a point of
+    it; it is solved as the problem between its end points (:func:`transcribe` on
+    ``intervals`` intervals, on the DEM, to ``tol``, started from the route's stretch: one
+    NLP, built once, for every block), and its answer replaces that stretch. Blocks are swept
+    from the start to the target, each starting :data:`BLOCK_OVERLAP` of the previous one's
+    duration before its end (so its start lies on the previous block's answer, away from that
+    block's end, which was the coarser route's), the last ending on the target.
+
+    One sweep, not a fixed point of sweeps: the answer seeds multiple shooting, which solves
+    the necessary conditions over the whole route itself. Returns the route as a
+    :class:`Transcript` (``intervals``: all blocks' intervals; ``cost``: :func:`route_cost`;
+    ``success`` False, with the failing block's status, if a block's NLP failed).
+    """
+    wall = time.perf_counter()
+    t, x, y = start.t.copy(), start.x.copy(), start.y.copy()
+    psi = np.unwrap(start.psi)
+    cell = 0.5 * problem.feature_length
+    span = intervals * cells_per_interval * cell / problem.V
+    M = 2 * intervals + 1
+    blocks = iterations = rounds = 0
+    status, success = "not solved", True
+    a = t[0]
+    while success:
+        last = a + span >= t[-1]
+        if last:
+            a = max(t[0], t[-1] - span)
+        b = min(a + span, t[-1])
+        s = np.linspace(a, b, M)
+        bx, by, bpsi = np.interp(s, t, x), np.interp(s, t, y), np.interp(s, t, psi)
+        end = problem.target[:2] if last else (bx[-1], by[-1])
+        sub = block_problem(problem, bx[0], by[0], a, *end)
+        seed = Transcript(cost=math.nan, duration=b - a, t=s, x=bx, y=by, psi=bpsi,
+                          intervals=intervals, success=True, status="seed", iterations=0,
+                          rounds=0, wall_time=0.0)
+        block = transcribe(sub, seed, coarse_stage=False, n_intervals=intervals, tol=tol,
+                           mu_init=BLOCK_MU_INIT)
+        blocks += 1
+        iterations += block.iterations
+        rounds += block.rounds
+        status, success = block.status, block.success
+        if not success:
+            break
+        # the block's answer replaces the stretch [a, b]; what follows is flown later or
+        # earlier by the change of the stretch's duration
+        before, after = t < a, t > b
+        shift = block.duration - (b - a)
+        t = np.concatenate([t[before], block.t, t[after] + shift])
+        x = np.concatenate([x[before], block.x, x[after]])
+        y = np.concatenate([y[before], block.y, y[after]])
+        psi = np.unwrap(np.concatenate([psi[before], block.psi, psi[after]]))
+        if last:
+            break
+        a += (1.0 - BLOCK_OVERLAP) * block.duration
+    return Transcript(cost=route_cost(problem, t, x, y) if success else math.nan,
+                      duration=float(t[-1] - t[0]), t=t, x=x, y=y, psi=psi,
+                      intervals=blocks * intervals, success=success, status=status,
                       iterations=iterations, rounds=rounds,
                       wall_time=time.perf_counter() - wall)
