@@ -74,7 +74,10 @@ SEARCH_PAD = 1e-9
 class Corridor:
     """One lattice path from the start to the target."""
 
-    cost: float  # J along the lattice path (with the lattice's averaged fields)
+    # J along the lattice path on the real fields, by Simpson's rule per lattice edge: an
+    # estimate, not an upper bound, since an edge spans several DEM cells (100 km fractal
+    # route: 4258.13, against 4301.71 with 5 m pieces; the extremal refined from it 4269.89)
+    cost: float
     path: np.ndarray  # (n, 2) points (x, y), start and target included
     plateau: float  # the cost of its longest locally optimal stretch (the whole path: best)
 
