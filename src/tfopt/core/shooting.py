@@ -298,6 +298,12 @@ def _shoot_strided(first, stride, h0, psi0, branch, origin, steps, dyn, fld, goa
 
 _POOL = None
 BATCH_THREADS = min(os.cpu_count() or 1, 8)
+# a batch is shared among threads only if each gets at least this many RK4 steps of work
+# (counted to the horizon t_max, which most extremals do not reach): handing work to a
+# thread costs tens of microseconds, a step about 0.4 (measured against the former rule, 8
+# extremals a thread whatever their length: the pop-up re-plan 10.3 -> 8.9 ms, medians of
+# four alternated runs; the others unchanged). None: that former rule
+THREAD_STEPS = 500
 
 
 def set_batch_threads(n: int) -> None:
@@ -361,5 +367,7 @@ def shoot_batch(h0, psi0, branch, origin, steps, dyn, fld, goal, out):
     fills only ``out[i, branch[i]]``; -1 follows it to its end. The compiled loop releases
     the GIL, so threads share the batch (:func:`parallel_strided`).
     """
+    per_item = max(1.0, (steps.t_max - origin.t) / steps.dt)
     parallel_strided(_shoot_strided, h0.shape[0],
-                     (h0, psi0, branch, origin, steps, dyn, fld, goal, out))
+                     (h0, psi0, branch, origin, steps, dyn, fld, goal, out),
+                     8 if THREAD_STEPS is None else max(1, math.ceil(THREAD_STEPS / per_item)))
