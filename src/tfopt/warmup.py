@@ -83,11 +83,12 @@ def _fields_for_maps(problem) -> None:
 def _fallback_and_maps(sc) -> None:
     """The two-leg bound's, the direct fallback's and the maps' kernels for ``sc``."""
     from tfopt.problem import ShootingProblem
-    from tfopt.solvers.fallback import direct_plan
+    from tfopt.solvers.fallback import direct_plan, two_leg_plan
 
     problem = ShootingProblem.from_scenario(sc)
     problem.cost_bound  # noqa: B018 (the two-leg bound's kernels)
     direct_plan(problem)  # the fallback's kernels
+    two_leg_plan(problem)  # ... and its last resort's
     _fields_for_maps(problem)
 
 

@@ -114,7 +114,7 @@ def _leg_to(x0, y0, t0, T, goal, n, dyn, fld):
 
 
 @kernel()
-def _intercept_leg(x0, y0, t0, goal, n, dyn, fld):
+def intercept_leg(x0, y0, t0, goal, n, dyn, fld):
     """Fly a straight ground track from (x0, y0) at t0 to where it meets the target.
 
     The meeting time T solves g(T) = (time of the straight leg to the target's position at
@@ -164,7 +164,7 @@ def two_leg_bound(x0, y0, t0, waypoints, goal, n, dyn, fld):
         t1, c1 = straight_leg(x0, y0, t0, wx - x0, wy - y0, n, dyn, fld)
         if t1 < 0.0:
             continue
-        t2, c2 = _intercept_leg(wx, wy, t0 + t1, goal, n, dyn, fld)
+        t2, c2 = intercept_leg(wx, wy, t0 + t1, goal, n, dyn, fld)
         if t2 < 0.0:
             continue
         if c1 + c2 < best:

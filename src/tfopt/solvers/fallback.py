@@ -23,7 +23,7 @@ import numpy as np
 from tfopt.core.fields import penalties
 from tfopt.core.layout import ROW
 from tfopt.core.optimality import terminal_hamiltonian
-from tfopt.core.paths import fly_headings, record_leg
+from tfopt.core.paths import fly_headings, intercept_leg, record_leg
 from tfopt.problem import BOUND_PIECES
 from tfopt.solvers.corridor import is_static, solve_corridor
 
@@ -67,6 +67,11 @@ def fall_back(problem, outcome) -> None:
                                            "wall_time_s": d.wall_time}
     met = direct is not None and miss <= DIRECT_MISS * problem.distance
     legs = None if met and direct[-1, ROW.J] <= problem.cost_bound else two_leg_plan(problem)
+    if legs is not None:
+        end = legs[-1]
+        if math.hypot(*(end[ROW.x:ROW.y + 1] - problem.target_position(end[ROW.t]))) \
+                > DIRECT_MISS * problem.distance:
+            legs = None  # (the intercept did not converge: not a path meeting the target)
     if legs is not None and legs[-1, ROW.J] < cost and not (met and direct[-1, ROW.J]
                                                             <= legs[-1, ROW.J]):
         # the direct transcription failed, missed the target or cost more: the bound's own
@@ -95,22 +100,35 @@ def fall_back(problem, outcome) -> None:
 
 def two_leg_plan(problem):
     """The problem's two-leg path (its cost bound's: start, waypoint, where it meets the
-    target), flown leg by leg on its ground tracks (:func:`tfopt.core.paths.record_leg`):
-    rows [t, x, y, H, psi, J] as :func:`direct_plan`'s, None if there is no such path."""
+    target), flown leg by leg on its ground tracks (:func:`tfopt.core.paths.record_leg`, in
+    pieces about a full integration step long; the second leg's end is the target's position
+    when that leg, so flown, meets it: :func:`tfopt.core.paths.intercept_leg`): rows [t, x,
+    y, H, psi, J] as :func:`direct_plan`'s, None if there is no such path."""
     path = problem.bound_path
     if path is None:
         return None
-    pieces, t, j = [], problem.t0, 0.0
-    for a, b in zip(path[:-1], path[1:]):
-        # pieces about a full integration step long, as an extremal's rows
-        n = max(BOUND_PIECES, math.ceil(math.hypot(*(b - a)) / (problem.V * problem.dt)))
-        out = np.empty((n + 1, 5))
-        if not record_leg(float(a[0]), float(a[1]), t, j, float(b[0] - a[0]),
-                          float(b[1] - a[1]), n, problem.dynamics, problem.fields, out):
-            return None
-        pieces.append(out if not pieces else out[1:])  # (the waypoint once)
-        t, j = float(out[-1, 0]), float(out[-1, 4])
-    out = np.vstack(pieces)
+
+    def pieces(a, b):  # about a full step long, as an extremal's rows
+        return max(BOUND_PIECES, math.ceil(math.hypot(*(b - a)) / (problem.V * problem.dt)))
+
+    dyn, fld = problem.dynamics, problem.fields
+    start, way = path[0], path[1]
+    n1 = pieces(start, way)
+    first = np.empty((n1 + 1, 5))
+    if not record_leg(float(start[0]), float(start[1]), problem.t0, 0.0,
+                      float(way[0] - start[0]), float(way[1] - start[1]), n1, dyn, fld, first):
+        return None
+    t1, j1 = float(first[-1, 0]), float(first[-1, 4])
+    n2 = pieces(way, path[2])
+    t2, _ = intercept_leg(float(way[0]), float(way[1]), t1, problem.goal, n2, dyn, fld)
+    if t2 < 0.0:
+        return None
+    end = problem.target_position(t1 + t2)
+    second = np.empty((n2 + 1, 5))
+    if not record_leg(float(way[0]), float(way[1]), t1, j1, float(end[0] - way[0]),
+                      float(end[1] - way[1]), n2, dyn, fld, second):
+        return None
+    out = np.vstack([first, second[1:]])  # (the waypoint once)
     return np.column_stack([out[:, :3], _hamiltonian_along(problem, out), out[:, 3:]])
 
 
