@@ -147,7 +147,7 @@ def _same_curves(pa, pb, reach):
         return False
     if pa.size == 0:
         return True
-    gap = np.abs(np.angle(np.exp(1j * (pb[None, :] - pa[:, None]))))
+    gap = np.abs(wrap(pb[None, :] - pa[:, None]))
     ab, ba = np.argmin(gap, axis=1), np.argmin(gap, axis=0)
     return bool(np.all(ba[ab] == np.arange(pa.size))
                 and gap[np.arange(pa.size), ab].max() <= reach)
@@ -243,7 +243,7 @@ def _link_starts(hs, levels, reach):
             if pb.size == 0:
                 continue
             for psi, err in zip(pa, ea):
-                gap = np.abs(np.angle(np.exp(1j * (pb - psi))))
+                gap = np.abs(wrap(pb - psi))
                 n = int(np.argmin(gap))
                 if gap[n] <= reach and np.sign(err) != np.sign(eb[n]):
                     w = err / (err - eb[n])

@@ -18,6 +18,7 @@ import numpy as np
 from tfopt.core.layout import STATUS_ARRIVED, SUMMARY_COLUMNS
 from tfopt.core.roots import corrected_headings
 from tfopt.problem import COARSE_STEP
+from tfopt.solvers.roots import wrap
 from tfopt.solvers.scan import COARSE_ITERATIONS, COARSE_XTOL
 
 STATUS = SUMMARY_COLUMNS.index("status")
@@ -33,7 +34,8 @@ SAME_ROOT = 1e-4  # (rad) a root this close to one already known at its level is
 
 
 def _angle(d):
-    return np.angle(np.exp(1j * np.asarray(d)))
+    """Angle differences (rad) wrapped into [-pi, pi)."""
+    return wrap(d)
 
 
 def _correct(problem, h0, pred, branch, ftol):
