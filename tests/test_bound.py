@@ -129,6 +129,37 @@ def test_the_two_leg_path_is_the_answer_when_nothing_else_meets_the_target():
                     tr["y"][corner] - p.bound_path[1, 1]) < 1e-9 * p.distance
 
 
+@pytest.mark.parametrize("eom", ["tangent", "simplified"])
+def test_the_two_leg_path_is_flown_on_its_tracks(eom):
+    # fallback.two_leg_plan: at every row the heading flies the ground velocity along the
+    # leg's track (the tangent-plane EOM: V M (cos, sin) + w, M from the terrain's slopes),
+    # the legs join at the waypoint and the path ends on the moving target
+    from tfopt.core.eom import EOM_CODES, velocity
+    from tfopt.core.fields import terrain, wind
+    from tfopt.solvers.fallback import two_leg_plan
+
+    sc = scenario(MOVING, vehicle={"speed": 100.0, "eom": eom}, wind={"uniform": [15.0, -10.0]})
+    p = ShootingProblem.from_scenario(sc)
+    rows = two_leg_plan(p)
+    t, x, y, psi, J = rows[:, 0], rows[:, 1], rows[:, 2], rows[:, 4], rows[:, 5]
+    way = int(np.argmin(np.hypot(x - p.bound_path[1, 0], y - p.bound_path[1, 1])))
+    assert np.hypot(x[way] - p.bound_path[1, 0], y[way] - p.bound_path[1, 1]) < 1e-9
+    end = p.target_position(t[-1])
+    assert np.hypot(x[-1] - end[0], y[-1] - end[1]) < 1e-6 * p.distance
+    assert np.all(np.diff(t) > 0) and np.all(np.diff(J) > 0)
+    # (the waypoint's row is the first leg's last: its heading is that leg's)
+    for a, b, rows_of_leg in ((0, way, range(0, way + 1)), (way, len(t) - 1,
+                                                            range(way + 1, len(t)))):
+        d = np.array([x[b] - x[a], y[b] - y[a]])
+        d /= np.hypot(*d)
+        for k in rows_of_leg:  # the heading at each row holds the leg's track there
+            fx, fy = terrain(x[k], y[k], p.fields)[1:3]
+            u, v = wind(x[k], y[k], p.fields)[:2]
+            vx, vy = velocity(EOM_CODES[eom], p.V, psi[k], fx, fy, u, v)
+            assert abs(vx * d[1] - vy * d[0]) < 1e-9 * p.V  # along the track ...
+            assert vx * d[0] + vy * d[1] > 0.0  # ... forward
+
+
 def test_direct_plan_cut_at_a_popup_time():
     from tfopt.planning import fly_until
 

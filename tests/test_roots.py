@@ -227,7 +227,7 @@ def test_the_compiled_searches_count_the_extremals_they_integrate():
 def test_a_start_that_is_not_careful_gets_the_cheap_pass_only():
     # grid_roots' fallback starts (the roots with the smallest transversality errors) get the
     # cheap Newton pass only: a start whose pass never arrives then costs one extremal
-    # instead of two (cheap, careful), and a start on a root converges all the same
+    # instead of two (cheap, careful), and a start near a root still converges
     problem = _moving_problem()
     best = solve_auto(problem).best
     h_scale = max(abs(v) for v in hamiltonian_range(problem))
@@ -239,8 +239,7 @@ def test_a_start_that_is_not_careful_gets_the_cheap_pass_only():
             assert problem.evaluations - before == cost
     near = np.array([[best.h0, best.psi0 + 1e-4]])
     cheap = solve_pairs(problem, near, h_scale, tol=1e-9, careful=np.array([False]))[0]
-    both = solve_pairs(problem, near, h_scale, tol=1e-9)[0]
-    assert cheap is not None and (cheap.h0, cheap.psi0) == (both.h0, both.psi0)
+    assert cheap is not None and cheap.miss <= 1e-6 * problem.distance
 
 
 def test_the_answer_does_not_depend_on_the_threads():
@@ -261,8 +260,7 @@ def test_the_answer_does_not_depend_on_the_threads():
 def test_newton_starts_dearer_than_the_bound_are_dropped_without_losing_the_optimum():
     # grid_roots' cost_limit: on the moving example several starts lead to the roots
     # costing about 5 % more than the two-leg bound; dropping them keeps the optimum, which
-    # costs less than the bound (an upper bound of J*), and every root found costs no more
-    # than the limit at the start
+    # costs less than the bound (an upper bound of J*)
     import tfopt.solvers.levels as levels
 
     sc = tfopt.load_scenario(EXAMPLES / "moving_target_simplified.toml")

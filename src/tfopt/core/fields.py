@@ -104,6 +104,15 @@ def heights(x, y, fld):
 
 
 @kernel()
+def cost_rates(x, y, t, K, fld):
+    """The running cost L (:func:`cost_rate`) at many points and times (1-D arrays)."""
+    out = np.empty(x.shape[0])
+    for i in range(x.shape[0]):
+        out[i] = cost_rate(x[i], y[i], t[i], K, fld)
+    return out
+
+
+@kernel()
 def penalties(x, y, t, fld, part=0):
     """Threat penalty at many points and times (1-D arrays): with ``part`` 0 the penalty p,
     1 and 2 its x and y partials, 3 its time derivative p_t (see :func:`threat_penalty`)."""

@@ -70,8 +70,8 @@ def record_leg(x0, y0, t0, j0, seg0, seg1, n, dyn, fld, out):
     t = 0.0
     cost = 0.0
     for k in range(n + 1):
-        x = x0 + k / n * seg0
-        y = y0 + k / n * seg1
+        x = x0 + seg0 if k == n else x0 + k / n * seg0  # (the end exactly)
+        y = y0 + seg1 if k == n else y0 + k / n * seg1
         fx, fy = terrain(x, y, fld)[1:3]
         u, v = wind(x, y, fld)[:2]
         gs = ground_speed(dyn.eom, dyn.V, d0, d1, u, v, fx, fy)

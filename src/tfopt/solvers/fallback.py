@@ -21,7 +21,7 @@ import math
 import numpy as np
 
 from tfopt.core.fields import penalties
-from tfopt.core.layout import ROW
+from tfopt.core.layout import FLOWN, ROW
 from tfopt.core.optimality import terminal_hamiltonian
 from tfopt.core.paths import fly_headings, intercept_leg, record_leg
 from tfopt.problem import BOUND_PIECES
@@ -69,8 +69,8 @@ def fall_back(problem, outcome) -> None:
     legs = None if met and direct[-1, ROW.J] <= problem.cost_bound else two_leg_plan(problem)
     if legs is not None:
         end = legs[-1]
-        if math.hypot(*(end[ROW.x:ROW.y + 1] - problem.target_position(end[ROW.t]))) \
-                > DIRECT_MISS * problem.distance:
+        if not (math.hypot(*(end[ROW.x:ROW.y + 1] - problem.target_position(end[ROW.t])))
+                <= DIRECT_MISS * problem.distance):
             legs = None  # (the intercept did not converge: not a path meeting the target)
     if legs is not None and legs[-1, ROW.J] < cost and not (met and direct[-1, ROW.J]
                                                             <= legs[-1, ROW.J]):
@@ -87,8 +87,8 @@ def fall_back(problem, outcome) -> None:
                            "bound)")
         outcome.trajectory, outcome.direct = legs, True
         return
-    if direct is None or direct[-1, ROW.J] >= cost:
-        return
+    if direct is None or direct[-1, ROW.J] >= cost or (not met and outcome.success):
+        return  # (a path that misses the target does not replace one that meets it)
     outcome.success = met
     outcome.message = (f"local direct path: direct transcription ({d.t.size} knots) "
                        "started from a two-leg path "
@@ -118,7 +118,7 @@ def two_leg_plan(problem):
     if not record_leg(float(start[0]), float(start[1]), problem.t0, 0.0,
                       float(way[0] - start[0]), float(way[1] - start[1]), n1, dyn, fld, first):
         return None
-    t1, j1 = float(first[-1, 0]), float(first[-1, 4])
+    t1, j1 = float(first[-1, FLOWN.t]), float(first[-1, FLOWN.J])
     n2 = pieces(way, path[2])
     t2, _ = intercept_leg(float(way[0]), float(way[1]), t1, problem.goal, n2, dyn, fld)
     if t2 < 0.0:

@@ -281,7 +281,9 @@ def grid_roots(problem, cost_limit=math.inf):
         rows = problem.evaluate_batch(np.array([s[1] for s in seeds]),
                                       np.array([s[2] for s in seeds]), step=COARSE_STEP,
                                       branch=np.array([s[3] for s in seeds], np.int64))
-        keep = ~(rows[:, COST] > cost_limit)  # (an extremal that does not arrive is kept)
+        # a start whose extremal does not arrive on its pass is kept, also one the cost cut
+        # stopped (its own cost is then unknown)
+        keep = ~(rows[:, COST] > cost_limit)
         dropped = int(np.sum(~keep))
         seeds = [s for s, k in zip(seeds, keep) if k]
         if careful is not None:

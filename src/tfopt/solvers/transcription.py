@@ -452,11 +452,10 @@ def block_problem(problem, x0, y0, t0, xT, yT):
 
 def route_cost(problem, t, x, y) -> float:
     """J of a route sampled at times ``t`` (positions ``x``, ``y``) by the trapezoidal rule."""
-    from tfopt.core.fields import heights, penalties
+    from tfopt.core.fields import cost_rates
 
     x, y, t = (np.ascontiguousarray(a, float) for a in (x, y, t))
-    L = 1.0 - problem.K + problem.K * (heights(x, y, problem.fields)
-                                       + penalties(x, y, t, problem.fields))
+    L = cost_rates(x, y, t, float(problem.K), problem.fields)
     return float(np.sum(0.5 * (L[1:] + L[:-1]) * np.diff(t)))
 
 
