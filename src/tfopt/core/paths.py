@@ -27,23 +27,34 @@ def straight_leg(x0, y0, t0, seg0, seg1, n, dyn, fld):
     has no positive ground speed (wind too strong along the track).
     """
     length = math.hypot(seg0, seg1)
-    d0 = seg0 / length
-    d1 = seg1 / length
     t = 0.0
     cost = 0.0
     for k in range(n):
-        s = (k + 0.5) / n
-        x = x0 + s * seg0
-        y = y0 + s * seg1
-        fx, fy = terrain(x, y, fld)[1:3]
-        u, v = wind(x, y, fld)[:2]
-        gs = ground_speed(dyn.eom, dyn.V, d0, d1, u, v, fx, fy)
-        if gs <= 0.0:
+        dt, x, y = _piece(x0, y0, seg0, seg1, length, k, n, dyn, fld)
+        if dt < 0.0:
             return -1.0, -1.0
-        dt = length / n / gs
         t += dt
         cost += dt * cost_rate(x, y, t0 + t - 0.5 * dt, dyn.K, fld)
     return t, cost
+
+
+@kernel(inline="always")
+def _piece(x0, y0, seg0, seg1, length, k, n, dyn, fld):
+    """Piece k of n of the straight leg (x0, y0) + s (seg0, seg1) by the midpoint rule:
+    ``(dt, x, y)``, its duration and its midpoint; dt = -1 where the ground speed there is not
+    positive. (One body for :func:`straight_leg` and :func:`record_leg`, so that a recorded
+    leg takes the time the bound's does.)"""
+    d0 = seg0 / length
+    d1 = seg1 / length
+    s = (k + 0.5) / n
+    x = x0 + s * seg0
+    y = y0 + s * seg1
+    fx, fy = terrain(x, y, fld)[1:3]
+    u, v = wind(x, y, fld)[:2]
+    gs = ground_speed(dyn.eom, dyn.V, d0, d1, u, v, fx, fy)
+    if gs <= 0.0:
+        return -1.0, x, y
+    return length / n / gs, x, y
 
 
 @kernel()
@@ -84,16 +95,9 @@ def record_leg(x0, y0, t0, j0, seg0, seg1, n, dyn, fld, out):
         out[k, FLOWN.J] = j0 + cost
         if k == n:
             break
-        # piece k by the midpoint rule, as straight_leg
-        s = (k + 0.5) / n
-        xm = x0 + s * seg0
-        ym = y0 + s * seg1
-        fx, fy = terrain(xm, ym, fld)[1:3]
-        u, v = wind(xm, ym, fld)[:2]
-        gs = ground_speed(dyn.eom, dyn.V, d0, d1, u, v, fx, fy)
-        if gs <= 0.0:
+        dt, xm, ym = _piece(x0, y0, seg0, seg1, length, k, n, dyn, fld)  # as straight_leg
+        if dt < 0.0:
             return False
-        dt = length / n / gs
         t += dt
         cost += dt * cost_rate(xm, ym, t0 + t - 0.5 * dt, dyn.K, fld)
     return True
