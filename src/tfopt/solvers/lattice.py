@@ -154,6 +154,14 @@ def finest_spacing(problem) -> float:
     return problem.feature_length * (0.5 if problem.fields.dem is not None else 0.125)
 
 
+@kernel(inline="always")
+def _sample(lo, h, k, a, sub):
+    """Coordinate of sample a (of ``sub``) along one axis of half-lattice cell k (spacing
+    h / 2 from ``lo``): the one placement :func:`_half_lattice` and :func:`_penalty_table`
+    share, so that a re-plan's added penalty is averaged over the table's own samples."""
+    return lo + 0.5 * h * (k + (a + 0.5) / sub - 0.5)
+
+
 @kernel()
 def _half_lattice(xmin, ymin, h, nx, ny, sub, t, K, fld):
     """(L, f_x, f_y, u, v) on the lattice of spacing h / 2, each the mean of ``sub`` x ``sub``
@@ -165,9 +173,9 @@ def _half_lattice(xmin, ymin, h, nx, ny, sub, t, K, fld):
     for i in range(mx):
         for j in range(my):
             for a in range(sub):
-                x = xmin + 0.5 * h * (i + (a + 0.5) / sub - 0.5)
+                x = _sample(xmin, h, i, a, sub)
                 for b in range(sub):
-                    y = ymin + 0.5 * h * (j + (b + 0.5) / sub - 0.5)
+                    y = _sample(ymin, h, j, b, sub)
                     fx, fy = terrain(x, y, fld)[1:3]
                     u, v = wind(x, y, fld)[:2]
                     out[0, i, j] += w * cost_rate(x, y, t, K, fld)
@@ -189,9 +197,9 @@ def _penalty_table(xmin, ymin, h, nx, ny, sub, t, K, fld):
     for i in range(mx):
         for j in range(my):
             for a in range(sub):
-                x = xmin + 0.5 * h * (i + (a + 0.5) / sub - 0.5)
+                x = _sample(xmin, h, i, a, sub)
                 for b in range(sub):
-                    y = ymin + 0.5 * h * (j + (b + 0.5) / sub - 0.5)
+                    y = _sample(ymin, h, j, b, sub)
                     out[i, j] += w * threat_penalty(x, y, t, fld)[0]
     return out
 
