@@ -58,24 +58,18 @@ def fall_back(problem, outcome) -> None:
             outcome.info["corridor"] = alt.info
             return  # an extremal, recorded
     direct, d = direct_plan(problem)
-    miss = math.inf
+    miss = math.inf if direct is None else _miss(problem, direct)
     if direct is not None:
-        end = direct[-1]
-        miss = math.hypot(*(end[ROW.x:ROW.y + 1] - problem.target_position(end[ROW.t])))
         outcome.info["direct_fallback"] = {"cost": d.cost, "knots": int(d.t.size),
                                            "max_defect": d.max_defect,
                                            "wall_time_s": d.wall_time}
-    met = direct is not None and miss <= DIRECT_MISS * problem.distance
+    met = miss <= DIRECT_MISS * problem.distance
+    # the bound's own path, when the direct plan does not meet the target or costs more
     legs = None if met and direct[-1, ROW.J] <= problem.cost_bound else two_leg_plan(problem)
-    if legs is not None:
-        end = legs[-1]
-        if not (math.hypot(*(end[ROW.x:ROW.y + 1] - problem.target_position(end[ROW.t])))
-                <= DIRECT_MISS * problem.distance):
-            legs = None  # (the intercept did not converge: not a path meeting the target)
-    if legs is not None and legs[-1, ROW.J] < cost and not (met and direct[-1, ROW.J]
-                                                            <= legs[-1, ROW.J]):
-        # the direct transcription failed, missed the target or cost more: the bound's own
-        # path, flyable and meeting the target by construction, is the answer
+    if legs is not None and not (_miss(problem, legs) <= DIRECT_MISS * problem.distance):
+        legs = None  # (the intercept did not converge: not a path meeting the target)
+    if legs is not None and legs[-1, ROW.J] < cost and not (
+            met and direct[-1, ROW.J] <= legs[-1, ROW.J]):
         why = ("the direct transcription from it failed" if direct is None else
                f"the direct transcription from it, flown, missed the target by {miss:.3g}"
                if not met else
@@ -96,6 +90,12 @@ def fall_back(problem, outcome) -> None:
                        f"miss {miss:.3g}; {found} (a local optimum of the direct method, "
                        "not an extremal of the global scan)")
     outcome.trajectory, outcome.direct = direct, True
+
+
+def _miss(problem, rows) -> float:
+    """Distance from a path's last row (rows [t, x, y, ...]) to the target then."""
+    end = rows[-1]
+    return math.hypot(*(end[ROW.x:ROW.y + 1] - problem.target_position(end[ROW.t])))
 
 
 def two_leg_plan(problem):
