@@ -302,7 +302,7 @@ BATCH_THREADS = min(os.cpu_count() or 1, 8)
 # (counted to the horizon t_max, which most extremals do not reach): handing work to a
 # thread costs tens of microseconds, a step about 0.4 (measured against the former rule, 8
 # extremals a thread whatever their length: the pop-up re-plan 10.3 -> 8.9 ms, medians of
-# four alternated runs; the others unchanged). None: that former rule
+# four alternated runs; the others unchanged)
 THREAD_STEPS = 500
 
 
@@ -370,4 +370,4 @@ def shoot_batch(h0, psi0, branch, origin, steps, dyn, fld, goal, out):
     per_item = max(1.0, (steps.t_max - origin.t) / steps.dt)
     parallel_strided(_shoot_strided, h0.shape[0],
                      (h0, psi0, branch, origin, steps, dyn, fld, goal, out),
-                     8 if THREAD_STEPS is None else max(1, math.ceil(THREAD_STEPS / per_item)))
+                     max(1, math.ceil(THREAD_STEPS / per_item)))

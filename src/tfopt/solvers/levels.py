@@ -30,10 +30,6 @@ GRID_HAMILTONIANS = 21  # levels of H0 (over hamiltonian_range) the curves are s
 # extremals a curve and level, against hundreds for a scan)
 LEVEL_STRIDE = 4
 NEWTON_STARTS = 40
-# the fallback starts (the roots with the smallest transversality errors, not a sign change of
-# it) get Newton's cheap pass only, not the careful one: on the moving example one of them
-# failed both at the cost of 352 extremals; over 400 random moving cases the same J
-FLAT_CHEAP_ONLY = True
 # a Newton start whose extremal (at the scan's step) costs more than the two-leg bound by this
 # fraction is not started (grid_roots' cost_limit): its root lies on the same miss = 0 curve
 # close by, and the optimum costs no more than the bound
@@ -275,7 +271,10 @@ def grid_roots(problem, cost_limit=math.inf):
     seeds = sorted(starts)[:NEWTON_STARTS]
     linked = len(seeds)
     seeds += sorted(flat)[:NEWTON_STARTS // 4]
-    careful = np.arange(len(seeds)) < linked if FLAT_CHEAP_ONLY else None
+    # the fallback starts (the roots with the smallest transversality errors, not a sign
+    # change of it) get Newton's cheap pass only: on the moving example one of them failed
+    # both passes at the cost of 352 extremals; over 400 random moving cases the same J
+    careful = np.arange(len(seeds)) < linked
     dropped = 0
     if seeds and math.isfinite(cost_limit):
         rows = problem.evaluate_batch(np.array([s[1] for s in seeds]),
@@ -286,8 +285,7 @@ def grid_roots(problem, cost_limit=math.inf):
         keep = ~(rows[:, COST] > cost_limit)
         dropped = int(np.sum(~keep))
         seeds = [s for s, k in zip(seeds, keep) if k]
-        if careful is not None:
-            careful = careful[keep]
+        careful = careful[keep]
     found = []
     if seeds:
         evs = solve_pairs(problem, np.array([(h0, p0) for _, h0, p0, _ in seeds]), h_scale,
