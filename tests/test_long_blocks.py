@@ -137,7 +137,7 @@ def test_a_corridor_newton_cannot_polish_is_refined(route, monkeypatch, failures
     p, _ = route
     path = corridors(p, 1)[0][0].path
     direct = {}
-    rows, _, _ = corridor._refine(p, path, direct)
+    rows, _ = corridor._refine(p, path, direct)
     assert rows is not None and "refinement" not in direct
     real_polish = multishoot.polish
     calls = []
@@ -150,7 +150,7 @@ def test_a_corridor_newton_cannot_polish_is_refined(route, monkeypatch, failures
 
     monkeypatch.setattr(multishoot, "polish", fails_first)
     entry = {}
-    refined, ms, _ = corridor._refine(p, path, entry)
+    refined, ms = corridor._refine(p, path, entry)
     assert len(calls) == failures + 1 and refined is not None
     assert entry["refinement"] == refinement
     assert entry["refined_cells_per_interval"] == cells
@@ -158,3 +158,24 @@ def test_a_corridor_newton_cannot_polish_is_refined(route, monkeypatch, failures
     assert refined[-1, 5] == pytest.approx(rows[-1, 5], rel=SAME_EXTREMAL_RTOL)
     nc = multishoot.necessary_conditions(p, refined, ms["junction_rows"])
     assert nc["heading_rad"] <= HEADING_TOLERANCE_RAD and nc["miss"] <= MISS_TOLERANCE
+
+
+def test_a_corridor_whose_transcription_fails_gives_no_extremal(route, monkeypatch):
+    # _refine's early exit: an IPOPT failure on the coarse mesh is reported, not polished
+    import dataclasses
+
+    from tfopt.solvers import corridor, transcription
+
+    p, _ = route
+    path = corridors(p, 1)[0][0].path
+    real = transcription.transcribe
+
+    def fails(*args, **kwargs):
+        return dataclasses.replace(real(*args, **kwargs), success=False,
+                                   status="Maximum_Iterations_Exceeded")
+
+    monkeypatch.setattr(transcription, "transcribe", fails)
+    entry = {}
+    rows, ms = corridor._refine(p, path, entry)
+    assert rows is None and ms == {}
+    assert entry["ipopt_status"] == "Maximum_Iterations_Exceeded"

@@ -264,7 +264,7 @@ def _refined(problem, coarse, tr, cells):
 def _refine(problem, path, entry):
     """One corridor transcribed (coarse mesh, then, while Newton needs it, block by block on
     finer meshes and as a last resort whole on the cells) and polished; ``(rows or None,
-    shooting info, transcript)``, ``entry`` filled in."""
+    shooting info)``, ``entry`` filled in."""
     from tfopt.solvers.multishoot import RETRIES, polish
     from tfopt.solvers.transcription import transcribe
 
@@ -274,7 +274,7 @@ def _refine(problem, path, entry):
                   "trust_rounds": tr.rounds, "transcription_s": tr.wall_time,
                   "on_region_edge": _on_edge(problem, tr)})
     if not tr.success:
-        return None, {}, tr
+        return None, {}
     over_dem = problem.fields.dem is not None
     rows, ms = polish(problem, tr.t, tr.x, tr.y, tr.psi, retries=0,
                       patience=COARSE_PATIENCE if over_dem else None)
@@ -301,7 +301,7 @@ def _refine(problem, path, entry):
     if "segments" in ms:
         entry.update({"segments": ms["segments"], "newton_iterations": ms["newton_iterations"],
                       "shooting_residual": ms["residual"], "shooting_s": shooting_s})
-    return rows, ms, tr
+    return rows, ms
 
 
 def _transcribed(entry) -> str:
@@ -349,7 +349,7 @@ def solve_corridor(problem, rng=None, options=None) -> SolverOutcome:
             rows, ms, how = _from_previous(problem, c, memory.corridor, seed,
                                            lattice.spacing, entry)
         if rows is None:
-            rows, ms, tr = _refine(problem, c.path, entry)
+            rows, ms = _refine(problem, c.path, entry)
             how = _transcribed(entry)
         if rows is None:
             continue
