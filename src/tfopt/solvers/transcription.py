@@ -489,7 +489,7 @@ def transcribe_blocks(problem, start: Transcript, cells_per_interval: float = 2.
     blocks = iterations = rounds = 0
     status, success = "not solved", True
     a = t[0]
-    while success:
+    while True:
         last = a + span >= t[-1]
         if last:
             a = max(t[0], t[-1] - span)
