@@ -102,10 +102,11 @@ def test_popup_threat_on_a_long_route_is_replanned_by_the_corridor_search():
     assert closest(replan) > closest(first.plans[0].trajectory)
 
 
-def test_a_moving_long_route_is_told_it_has_no_global_corridor_check():
-    # the lattice costs an edge without knowing when it is flown: a moving target on a long
-    # route is left to the scan, and the message must say so; a static long route, a moving
-    # short one and the static route itself get no such note
+def test_a_long_route_with_moving_threats_is_told_it_has_no_global_lattice_check():
+    # the lattice costs an edge without knowing when it is flown: a moving target over static
+    # threats is a long route of the lattice methods (the rendezvous search), moving threats
+    # are left to the scan and the message must say so; a static long route, a moving short
+    # one and the static route itself get no such note
     from tfopt.solvers.corridor import is_long_route, unsupported_note
 
     static = ShootingProblem.from_scenario(tfopt.scenario_from_dict(POPUP_ROUTE))
@@ -113,8 +114,15 @@ def test_a_moving_long_route_is_told_it_has_no_global_corridor_check():
     moving = tfopt.scenario_from_dict(
         {**POPUP_ROUTE, "target": {**POPUP_ROUTE["target"], "speed": 5.0, "heading_deg": 90.0}})
     p = ShootingProblem.from_scenario(moving)
-    assert not is_long_route(p)  # not taken by the corridors ...
-    note = unsupported_note(p)
-    assert note is not None and "static routes only" in note  # ... and told so
+    assert is_long_route(p) and unsupported_note(p) is None
+    threat = {"x": float(p.x0 + 0.5 * (p.target[0] - p.x0)),
+              "y": float(p.y0 + 0.5 * (p.target[1] - p.y0)), "height": 300.0, "area": 9e4,
+              "speed": 3.0, "heading_deg": 45.0}
+    d = moving.model_dump(mode="json", exclude_none=True)
+    d["threats"] = [threat]
+    q = ShootingProblem.from_scenario(tfopt.scenario_from_dict(d))
+    assert not is_long_route(q)  # not taken by the lattice ...
+    note = unsupported_note(q)
+    assert note is not None and "static threats only" in note  # ... and told so
     short = ShootingProblem.from_scenario(scenario(target={"speed": 5.0}))
     assert unsupported_note(short) is None

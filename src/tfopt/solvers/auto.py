@@ -30,7 +30,7 @@ from __future__ import annotations
 import numpy as np
 
 from tfopt.solvers import SolverOutcome, converged, levels
-from tfopt.solvers.corridor import is_long_route, solve_corridor, unsupported_note
+from tfopt.solvers.corridor import is_long_route, solve_long, unsupported_note
 from tfopt.solvers.fallback import fall_back
 from tfopt.solvers.levels import grid_roots, solve_pairs
 from tfopt.solvers.polish import polish_headings
@@ -141,8 +141,9 @@ def _solve(problem, seed_limit=np.inf):
 
 def solve_auto(problem, rng=None, options=None):
     """Global scan + refinement; see the module docstring. A static route longer than
-    :data:`tfopt.solvers.corridor.LONG_ROUTE_FEATURES` feature lengths goes to
-    :func:`tfopt.solvers.corridor.solve_corridor` instead.
+    :data:`tfopt.solvers.corridor.LONG_ROUTE_FEATURES` feature lengths with static threats
+    goes to :func:`tfopt.solvers.corridor.solve_long` instead (the corridor search, or the
+    rendezvous search for a moving target).
 
     Extremals are followed only while they may cost less than the two-leg bound
     (:attr:`tfopt.problem.ShootingProblem.cost_bound`) plus :data:`CUT_SLACK`: the optimum
@@ -152,21 +153,22 @@ def solve_auto(problem, rng=None, options=None):
     the same as without it.
 
     When a flyable two-leg path is cheaper than every extremal found, the method falls back
-    (:func:`tfopt.solvers.fallback.fall_back`): to the corridor search's extremal for a
-    static problem, else to a direct transcription started from that path, flown; the
+    (:func:`tfopt.solvers.fallback.fall_back`): to the lattice-seeded extremal of
+    :func:`~tfopt.solvers.corridor.solve_long` where the threats are static, else to a direct transcription started from that path, flown; the
     outcome's ``trajectory`` is then that path (``direct`` says whether it is a direct
     transcription's) and its message says so.
     """
     outcome = global_search(problem, rng, options)
     fall_back(problem, outcome)
-    outcome.message += unsupported_note(problem) or ""  # a long route the corridors cannot take
+    outcome.message += unsupported_note(problem) or ""  # a long route the lattice cannot take
     return outcome
 
 
 def global_search(problem, rng, options):
-    """The scan (or, for a long static route, the corridor search), before the fallback."""
+    """The scan (or, for a long route with static threats, the lattice search), before the
+    fallback."""
     if is_long_route(problem):
-        return solve_corridor(problem, rng, options)
+        return solve_long(problem, rng, options)
     with problem.cost_limit(problem.cost_bound * (1.0 + CUT_SLACK)) as tighter:
         out = _solve(problem, problem.cost_bound * (1.0 + levels.SEED_SLACK) if tighter
                      else np.inf)

@@ -206,29 +206,50 @@ def is_static(problem) -> bool:
     return not (np.any(problem.target[2:]) or np.any(problem.fields.threats[:, 4:6]))
 
 
-def is_long_route(problem) -> bool:
-    """Whether ``problem`` is a static route longer than :data:`LONG_ROUTE_FEATURES`
-    feature lengths (the rule by which method ``auto`` skips its scan)."""
-    return (is_static(problem) and math.isfinite(problem.feature_length)
+def has_static_threats(problem) -> bool:
+    """No moving threat: the running cost does not depend on time, what the lattice needs
+    (the corridor search for a fixed target, :mod:`tfopt.solvers.rendezvous` for a moving
+    one)."""
+    return not np.any(problem.fields.threats[:, 4:6])
+
+
+def _long(problem) -> bool:
+    return (math.isfinite(problem.feature_length)
             and problem.distance > LONG_ROUTE_FEATURES * problem.feature_length)
 
 
-def unsupported_note(problem) -> str | None:
-    """What a long route that this method cannot take (a moving target or moving threats)
-    gets instead, for the solver's message; None when the route is not such a case.
+def is_long_route(problem) -> bool:
+    """Whether ``problem`` is a route longer than :data:`LONG_ROUTE_FEATURES` feature
+    lengths with static threats (the rule by which method ``auto`` skips its scan for
+    :func:`solve_long`)."""
+    return has_static_threats(problem) and _long(problem)
 
-    The lattice costs an edge without knowing when it is flown, so the corridor search needs
-    a static problem; such a route is left to the scan, whose extremals are too sensitive to
-    their initial conditions past :data:`LONG_ROUTE_FEATURES` feature lengths, and so to the
+
+def solve_long(problem, rng=None, options=None) -> SolverOutcome:
+    """The lattice-seeded extremal of a problem with static threats: the corridor search
+    for a fixed target, the rendezvous search (:mod:`tfopt.solvers.rendezvous`) for a moving
+    one."""
+    if is_static(problem):
+        return solve_corridor(problem, rng, options)
+    from tfopt.solvers.rendezvous import solve_rendezvous
+
+    return solve_rendezvous(problem, rng, options)
+
+
+def unsupported_note(problem) -> str | None:
+    """What a long route that the lattice methods cannot take (moving threats) gets
+    instead, for the solver's message; None when the route is not such a case.
+
+    The lattice costs an edge without knowing when it is flown, so it needs threats that
+    stay put; such a route is left to the scan, whose extremals are too sensitive to their
+    initial conditions past :data:`LONG_ROUTE_FEATURES` feature lengths, and so to the
     direct fallback when the scan finds none."""
-    if is_static(problem) or not math.isfinite(problem.feature_length):
-        return None
-    if problem.distance <= LONG_ROUTE_FEATURES * problem.feature_length:
+    if has_static_threats(problem) or not _long(problem):
         return None
     return (f"; a route of {problem.distance / problem.feature_length:.0f} feature lengths with "
-            "a moving target or moving threats: the global corridor search covers static "
-            "routes only, so this is the scan's answer (or the direct fallback's), without the "
-            "global check of a static long route")
+            "moving threats: the global lattice searches cover static threats only, so this "
+            "is the scan's answer (or the direct fallback's), without the global check of a "
+            "long route")
 
 
 def _on_edge(problem, tr, cells=0.01) -> bool:
@@ -261,7 +282,7 @@ def _refined(problem, coarse, tr, cells):
                      "block_intervals": BLOCK_INTERVALS, "refined_cells_per_interval": cells}
 
 
-def _refine(problem, path, entry):
+def refine(problem, path, entry):
     """One corridor transcribed (coarse mesh, then, while Newton needs it, block by block on
     finer meshes and as a last resort whole on the cells) and polished; ``(rows or None,
     shooting info)``, ``entry`` filled in."""
@@ -304,8 +325,8 @@ def _refine(problem, path, entry):
     return rows, ms
 
 
-def _transcribed(entry) -> str:
-    """How :func:`_refine` transcribed a corridor, for the solver's message."""
+def describe_refinement(entry) -> str:
+    """How :func:`refine` transcribed a corridor, for the solver's message."""
     how = f"transcribed on {entry['intervals']} intervals"
     if "blocks" in entry:
         how += (f", then block by block ({entry['blocks']} blocks of "
@@ -324,7 +345,6 @@ def solve_corridor(problem, rng=None, options=None) -> SolverOutcome:
     it cannot be re-integrated from (H0, psi0) alone, being too sensitive to them.
     """
     from tfopt.solvers.lattice import corridors
-    from tfopt.solvers.multishoot import necessary_conditions
 
     wall = time.perf_counter()
     key = _static_key(problem)
@@ -349,8 +369,8 @@ def solve_corridor(problem, rng=None, options=None) -> SolverOutcome:
             rows, ms, how = _from_previous(problem, c, memory.corridor, seed,
                                            lattice.spacing, entry)
         if rows is None:
-            rows, ms = _refine(problem, c.path, entry)
-            how = _transcribed(entry)
+            rows, ms = refine(problem, c.path, entry)
+            how = describe_refinement(entry)
         if rows is None:
             continue
         entry["cost"] = float(rows[-1, ROW.J])
@@ -367,18 +387,27 @@ def solve_corridor(problem, rng=None, options=None) -> SolverOutcome:
                              + why, None, [], info)
     rows, ms, how, path, reused = best
     _remember(problem, key, lattice.state if memory is None else memory.lattice, rows, path)
+    info["seeded_by_previous_plan"] = reused is not None
+    head = (f"{KIND}: cheapest of {len(found)} corridors (lattice {lattice.spacing:.4g} "
+            f"units, {lattice.directions} directions), {how}")
+    return extremal_outcome(problem, rows, ms, head, info, wall)
+
+
+def extremal_outcome(problem, rows, ms, head, info, wall) -> SolverOutcome:
+    """The outcome of a multiple-shooting extremal (rows [t, x, y, H, psi, J], shooting info
+    ``ms``): its necessary conditions measured into ``info`` and the message, which starts
+    with ``head``; ``wall``: when the method started (perf_counter)."""
+    from tfopt.solvers.multishoot import necessary_conditions
+
     nc = necessary_conditions(problem, rows, ms["junction_rows"])
     info["necessary_conditions"] = nc
-    info["seeded_by_previous_plan"] = reused is not None
     info["wall_time_s"] = time.perf_counter() - wall
     end = rows[-1]
     miss = float(math.hypot(*(end[1:3] - problem.target_position(end[0]))))
     ev = Evaluation(h0=float(rows[0, 3]), psi0=float(math.remainder(rows[0, 4], 2 * math.pi)),
                     status=STATUS_ARRIVED, final_time=float(end[0]), miss=miss,
                     h_error=nc["transversality"] * problem.L0, cost=float(end[5]))
-    message = (f"{KIND}: cheapest of {len(found)} corridors (lattice {lattice.spacing:.4g} "
-               f"units, {lattice.directions} directions), {how}, multiple shooting on "
-               f"{ms['segments']} segments; "
+    message = (f"{head}, multiple shooting on {ms['segments']} segments; "
                f"necessary conditions: heading {nc['heading_rad']:.1e} rad against the full "
                f"costate system, transversality {nc['transversality']:.1e}, miss "
                f"{nc['miss']:.1e}")

@@ -363,20 +363,41 @@ def _plateaus(order, pred, succ, dist_s):
     return chain, length[:count]
 
 
+def geometry(problem, nodes: int = LATTICE_NODES):
+    """The lattice over ``problem``'s region (see the module docstring): ``(box, spacing,
+    nx, ny, samples per half-lattice cell and axis, stencil offsets)``."""
+    box = region(problem)
+    area = (box[1] - box[0]) * (box[3] - box[2])
+    finest = finest_spacing(problem)
+    h = max(finest, math.sqrt(area / nodes))
+    nx = int(math.floor((box[1] - box[0]) / h)) + 1
+    ny = int(math.floor((box[3] - box[2]) / h)) + 1
+    sub = min(SUBSAMPLES_MAX, max(1, math.ceil(0.5 * h / finest))) if finest > 0 else 1
+    return box, h, nx, ny, sub, stencil(STENCIL_RADIUS)
+
+
+def nearest_nodes(px, py, xmin, ymin, h, nx, ny):
+    """The lattice nodes (a = i * ny + j) nearest the points (px, py), clamped to the
+    lattice."""
+    i = np.clip(np.rint((np.asarray(px) - xmin) / h).astype(np.int64), 0, nx - 1)
+    j = np.clip(np.rint((np.asarray(py) - ymin) / h).astype(np.int64), 0, ny - 1)
+    return i * ny + j
+
+
 def _nearest_node(px, py, xmin, ymin, h, nx, ny):
     i = min(max(int(round((px - xmin) / h)), 0), nx - 1)
     j = min(max(int(round((py - ymin) / h)), 0), ny - 1)
     return i * ny + j
 
 
-def _walk(start, link):
+def walk(start, link):
     nodes = [start]
     while link[nodes[-1]] >= 0:
         nodes.append(int(link[nodes[-1]]))
     return nodes
 
 
-def _dilated(nodes, nx, ny, radius):
+def dilated(nodes, nx, ny, radius):
     mask = np.zeros((nx, ny), bool)
     i, j = np.divmod(np.asarray(nodes), ny)
     for di in range(-radius, radius + 1):
@@ -412,14 +433,7 @@ def corridors(problem, count: int = 3, nodes: int = LATTICE_NODES,
 
     check_static(problem, "the corridor search")
     wall = time.perf_counter()
-    box = region(problem)
-    area = (box[1] - box[0]) * (box[3] - box[2])
-    finest = finest_spacing(problem)
-    h = max(finest, math.sqrt(area / nodes))
-    nx = int(math.floor((box[1] - box[0]) / h)) + 1
-    ny = int(math.floor((box[3] - box[2]) / h)) + 1
-    sub = min(SUBSAMPLES_MAX, max(1, math.ceil(0.5 * h / finest))) if finest > 0 else 1
-    offs = stencil(STENCIL_RADIUS)
+    box, h, nx, ny, sub, offs = geometry(problem, nodes)
     tx, ty = (float(v) for v in problem.target[:2])
     s_node = _nearest_node(problem.x0, problem.y0, box[0], box[2], h, nx, ny)
     t_node = _nearest_node(tx, ty, box[0], box[2], h, nx, ny)
@@ -455,9 +469,9 @@ def corridors(problem, count: int = 3, nodes: int = LATTICE_NODES,
         inner = np.column_stack([box[0] + i * h, box[2] + j * h])
         return np.vstack([(problem.x0, problem.y0), inner, (tx, ty)])
 
-    best_nodes = _walk(t_node, pred)[::-1]
+    best_nodes = walk(t_node, pred)[::-1]
     chosen = [Corridor(_path_cost(problem, points(best_nodes)), points(best_nodes), best)]
-    taken = _dilated(best_nodes, nx, ny, SEPARATION)
+    taken = dilated(best_nodes, nx, ny, SEPARATION)
     # one candidate per plateau: its node of least total cost
     labelled = np.flatnonzero(chain >= 0)
     if labelled.size and count > 1:
@@ -470,13 +484,13 @@ def corridors(problem, count: int = 3, nodes: int = LATTICE_NODES,
         for v in reps[keep][np.argsort(via[reps[keep]])]:
             if len(chosen) >= count:
                 break
-            nodes_v = _walk(int(v), pred)[::-1][:-1] + _walk(int(v), succ)
+            nodes_v = walk(int(v), pred)[::-1][:-1] + walk(int(v), succ)
             i, j = np.divmod(np.asarray(nodes_v), ny)
             if taken[i, j].mean() > MAX_OVERLAP:
                 continue
             path = points(nodes_v)
             chosen.append(Corridor(_path_cost(problem, path), path, float(length[chain[v]])))
-            taken |= _dilated(nodes_v, nx, ny, SEPARATION)
+            taken |= dilated(nodes_v, nx, ny, SEPARATION)
     chosen.sort(key=lambda c: c.cost)
     expanded = int(np.isfinite(d_s).sum() + np.isfinite(d_t).sum())
     info = LatticeInfo(float(h), (nx, ny), int(offs.shape[0]), time.perf_counter() - wall,

@@ -1,4 +1,5 @@
-"""A sparse direct transcription of one static planning problem, solved by IPOPT (CasADi).
+"""A sparse direct transcription of one planning problem with static threats, solved by IPOPT
+(CasADi).
 
 Separated Hermite-Simpson collocation on a uniform mesh of N intervals (knots and interval
 midpoints interleaved, 2N + 1 points): unknowns the positions and headings at every point
@@ -8,7 +9,10 @@ and the free flight time T; on every interval
     z_{k+1} - z_k = h / 6 (F_k + 4 F_m + F_{k+1}),
 
 with ``F = V a(psi; f_x, f_y) + w`` (:mod:`tfopt.core.eom`), the start fixed, the last knot
-on the (fixed) target, and J = sum h / 6 (L_k + 4 L_m + L_{k+1}) minimised.
+on the target at t0 + T (fixed, or moving at constant velocity: a rendezvous), and
+J = sum h / 6 (L_k + 4 L_m + L_{k+1}) minimised. The running cost does not depend on time
+(the threats are static), so T enters only as the mesh's step and through the target's
+motion; ``duration`` fixes it (a stretch of a rendezvous route, :func:`transcribe_blocks`).
 
 The DEM enters exactly: tfopt's spline is one bicubic polynomial per cell
 (:mod:`tfopt.core.spline`), and each collocation point gets as NLP parameters the
@@ -27,10 +31,11 @@ mesh size is rounded up to a multiple of :data:`MESH_QUANTUM` so that routes of 
 length share it.
 
 :func:`transcribe_blocks` refines a long route's transcript on a finer mesh without the
-whole route's NLP: the problem is static with a free final time, so every stretch of the
-optimal route is the optimal route between its own end points, and the route is re-solved
-stretch after stretch (overlapping blocks of :data:`BLOCK_INTERVALS` intervals, one NLP for
-all of them) by :func:`transcribe` on :func:`block_problem`.
+whole route's NLP: the running cost does not depend on time, so every stretch of the optimal
+route is the optimal route between its own end points (in its own flight time, when the
+target moves), and the route is re-solved stretch after stretch (overlapping blocks of
+:data:`BLOCK_INTERVALS` intervals, one NLP for all of them) by :func:`transcribe` on
+:func:`block_problem`.
 """
 
 from __future__ import annotations
@@ -182,13 +187,17 @@ def _threat_numbers(threats, slots):
     return out.ravel()
 
 
+GLOBALS = 10  # the NLP's numbers beyond the windows and the threats (see _solver)
+
+
 @functools.lru_cache(maxsize=16)
 def _solver(n_intervals, eom, V, K, fields_key, with_dem, slots, tol, mu_init):
     """The IPOPT instance of the NLP on ``n_intervals`` intervals (see the module docstring).
 
     NLP parameters: the windows' WINDOW_NUMBERS numbers per point, then ``[x0, y0, xT, yT,
-    D, Tref, Jref]``, then ``slots`` threats (:func:`_point_function`). Unknowns: X, Y
-    (positions relative to the start, over D), P (headings), T / Tref.
+    D, Tref, Jref, vx, vy, t0]`` (the target at (xT, yT) + (vx, vy) t, met at t0 + T),
+    then ``slots`` threats (:func:`_point_function`). Unknowns: X, Y (positions relative
+    to the start, over D), P (headings), T / Tref.
     """
     import casadi as ca
 
@@ -199,9 +208,9 @@ def _solver(n_intervals, eom, V, K, fields_key, with_dem, slots, tol, mu_init):
     X, Y, P = ca.MX.sym("X", M), ca.MX.sym("Y", M), ca.MX.sym("P", M)
     Ts = ca.MX.sym("T")
     cells = ca.MX.sym("windows", WINDOW_NUMBERS, M)
-    g = ca.MX.sym("globals", 7)
+    g = ca.MX.sym("globals", GLOBALS)
     thr = ca.MX.sym("threats", 6 * slots)
-    x0, y0, xT, yT, D, Tref, Jref = (g[i] for i in range(7))
+    x0, y0, xT, yT, D, Tref, Jref, vx, vy, t0 = (g[i] for i in range(GLOBALS))
     F1, F2, L = point.map(M)(x0 + D * X.T, y0 + D * Y.T, P.T, cells, ca.repmat(thr, 1, M))
     F1, F2, L = F1.T * Tref / D, F2.T * Tref / D, L.T
     h = Ts / N
@@ -210,7 +219,9 @@ def _solver(n_intervals, eom, V, K, fields_key, with_dem, slots, tol, mu_init):
     for Z, F in ((X, F1), (Y, F2)):
         cons.append(Z[m] - 0.5 * (Z[k] + Z[k1]) - h / 8 * (F[k] - F[k1]))
         cons.append(Z[k1] - Z[k] - h / 6 * (F[k] + 4 * F[m] + F[k1]))
-    cons.append(ca.vertcat(X[0], Y[0], X[-1] - (xT - x0) / D, Y[-1] - (yT - y0) / D))
+    tf = t0 + Ts * Tref
+    cons.append(ca.vertcat(X[0], Y[0], X[-1] - (xT + vx * tf - x0) / D,
+                           Y[-1] - (yT + vy * tf - y0) / D))
     J = Tref * h / 6 * ca.sum1(L[k] + 4 * L[m] + L[k1])
     nlp = {"x": ca.vertcat(X, Y, P, Ts), "p": ca.vertcat(ca.vec(cells), g, thr), "f": J / Jref,
            "g": ca.vertcat(*cons)}
@@ -356,8 +367,10 @@ def _solve_nlp(solver, w, lo, hi, params, multipliers):
 def transcribe(problem, path, cells_per_interval: float | None = None,
                coarse_stage: bool = True, n_intervals: int | None = None,
                tol: float = IPOPT_OPTIONS["ipopt.tol"],
-               mu_init: float = IPOPT_OPTIONS["ipopt.mu_init"]) -> Transcript:
-    """Solve the collocation NLP of the static ``problem`` started from ``path`` ((n, 2)
+               mu_init: float = IPOPT_OPTIONS["ipopt.mu_init"],
+               duration: float | None = None) -> Transcript:
+    """Solve the collocation NLP of ``problem`` (static threats; a fixed or moving target)
+    started from ``path`` ((n, 2)
     points, start to target, or a :class:`Transcript` to refine); the mesh has
     ``n_intervals``, by default :func:`intervals_for` at ``cells_per_interval``
     (:data:`CELLS_PER_INTERVAL` over a DEM, 1 over analytic terrain), or the mesh of an NLP
@@ -367,7 +380,7 @@ def transcribe(problem, path, cells_per_interval: float | None = None,
     :func:`coarse_dem` (windows :data:`CELLS_PER_INTERVAL` times as wide: the path crosses
     to its valley in few rounds), then on the DEM itself, each stage until no point is held
     by its window. ``tol``, ``mu_init``: IPOPT's tolerance and initial barrier parameter
-    (one NLP is built per pair)."""
+    (one NLP is built per pair). ``duration``: the flight time, fixed (None: free)."""
     wall = time.perf_counter()
     start = path if isinstance(path, Transcript) else None
     path = start.path if start is not None else np.asarray(path, float)
@@ -384,11 +397,15 @@ def transcribe(problem, path, cells_per_interval: float | None = None,
     D = max(problem.distance, 1e-12)
     Tref = D / problem.V
     Jref = max(problem.direct_cost, 1e-300)
-    tx, ty = (float(v) for v in problem.target[:2])
-    g = np.concatenate([[problem.x0, problem.y0, tx, ty, D, Tref, Jref],
+    tx, ty, vx, vy = (float(v) for v in problem.target)
+    g = np.concatenate([[problem.x0, problem.y0, tx, ty, D, Tref, Jref, vx, vy, problem.t0],
                         _threat_numbers(fld.threats, slots)])
     xs, ys, psi, T = _guess(problem, path, M) if start is None else _resampled(start, M)
+    if duration is not None:
+        T = float(duration)
     w, lbx, ubx = scaled_start_and_bounds(problem, xs, ys, psi, T)
+    if duration is not None:
+        lbx[-1] = ubx[-1] = T / Tref
     lam_g = lam_x = None
     iterations = rounds = 0
     status, success = "not solved", False
@@ -444,10 +461,12 @@ BLOCK_OVERLAP = 0.25  # of a block's duration, re-solved by the next block
 BLOCK_MU_INIT = 1e-7
 
 
-def block_problem(problem, x0, y0, t0, xT, yT):
-    """``problem`` flown from (x0, y0) at t0 to the fixed point (xT, yT)."""
+def block_problem(problem, x0, y0, t0, xT=None, yT=None):
+    """``problem`` flown from (x0, y0) at t0 to the fixed point (xT, yT), or to its own
+    target when they are None."""
+    target = problem.target if xT is None else np.array([xT, yT, 0.0, 0.0])
     return dataclasses.replace(problem, x0=float(x0), y0=float(y0), t0=float(t0),
-                               target=np.array([xT, yT, 0.0, 0.0]))
+                               target=np.array(target, float))
 
 
 def route_cost(problem, t, x, y) -> float:
@@ -464,9 +483,12 @@ def transcribe_blocks(problem, start: Transcript, cells_per_interval: float = 2.
                       tol: float = REFINE_TOL) -> Transcript:
     """Refine the transcript ``start`` of the static ``problem`` over its DEM block by block.
 
-    The problem is static and its final time free, so its cost does not depend on when a
-    stretch is flown: every sub-arc of the optimal route is itself the optimal route between
-    its end points (the principle of optimality). A block is the stretch of the route over
+    The running cost does not depend on when a stretch is flown (static threats): every
+    sub-arc of the optimal route is itself the optimal route between its end points (the
+    principle of optimality), in free time for a fixed target; for a moving one, in the
+    sub-arc's own flight time (a faster or slower stretch would meet the target elsewhere),
+    so there every block but the last keeps the duration of the stretch it replaces, and the
+    last one ends on the moving target in free time. A block is the stretch of the route over
     ``intervals * cells_per_interval`` DEM cells of flight (at the airspeed) from a point of
     it; it is solved as the problem between its end points (:func:`transcribe` on
     ``intervals`` intervals, on the DEM, to ``tol``, started from the route's stretch: one
@@ -486,6 +508,7 @@ def transcribe_blocks(problem, start: Transcript, cells_per_interval: float = 2.
     cell = 0.5 * problem.feature_length
     span = intervals * cells_per_interval * cell / problem.V
     M = 2 * intervals + 1
+    moving = bool(np.any(problem.target[2:]))
     blocks = iterations = rounds = 0
     status, success = "not solved", True
     a = t[0]
@@ -496,13 +519,14 @@ def transcribe_blocks(problem, start: Transcript, cells_per_interval: float = 2.
         b = min(a + span, t[-1])
         s = np.linspace(a, b, M)
         bx, by, bpsi = np.interp(s, t, x), np.interp(s, t, y), np.interp(s, t, psi)
-        end = problem.target[:2] if last else (bx[-1], by[-1])
-        sub = block_problem(problem, bx[0], by[0], a, *end)
+        sub = (block_problem(problem, bx[0], by[0], a) if last
+               else block_problem(problem, bx[0], by[0], a, bx[-1], by[-1]))
         seed = Transcript(cost=math.nan, duration=b - a, t=s, x=bx, y=by, psi=bpsi,
                           intervals=intervals, success=True, status="seed", iterations=0,
                           rounds=0, wall_time=0.0)
         block = transcribe(sub, seed, coarse_stage=False, n_intervals=intervals, tol=tol,
-                           mu_init=BLOCK_MU_INIT)
+                           mu_init=BLOCK_MU_INIT,
+                           duration=None if last or not moving else b - a)
         blocks += 1
         iterations += block.iterations
         rounds += block.rounds
