@@ -154,9 +154,10 @@ def solve_auto(problem, rng=None, options=None):
 
     When a flyable two-leg path is cheaper than every extremal found, the method falls back
     (:func:`tfopt.solvers.fallback.fall_back`): to the lattice-seeded extremal of
-    :func:`~tfopt.solvers.corridor.solve_long` where the threats are static, else to a direct transcription started from that path, flown; the
-    outcome's ``trajectory`` is then that path (``direct`` says whether it is a direct
-    transcription's) and its message says so.
+    :func:`~tfopt.solvers.corridor.solve_long` where the threats are static, else to a
+    direct transcription started from that path, flown; the outcome's ``trajectory`` is then
+    that path (``direct`` says whether it is a direct transcription's) and its message says
+    so.
     """
     outcome = global_search(problem, rng, options)
     fall_back(problem, outcome)

@@ -32,14 +32,15 @@ The method (:func:`solve_rendezvous`):
    shooting of the reduced-order system, whose terminal conditions are the moving target's
    (:mod:`tfopt.solvers.multishoot`); a candidate whose lattice J exceeds the best
    extremal's by more than :data:`tfopt.solvers.corridor.LATTICE_ERROR` is dropped;
-4. the cheapest extremal is the answer, with its necessary conditions, and ``info`` holds
-   the lattice's dual bound min_T max_c D_c(T) (a lattice estimate: its edge costs carry the
-   lattice's direction error, so it is reported, not asserted).
+4. the cheapest extremal is the answer, with its necessary conditions.
+
+The bound D_c itself is not used to prune: on the lattice it holds only up to the lattice's
+errors (direction, quadrature, the target's position rounded to a node), which are larger
+than the differences between candidates.
 """
 
 from __future__ import annotations
 
-import math
 import time
 
 import numpy as np
@@ -88,10 +89,17 @@ def interceptions(problem, nodes=None):
     lattice shape)``,
     candidates dicts with ``cost`` (J of the lattice path), ``T`` (the meeting time),
     ``weight`` (c / (1 - K)), ``path`` ((n, 2) points, start to the target's position at T)
-    and ``nodes``, cheapest first; ``info`` with the lattice's shape, the weights searched,
-    the dual bound and the wall time."""
-    from tfopt.solvers.lattice import LATTICE_NODES, _half_lattice, dijkstra, geometry
-    from tfopt.solvers.lattice import _nearest_node, nearest_nodes, walk
+    and ``nodes``, cheapest first; ``info`` with the lattice's shape, the weights searched
+    and the wall time."""
+    from tfopt.solvers.lattice import (
+        LATTICE_NODES,
+        _half_lattice,
+        _nearest_node,
+        dijkstra,
+        geometry,
+        nearest_nodes,
+        walk,
+    )
 
     wall = time.perf_counter()
     box, h, nx, ny, sub, offs = geometry(problem, LATTICE_NODES if nodes is None else nodes)
@@ -111,7 +119,6 @@ def interceptions(problem, nodes=None):
               & (pos[:, 1] <= box[3]))
     T, pos = T[inside], pos[inside]
     q = nearest_nodes(pos[:, 0], pos[:, 1], box[0], box[2], h, nx, ny)
-    dual = np.full(T.size, -np.inf)
     found, weights = [], []
     pending = [w for w in TIME_WEIGHTS if w * nominal > floor]
     while pending:
@@ -124,7 +131,6 @@ def interceptions(problem, nodes=None):
         reached = np.flatnonzero(np.isfinite(d_s))
         tau = _tree_times(reached[np.argsort(d_s[reached], kind="stable")], pred, ny, h,
                           problem.V, problem.eom, times)
-        dual = np.maximum(dual, d_s[q] + (nominal - c) * (T - problem.t0))
         late = tau[q] - (T - problem.t0)  # > 0: the c-optimal path arrives after the target
         ok = np.isfinite(late)
         for k in np.flatnonzero(ok[:-1] & ok[1:] & (np.sign(late[:-1]) != np.sign(late[1:]))):
@@ -140,9 +146,8 @@ def interceptions(problem, nodes=None):
         if not pending and not found and w < MAX_TIME_WEIGHT:
             pending.append(4.0 * w)
     found.sort(key=lambda f: f["cost"])
-    bound = float(dual[np.isfinite(dual)].min()) if np.any(np.isfinite(dual)) else math.nan
     info = {"spacing": float(h), "shape": [nx, ny], "directions": int(offs.shape[0]),
-            "time_weights": weights, "interceptions": len(found), "dual_bound": bound,
+            "time_weights": weights, "interceptions": len(found),
             "track_samples": int(T.size), "wall_time_s": time.perf_counter() - wall}
     return found, info, (nx, ny)
 
