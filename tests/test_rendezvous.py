@@ -1,0 +1,121 @@
+"""Rendezvous on long routes: a moving target over static threats (tfopt.solvers.rendezvous).
+
+References: Pontryagin's necessary conditions with the moving target's transversality
+H(tf) = lambda(tf) . v_T (Menon & Kim, eqs. 14, 23, 63; :mod:`tfopt.core.optimality`),
+checked along the answer against the full state-costate system; optimality against the
+independent sparse verifier (:mod:`tfopt.verify.sparse`, its own NLP and its own B-spline
+DEM) started from fine grid paths (:func:`tfopt.verify.grid_search`) to where the target is
+at and after the still-air intercept time (times the solver does not choose).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+import tfopt
+from tfopt.problem import ShootingProblem
+from tfopt.solvers.rendezvous import KIND, interceptions
+from tfopt.solvers.transcription import transcribe
+from tfopt.verify import grid_search, sparse_refine, sparse_transcription
+
+from .conftest import scenario
+from .helpers import check_honest
+from .test_long_routes import (
+    HEADING_TOLERANCE_RAD,
+    JUNCTION_TOLERANCE,
+    MISS_TOLERANCE,
+    REFERENCE_RTOL,
+    TRANSVERSALITY_TOLERANCE,
+)
+
+# the Jacksboro 28 km diagonal with the target moving at 12 m/s toward the south-west: it is
+# met about 24 km from the start, 400 s in
+RENDEZVOUS_28KM = {
+    "units": "m", "vehicle": {"speed": 60.0, "eom": "tangent"}, "cost": {"K": 0.005},
+    "start": {"lat": 36.50, "lon": -84.36},
+    "target": {"lat": 36.68, "lon": -84.14, "speed": 12.0, "heading_deg": 200.0},
+    "terrain": {"dem": "mpl-sample:jacksboro_fault_dem.npz", "crs": "EPSG:4326",
+                "smoothing": 1.0, "margin": 1000.0},
+}
+# the reference's seeds: grid paths to the target's positions at these multiples of the
+# still-air intercept time
+SEED_TIMES = (1.0, 1.1)
+
+
+@pytest.mark.parametrize("eom", ["tangent", "simplified"])
+def test_a_long_rendezvous_is_a_global_extremal(eom):
+    sc = scenario(RENDEZVOUS_28KM, vehicle={"speed": 60.0, "eom": eom})
+    p = ShootingProblem.from_scenario(sc)
+    r = tfopt.solve(sc)
+    assert r.success, r.message
+    assert r.message.startswith(KIND)
+    check_honest(r)  # airspeed V, meets the moving target, J the path's integral
+    nc = r.solver["plans"][0]["necessary_conditions"]
+    assert nc["heading_rad"] <= HEADING_TOLERANCE_RAD
+    assert nc["transversality"] <= TRANSVERSALITY_TOLERANCE  # H(tf) = lambda . v_T
+    assert nc["hamiltonian_rate"] <= TRANSVERSALITY_TOLERANCE
+    assert nc["miss"] <= MISS_TOLERANCE
+    for key in ("junction_position", "junction_hamiltonian", "junction_heading_rad"):
+        assert nc[key] <= JUNCTION_TOLERANCE, key
+    # H is a non-zero constant: the target's motion prices the flight time
+    H = r.trajectory["hamiltonian"]
+    assert np.ptp(H) <= 1e-9 * abs(p.L0) and abs(H[0]) > 1e-3 * abs(p.L0)
+    # the independent reference: the best of the sparse verifier's 401-knot solutions with
+    # the target moving, each started from a fine grid path to where the target is at a
+    # multiple of the still-air intercept time
+    T_air = p.still_air_intercept()[0]
+    refs = []
+    for f in SEED_TIMES:
+        at = p.target_position(p.t0 + f * T_air)
+        grid = grid_search(dataclasses.replace(p, target=np.array([*at, 0.0, 0.0])), cells=240)
+        ref = sparse_refine(p, grid.path, nodes=(401,))[-1]
+        if ref.success:
+            refs.append(ref.cost)
+    assert refs
+    assert abs(r.cost / min(refs) - 1.0) <= REFERENCE_RTOL
+    # and far below the flyable two-leg bound (what such a route got before)
+    assert r.cost < p.cost_bound
+
+
+def test_transcription_meets_a_moving_target_as_the_sparse_verifier_does():
+    # hills and a target moving across: the solvers' transcription (per-cell windows, its own
+    # NLP) and the verifier's, on the same mesh from the same straight path, reach the same
+    # optimum, and its last knot is where the target is then
+    sc = scenario(target={"speed": 20.0, "heading_deg": 135.0})
+    p = ShootingProblem.from_scenario(sc)
+    seg = p.still_air_intercept()[1]
+    path = np.array([[p.x0, p.y0], [p.x0 + seg[0], p.y0 + seg[1]]])
+    tr = transcribe(p, path, n_intervals=64, tol=1e-10)
+    assert tr.success, tr.status
+    end = p.target_position(tr.t[-1])
+    assert np.hypot(tr.x[-1] - end[0], tr.y[-1] - end[1]) <= 1e-8 * p.distance
+    ref = sparse_transcription(p, path, nodes=65)
+    assert ref.success
+    assert tr.cost == pytest.approx(ref.cost, rel=1e-7)
+    assert tr.duration == pytest.approx(ref.duration, rel=1e-6)
+    # a fixed duration is kept, and costs more than the free one
+    longer = transcribe(p, path, n_intervals=64, tol=1e-10, duration=1.2 * tr.duration)
+    assert longer.success and longer.duration == pytest.approx(1.2 * tr.duration, rel=1e-12)
+    assert longer.cost > tr.cost
+
+
+def test_interceptions_meet_the_target_and_flat_tree_times_are_lengths():
+    # over flat terrain without wind an edge is flown at V: the tree's flight time to a node
+    # is its path's length / V, so every interception's path ends where the target is at its
+    # meeting time, reached in that time (to the lattice's rounding of the last node)
+    sc = scenario({"units": "m", "vehicle": {"speed": 50.0, "eom": "simplified"},
+                   "cost": {"K": 0.01}, "start": {"x": 0.0, "y": 0.0},
+                   "target": {"x": 4000.0, "y": 3000.0, "speed": 10.0, "heading_deg": 0.0},
+                   "terrain": {"base": 100.0}})
+    p = ShootingProblem.from_scenario(sc)
+    found, info, _ = interceptions(p, nodes=4000)
+    assert found and info["interceptions"] == len(found)
+    for f in found:
+        length = float(np.sum(np.hypot(*np.diff(f["path"], axis=0).T)))
+        at = p.target_position(f["T"])
+        assert np.allclose(f["path"][-1], at)
+        # the path's flight time is the meeting time, to one lattice spacing of flight
+        assert abs(length / p.V - (f["T"] - p.t0)) <= 1.5 * info["spacing"] / p.V
