@@ -15,7 +15,14 @@ A route passes when it succeeds, J <= grid J (1 + 1e-4) and J <= reference J (1 
 issue's 0.1 %; the reference is a local method started from the grid path, and can end in a
 dearer local optimum than the corridor search's). Writes a markdown table (``--output``).
 
-    python -m benchmarks.long_reliability [--routes 10] [--seed 1]
+With ``--moving`` the targets move (at 0.1-0.35 V in a random direction; the rendezvous
+search of :mod:`tfopt.solvers.rendezvous`). The grid path then ends on a point, not on the
+moving target, so it bounds nothing; the reference is the best of the 401-knot collocations
+with the target moving, started from fine grid paths to where the target is at 1.0 and 1.1
+times the still-air intercept time (:data:`SEED_TIMES`), and a route passes when it succeeds
+and J <= reference J (1 + 1e-3).
+
+    python -m benchmarks.long_reliability [--routes 10] [--seed 1] [--moving]
 """
 
 from __future__ import annotations
@@ -32,6 +39,8 @@ GRID_UNDERCUT = 1e-4
 REFERENCE_RTOL = 1e-3
 LENGTH_KM = (10.0, 30.0)
 JACKSBORO_BOX = (36.50, 36.68, -84.36, -84.14)  # lat, lat, lon, lon of the routes' ends
+TARGET_SPEED = (0.1, 0.35)  # of the airspeed, with --moving
+SEED_TIMES = (1.0, 1.1)  # of the still-air intercept time: the moving references' seeds
 
 
 def fractal_route(rng, dem):
@@ -83,6 +92,39 @@ def fine_cost(problem, path, pieces_per_cell=4):
     return _path_cost(problem, np.vstack(points))
 
 
+def moving(rng, spec):
+    """``spec`` with its target moving (see the module docstring), or None when the target
+    leaves the planning region before the still-air intercept."""
+    import tfopt
+    from tfopt.problem import ShootingProblem
+
+    V = spec["vehicle"]["speed"]
+    spec = {**spec, "target": {**spec["target"], "speed": V * rng.uniform(*TARGET_SPEED),
+                               "heading_deg": rng.uniform(0.0, 360.0)}}
+    p = ShootingProblem.from_scenario(tfopt.scenario_from_dict(spec))
+    T = p.still_air_intercept()[0]
+    at = p.target_position(p.t0 + max(SEED_TIMES) * T)
+    b = p.box
+    return spec if b[0] < at[0] < b[1] and b[2] < at[1] < b[3] else None
+
+
+def moving_reference(p):
+    """The moving references' best J (see the module docstring), nan if none converged."""
+    import dataclasses
+
+    from tfopt.verify import grid_search, sparse_refine
+
+    T = p.still_air_intercept()[0]
+    costs = []
+    for f in SEED_TIMES:
+        at = p.target_position(p.t0 + f * T)
+        grid = grid_search(dataclasses.replace(p, target=np.array([*at, 0.0, 0.0])), cells=240)
+        ref = sparse_refine(p, grid.path, nodes=(401,))[-1]
+        if ref.success:
+            costs.append(ref.cost)
+    return min(costs) if costs else math.nan
+
+
 def check(spec):
     """Solve one route and its references; a row of the table."""
     import tfopt
@@ -94,6 +136,11 @@ def check(spec):
     t = time.perf_counter()
     r = tfopt.solve(sc)
     solve_s = time.perf_counter() - t
+    if np.any(p.target[2:]):
+        ref = moving_reference(p)
+        return {"km": p.distance / 1000.0, "J": r.cost, "grid": math.nan, "ref": ref,
+                "solve_s": solve_s, "kind": r.message.split(":")[0],
+                "ok": bool(r.success and r.cost <= ref * (1.0 + REFERENCE_RTOL))}
     grid = grid_search(p, cells=240)
     grid_cost = fine_cost(p, grid.path)
     refs = [sparse_refine(p, grid.path, nodes=n)[-1] for n in ((401,), (101, 401))]
@@ -109,8 +156,13 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--routes", type=int, default=10, help="routes per DEM")
     ap.add_argument("--seed", type=int, default=1)
-    ap.add_argument("--output", default="benchmarks/long_reliability.md")
+    ap.add_argument("--moving", action="store_true", help="moving targets (rendezvous)")
+    ap.add_argument("--output", default=None,
+                    help="default benchmarks/long_reliability.md, or long_rendezvous.md with "
+                    "--moving")
     args = ap.parse_args(argv)
+    output = args.output or ("benchmarks/long_rendezvous.md" if args.moving
+                             else "benchmarks/long_reliability.md")
     from benchmarks.long_routes import DEM_DIR, DEM_KM, SEED
     from tfopt.io import write_text_atomic
     from tfopt.testing import write_fractal_geotiff
@@ -120,8 +172,14 @@ def main(argv=None):
     if not dem.exists():
         write_fractal_geotiff(dem, *DEM_KM, seed=SEED)
     rng = np.random.default_rng(args.seed)
-    specs = [("fractal", fractal_route(rng, dem)) for _ in range(args.routes)]
-    specs += [("Jacksboro", jacksboro_route(rng)) for _ in range(args.routes)]
+    draws = {"fractal": lambda: fractal_route(rng, dem), "Jacksboro": lambda: jacksboro_route(rng)}
+    specs = []
+    for name, draw in draws.items():
+        while sum(n == name for n, _ in specs) < args.routes:
+            spec = draw()
+            spec = moving(rng, spec) if args.moving else spec
+            if spec is not None:
+                specs.append((name, spec))
     lines = ["| DEM | route (km) | answer | J | grid path J (fine) | reference J | J / ref - 1 "
              "| solve (s) | pass |", "|---|---|---|---|---|---|---|---|---|"]
     passed = 0
@@ -132,12 +190,17 @@ def main(argv=None):
         lines.append(f"| {name} | {row['km']:.1f} | {row['kind']} | {row['J']:.6f} | "
                      f"{row['grid']:.6f} | {row['ref']:.6f} | {row['J'] / row['ref'] - 1:+.2e} | "
                      f"{row['solve_s']:.2f} | {'yes' if row['ok'] else 'NO'} |")
-    head = ["# Random long routes against the grid search and a sparse collocation", "",
+    rule = (f"J <= reference J (1 + {REFERENCE_RTOL:g}); the targets move at "
+            f"{TARGET_SPEED[0]:g}-{TARGET_SPEED[1]:g} V" if args.moving else
+            f"J <= grid J (1 + {GRID_UNDERCUT:g}), J <= reference J (1 + {REFERENCE_RTOL:g})")
+    title = ("# Random long rendezvous routes against a sparse collocation" if args.moving
+             else "# Random long routes against the grid search and a sparse collocation")
+    head = [title, "",
             f"{time.strftime('%Y-%m-%d %H:%M')}, load average {os.getloadavg()[0]:.1f}; "
             f"`python -m benchmarks.long_reliability --routes {args.routes} --seed "
-            f"{args.seed}`: {passed} of {len(specs)} pass (J <= grid J (1 + {GRID_UNDERCUT:g}), "
-            f"J <= reference J (1 + {REFERENCE_RTOL:g})).", ""]
-    write_text_atomic(args.output, "\n".join(head + lines) + "\n")
+            f"{args.seed}{' --moving' if args.moving else ''}`: {passed} of {len(specs)} pass "
+            f"({rule}).", ""]
+    write_text_atomic(output, "\n".join(head + lines) + "\n")
     print("\n".join(head + lines))
 
 
