@@ -29,8 +29,14 @@ from __future__ import annotations
 
 import numpy as np
 
+from tfopt.core.layout import ROW
 from tfopt.solvers import SolverOutcome, converged, levels
-from tfopt.solvers.corridor import is_long_route, solve_long, unsupported_note
+from tfopt.solvers.corridor import (
+    is_checked_route,
+    is_long_route,
+    solve_long,
+    unsupported_note,
+)
 from tfopt.solvers.fallback import fall_back
 from tfopt.solvers.levels import grid_roots, solve_pairs
 from tfopt.solvers.polish import polish_headings
@@ -167,7 +173,9 @@ def solve_auto(problem, rng=None, options=None):
 
 def global_search(problem, rng, options):
     """The scan (or, for a long route with static threats, the lattice search), before the
-    fallback."""
+    fallback; on a route of :func:`~tfopt.solvers.corridor.is_checked_route` the scan's
+    answer is checked against the lattice, and the lattice-seeded extremal replaces it where
+    a lattice path costs less and the extremal refined from it too."""
     if is_long_route(problem):
         return solve_long(problem, rng, options)
     with problem.cost_limit(problem.cost_bound * (1.0 + CUT_SLACK)) as tighter:
@@ -177,4 +185,20 @@ def global_search(problem, rng, options):
         first = out.info
         out = _solve(problem)
         out.info["cut_search"] = first
+    if is_checked_route(problem):
+        out = _checked(problem, out, rng, options)
+    return out
+
+
+def _checked(problem, out, rng, options):
+    """The scan's outcome ``out``, or the lattice-seeded extremal where it is cheaper (see
+    :func:`global_search`)."""
+    cost = out.best.cost if out.best is not None else np.inf
+    alt = solve_long(problem, rng, options, below=cost)
+    if alt.trajectory is not None and alt.trajectory[-1, ROW.J] < cost:
+        alt.message += ("; " + (f"the scan's cheapest extremal costs {cost:.6g}"
+                                if np.isfinite(cost) else "the scan found no extremal"))
+        alt.info["scan"] = out.info
+        return alt
+    out.info["lattice_check"] = alt.info
     return out

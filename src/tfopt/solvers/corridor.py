@@ -75,6 +75,13 @@ CORRIDORS = 3  # the best lattice path and up to two competitors
 # a static route longer than this many feature lengths goes straight to this method (the
 # scan's extremals are too sensitive there; on the Jacksboro DEM, 100 features = 15 km)
 LONG_ROUTE_FEATURES = 100.0
+# between this many feature lengths and LONG_ROUTE_FEATURES the scan's answer is checked
+# against the lattice (solve_long with ``below``), and refined from it where a lattice path
+# is cheaper: of ten random 10-13 km routes with a moving target over the Jacksboro DEM (71-86
+# features), the scan's extremal was 0.1-3.0 % dearer than the lattice-seeded one in four
+# (benchmarks/long_reliability.py --moving); below 50 (7.5 km there) the DEM harness of
+# benchmarks/reliability.py finds no such miss in 1000 routes
+CHECKED_ROUTE_FEATURES = 50.0
 # a corridor whose lattice cost exceeds the best extremal's by more than this cannot win: the
 # lattice paths' costs came 0.16-0.5 % above the extremals refined from them (Jacksboro 28 km,
 # fractal 10-100 km), and a 48-direction stencil costs a straight line at most 0.76 % more
@@ -213,9 +220,17 @@ def has_static_threats(problem) -> bool:
     return not np.any(problem.fields.threats[:, 4:6])
 
 
-def _long(problem) -> bool:
+def _long(problem, features=LONG_ROUTE_FEATURES) -> bool:
     return (math.isfinite(problem.feature_length)
-            and problem.distance > LONG_ROUTE_FEATURES * problem.feature_length)
+            and problem.distance > features * problem.feature_length)
+
+
+def is_checked_route(problem) -> bool:
+    """Whether the scan's answer to ``problem`` is checked against the lattice: static
+    threats, more than :data:`CHECKED_ROUTE_FEATURES` feature lengths (and not a long
+    route, which skips the scan)."""
+    return (has_static_threats(problem) and _long(problem, CHECKED_ROUTE_FEATURES)
+            and not _long(problem))
 
 
 def is_long_route(problem) -> bool:
@@ -225,15 +240,15 @@ def is_long_route(problem) -> bool:
     return has_static_threats(problem) and _long(problem)
 
 
-def solve_long(problem, rng=None, options=None) -> SolverOutcome:
+def solve_long(problem, rng=None, options=None, below: float = math.inf) -> SolverOutcome:
     """The lattice-seeded extremal of a problem with static threats: the corridor search
     for a fixed target, the rendezvous search (:mod:`tfopt.solvers.rendezvous`) for a moving
-    one."""
+    one; ``below`` as :func:`solve_corridor`'s."""
     if is_static(problem):
-        return solve_corridor(problem, rng, options)
+        return solve_corridor(problem, rng, options, below)
     from tfopt.solvers.rendezvous import solve_rendezvous
 
-    return solve_rendezvous(problem, rng, options)
+    return solve_rendezvous(problem, rng, options, below)
 
 
 def unsupported_note(problem) -> str | None:
@@ -337,12 +352,15 @@ def describe_refinement(entry) -> str:
     return how + " (IPOPT)"
 
 
-def solve_corridor(problem, rng=None, options=None) -> SolverOutcome:
+def solve_corridor(problem, rng=None, options=None, below: float = math.inf) -> SolverOutcome:
     """The cheapest extremal over the competing corridors (see the module docstring; a
     re-plan of a remembered problem reuses what its plan computed).
 
     The outcome carries the recorded extremal in ``trajectory`` (rows [t, x, y, H, psi, J]):
     it cannot be re-integrated from (H0, psi0) alone, being too sensitive to them.
+    ``below``: refine only if the best lattice path costs less (a check of another method's
+    answer of that cost); otherwise the outcome is unsuccessful, with the lattice's cost in
+    ``info["lattice_best"]``.
     """
     from tfopt.solvers.lattice import corridors
 
@@ -356,7 +374,11 @@ def solve_corridor(problem, rng=None, options=None) -> SolverOutcome:
                         "directions": lattice.directions, "wall_time_s": lattice.wall_time,
                         "expanded_nodes": lattice.expanded, "replan": lattice.replanned},
             "corridors": [], "replan": memory is not None,
-            "seeded_by_previous_plan": False}
+            "seeded_by_previous_plan": False, "lattice_best": found[0].cost}
+    if not found[0].cost < below:
+        info["wall_time_s"] = time.perf_counter() - wall
+        return SolverOutcome(False, f"{KIND}: no lattice path costs less than {below:.6g}",
+                             None, [], info)
     best = None
     for c in found:
         if best is not None and c.cost > (1.0 + LATTICE_ERROR) * best[0][-1, ROW.J]:

@@ -41,6 +41,7 @@ than the differences between candidates.
 
 from __future__ import annotations
 
+import math
 import time
 
 import numpy as np
@@ -175,10 +176,12 @@ def _distinct(found, shape, flight_time):
     return kept
 
 
-def solve_rendezvous(problem, rng=None, options=None) -> SolverOutcome:
+def solve_rendezvous(problem, rng=None, options=None, below: float = math.inf) -> SolverOutcome:
     """The cheapest extremal meeting the moving target over the candidates of the lattice
     search (see the module docstring); the outcome's ``trajectory`` is the recorded
-    extremal."""
+    extremal. ``below``: refine only if the cheapest interception costs less (a check of
+    another method's answer of that cost); otherwise the outcome is unsuccessful, with that
+    cost in ``info["lattice_best"]``."""
     from tfopt.solvers.corridor import (
         LATTICE_ERROR,
         describe_refinement,
@@ -190,7 +193,12 @@ def solve_rendezvous(problem, rng=None, options=None) -> SolverOutcome:
     if not takes(problem):
         raise ValueError("the rendezvous search needs a moving target and static threats")
     found, lattice, shape = interceptions(problem)
-    info = {"lattice": lattice, "candidates": []}
+    info = {"lattice": lattice, "candidates": [],
+            "lattice_best": found[0]["cost"] if found else math.inf}
+    if found and not found[0]["cost"] < below:
+        info["wall_time_s"] = time.perf_counter() - wall
+        return SolverOutcome(False, f"{KIND}: no interception costs less than {below:.6g}",
+                             None, [], info)
     if not found:
         info["wall_time_s"] = time.perf_counter() - wall
         return SolverOutcome(False, f"{KIND}: no lattice path meets the target inside the "
