@@ -272,7 +272,21 @@ def dijkstra(tab, nx, ny, offs, h, V, eom, source, forward):
                           np.zeros(nx * ny), -1, 0.0)
 
 
-@kernel()
+def both_ways(tab, args, s_node, t_node):
+    """:func:`dijkstra` from ``s_node`` and to ``t_node`` (``args``: its arguments between
+    the table and the source), on two threads: ``((d_s, pred), (d_t, succ))``."""
+    from tfopt.core.shooting import parallel_items
+
+    out = [None, None]
+
+    def run(k):
+        out[k] = dijkstra(tab, *args, (s_node, t_node)[k], k == 0)
+
+    parallel_items(run, 2)
+    return out[0], out[1]
+
+
+@kernel(nogil=True)
 def bounded_search(tab, nx, ny, offs, h, V, eom, source, forward, lower, goal, slack):
     """A* from node ``source`` (forward: costs from it; backward: costs to it) toward node
     ``goal``, continued until every node with cost + ``lower`` up to (1 + ``slack``) times
@@ -443,8 +457,7 @@ def corridors(problem, count: int = 3, nodes: int = LATTICE_NODES,
     if added is None:
         tab = _half_lattice(box[0], box[2], h, nx, ny, sub, problem.t0, problem.K,
                             problem.fields)
-        d_s, pred = dijkstra(tab, *args, s_node, True)
-        d_t, succ = dijkstra(tab, *args, t_node, False)
+        (d_s, pred), (d_t, succ) = both_ways(tab, args, s_node, t_node)
         state = LatticeState(box, float(h), (nx, ny), sub, t_node, float(problem.K),
                              float(problem.V), int(problem.eom),
                              np.array(problem.fields.threats, float), tab, d_t)

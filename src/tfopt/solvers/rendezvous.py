@@ -67,7 +67,7 @@ def takes(problem) -> bool:
     return bool(np.any(problem.target[2:])) and not np.any(problem.fields.threats[:, 4:6])
 
 
-@kernel()
+@kernel(nogil=True)
 def _tree_times(order, pred, ny, h, V, eom, tab):
     """Flight time from the source to every node along its tree of best paths (``pred``;
     ``order``: the reached nodes, the source first and every node after its predecessor),
@@ -92,6 +92,7 @@ def interceptions(problem, nodes=None):
     ``weight`` (c / (1 - K)), ``path`` ((n, 2) points, start to the target's position at T)
     and ``nodes``, cheapest first; ``info`` with the lattice's shape, the weights searched
     and the wall time."""
+    from tfopt.core.shooting import parallel_items
     from tfopt.solvers.lattice import (
         LATTICE_NODES,
         _half_lattice,
@@ -99,7 +100,6 @@ def interceptions(problem, nodes=None):
         dijkstra,
         geometry,
         nearest_nodes,
-        walk,
     )
 
     wall = time.perf_counter()
@@ -120,11 +120,9 @@ def interceptions(problem, nodes=None):
               & (pos[:, 1] <= box[3]))
     T, pos = T[inside], pos[inside]
     q = nearest_nodes(pos[:, 0], pos[:, 1], box[0], box[2], h, nx, ny)
-    found, weights = [], []
-    pending = [w for w in TIME_WEIGHTS if w * nominal > floor]
-    while pending:
-        w = pending.pop(0)
-        weights.append(w)
+
+    def search(w):
+        """One time weight's Dijkstra from the start: (c-costs, predecessors, flight times)."""
         c = w * nominal
         tab_c = tab.copy()
         tab_c[0] += c - nominal
@@ -132,25 +130,52 @@ def interceptions(problem, nodes=None):
         reached = np.flatnonzero(np.isfinite(d_s))
         tau = _tree_times(reached[np.argsort(d_s[reached], kind="stable")], pred, ny, h,
                           problem.V, problem.eom, times)
-        late = tau[q] - (T - problem.t0)  # > 0: the c-optimal path arrives after the target
-        ok = np.isfinite(late)
-        for k in np.flatnonzero(ok[:-1] & ok[1:] & (np.sign(late[:-1]) != np.sign(late[1:]))):
-            Tm = T[k] + late[k] / (late[k] - late[k + 1]) * (T[k + 1] - T[k])
-            pm = problem.target_position(Tm)
-            node = int(nearest_nodes(pm[0], pm[1], box[0], box[2], h, nx, ny))
-            chain = walk(node, pred)[::-1]
-            i, j = np.divmod(np.asarray(chain), ny)
-            path = np.vstack([(problem.x0, problem.y0),
-                              np.column_stack([box[0] + i * h, box[2] + j * h])[1:], pm])
-            found.append({"cost": float(d_s[node] - (c - nominal) * tau[node]), "T": float(Tm),
-                          "weight": w, "path": path, "nodes": chain})
-        if not pending and not found and w < MAX_TIME_WEIGHT:
-            pending.append(4.0 * w)
+        return d_s, pred, tau
+
+    found, weights = [], []
+    batch = [w for w in TIME_WEIGHTS if w * nominal > floor]
+    while batch:
+        out = [None] * len(batch)
+
+        def run(k, batch=batch, out=out):
+            out[k] = search(batch[k])
+
+        parallel_items(run, len(batch))  # (the searches release the GIL)
+        for w, (d_s, pred, tau) in zip(batch, out, strict=True):
+            weights.append(w)
+            found += _crossings(problem, w * nominal - nominal, d_s, pred, tau, T, q,
+                                (box, h, nx, ny))
+        top = max(batch)
+        batch = [4.0 * top] if not found and top < MAX_TIME_WEIGHT else []
     found.sort(key=lambda f: f["cost"])
     info = {"spacing": float(h), "shape": [nx, ny], "directions": int(offs.shape[0]),
             "time_weights": weights, "interceptions": len(found),
             "track_samples": int(T.size), "wall_time_s": time.perf_counter() - wall}
     return found, info, (nx, ny)
+
+
+def _crossings(problem, extra, d_s, pred, tau, T, q, grid):
+    """The interceptions of one time weight (c = 1 - K + ``extra``): where the flight time
+    ``tau`` of the best path to the node ``q`` nearest the target's position at T crosses
+    T - t0 (candidates as :func:`interceptions` returns them)."""
+    from tfopt.solvers.lattice import nearest_nodes, walk
+
+    box, h, nx, ny = grid
+    late = tau[q] - (T - problem.t0)  # > 0: the c-optimal path arrives after the target
+    ok = np.isfinite(late)
+    out = []
+    for k in np.flatnonzero(ok[:-1] & ok[1:] & (np.sign(late[:-1]) != np.sign(late[1:]))):
+        Tm = T[k] + late[k] / (late[k] - late[k + 1]) * (T[k + 1] - T[k])
+        pm = problem.target_position(Tm)
+        node = int(nearest_nodes(pm[0], pm[1], box[0], box[2], h, nx, ny))
+        chain = walk(node, pred)[::-1]
+        i, j = np.divmod(np.asarray(chain), ny)
+        path = np.vstack([(problem.x0, problem.y0),
+                          np.column_stack([box[0] + i * h, box[2] + j * h])[1:], pm])
+        # J of the lattice path: its c-cost less the extra weight on its flight time
+        out.append({"cost": float(d_s[node] - extra * tau[node]), "T": float(Tm),
+                    "weight": 1.0 + extra / (1.0 - problem.K), "path": path, "nodes": chain})
+    return out
 
 
 def _distinct(found, shape, flight_time):
