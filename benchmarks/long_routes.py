@@ -20,8 +20,13 @@ scratch and with what the first plan left (``--popup-only`` runs only those, pri
 100 km route across a 3601 x 3601 tile the peak memory (in a fresh process; ``--memory``
 alone runs only that).
 
+A rendezvous series (the target moving; ``--rendezvous-only`` runs only that, printed) times
+the same fractal routes of 10, 30 and 100 km and the Jacksboro diagonal with the target flying
+at 12 m/s, against the sparse verifier's moving-target collocations.
+
     python -m benchmarks.long_routes [--repeats 3] [--lengths 1 3 10 30 100] [--no-jacksboro]
-        [--no-popup] [--popup-only] [--no-memory] [--memory]
+        [--no-popup] [--popup-only] [--no-memory] [--memory] [--no-rendezvous]
+        [--rendezvous-only]
 """
 
 from __future__ import annotations
@@ -45,6 +50,7 @@ MARGIN_M = 6000.0
 
 def kind_of(message: str) -> str:
     for kind in ("scanned extremal", "multiple-shooting extremal seeded by the global search",
+                 "multiple-shooting extremal seeded by the global rendezvous search",
                  "local direct path"):
         if message.startswith(kind):
             return kind
@@ -78,11 +84,13 @@ def measure(sc, repeats):
         warm.append(time.perf_counter() - t)
     info = r.solver["plans"][0]
     stages = ""
-    if "corridors" in info or "corridor" in info:
+    if {"corridors", "corridor", "candidates"} & set(info):
         c = info.get("corridor", info)
         parts = [f"lattice {c['lattice']['wall_time_s']:.2f} s "
-                 f"({c['lattice']['shape'][0]}x{c['lattice']['shape'][1]})"]
-        for e in c["corridors"]:
+                 f"({c['lattice']['shape'][0]}x{c['lattice']['shape'][1]}"
+                 + (f", {len(c['lattice']['time_weights'])} time weights"
+                    if "time_weights" in c["lattice"] else "") + ")"]
+        for e in c.get("corridors", c.get("candidates", [])):
             if e.get("dropped"):
                 parts.append(f"corridor dropped (lattice J {e['lattice_cost']:.6g})")
                 continue
@@ -102,6 +110,63 @@ def measure(sc, repeats):
     return {"km": distance_km, "kind": kind_of(r.message), "J": r.cost, "success": r.success,
             "cold_s": cold, "warm_s": statistics.median(warm) if warm else float("nan"),
             "stages": stages, "heading_rad": heading}
+
+
+# rendezvous: the fractal routes with the target flying toward the start at RENDEZVOUS_SPEED
+# (met after about 5/6 of the route), and the Jacksboro diagonal with the target of
+# tests/test_rendezvous.py; the reference (routes up to REFERENCE_KM) is the best of the
+# sparse verifier's 401-knot moving-target collocations from fine grid paths to where the
+# target is at 1.0 and 1.1 times the still-air intercept time
+RENDEZVOUS_SPEED = 12.0  # m/s
+RENDEZVOUS_KM = (10.0, 30.0, 100.0)
+REFERENCE_KM = 30.0
+
+
+def rendezvous_route(sc):
+    """``sc`` with its target moving toward the start at :data:`RENDEZVOUS_SPEED`."""
+    import tfopt
+
+    d = sc.model_dump(mode="json", exclude_none=True)
+    d["target"] = {**d["target"], "speed": RENDEZVOUS_SPEED, "heading_deg": 180.0}
+    return tfopt.scenario_from_dict(d)
+
+
+def jacksboro_rendezvous():
+    import tfopt
+
+    d = jacksboro(1.0).model_dump(mode="json", exclude_none=True)
+    d["target"] = {**d["target"], "speed": RENDEZVOUS_SPEED, "heading_deg": 200.0}
+    return tfopt.scenario_from_dict(d)
+
+
+def with_reference(sc, row):
+    """``row`` (of :func:`measure`) with the moving reference's J (nan beyond
+    :data:`REFERENCE_KM`)."""
+    from benchmarks.long_reliability import moving_reference
+    from tfopt.problem import ShootingProblem
+
+    row["ref"] = (moving_reference(ShootingProblem.from_scenario(sc))
+                  if row["km"] <= REFERENCE_KM * 1.01 else float("nan"))
+    return row
+
+
+def rendezvous_table(rows):
+    out = ["### Rendezvous: the target moving (static threats)", "",
+           f"The fractal routes with the target flying toward the start at "
+           f"{RENDEZVOUS_SPEED:g} m/s, and the Jacksboro diagonal with it flying at "
+           f"{RENDEZVOUS_SPEED:g} m/s on heading 200 deg. Reference: the best of the sparse "
+           "verifier's 401-knot moving-target collocations from fine grid paths to where the "
+           "target is at 1.0 and 1.1 times the still-air intercept time (routes up to "
+           f"{REFERENCE_KM:g} km; 401 knots do not resolve 100 km).", "",
+           "| DEM | route to the target's start (km) | answer | J | reference J | J / ref - 1 | "
+           "cold (s) | warm (s) | heading residual (rad) | stages (warm) |",
+           "|---|---|---|---|---|---|---|---|---|---|"]
+    for name, r in rows:
+        out.append(f"| {name} | {r['km']:.1f} | {r['kind']}{'' if r['success'] else ' (FAILED)'}"
+                   f" | {r['J']:.6f} | {r['ref']:.6f} | {r['J'] / r['ref'] - 1:+.1e} | "
+                   f"{r['cold_s']:.2f} | {r['warm_s']:.2f} | {r['heading_rad']:.1e} | "
+                   f"{r['stages']} |")
+    return out
 
 
 POPUP_KM = 30.0
@@ -290,6 +355,9 @@ def main(argv=None):
                     help="only the pop-up re-plans (Jacksboro's too unless --no-jacksboro), "
                     "printed")
     ap.add_argument("--no-memory", action="store_true")
+    ap.add_argument("--no-rendezvous", action="store_true")
+    ap.add_argument("--rendezvous-only", action="store_true",
+                    help="only the rendezvous routes, printed")
     ap.add_argument("--memory", action="store_true",
                     help="only the peak memory of a 100 km route over a 3601 x 3601 tile")
     args = ap.parse_args(argv)
@@ -303,6 +371,20 @@ def main(argv=None):
     dem = DEM_DIR / f"fractal_{DEM_KM[0]:g}x{DEM_KM[1]:g}km_seed{SEED}.tif"
     if not dem.exists():
         write_fractal_geotiff(dem, *DEM_KM, seed=SEED)
+    def rendezvous():
+        rows = []
+        for km in RENDEZVOUS_KM:
+            print(f"rendezvous, fractal {km:g} km ...", file=sys.stderr, flush=True)
+            sc = rendezvous_route(long_route_scenario(dem, km, margin_m=MARGIN_M))
+            rows.append(("fractal", with_reference(sc, measure(sc, args.repeats))))
+        if not args.no_jacksboro:
+            sc = jacksboro_rendezvous()
+            rows.append(("Jacksboro", with_reference(sc, measure(sc, args.repeats))))
+        return rows
+
+    if args.rendezvous_only:  # printed, not written
+        print("\n".join(rendezvous_table(rendezvous())))
+        return
     if args.popup_only:  # printed, not written: the report needs every part
         print("\n".join(popup_table(measure_popup(dem, args.repeats, not args.no_jacksboro))))
         return
@@ -318,6 +400,7 @@ def main(argv=None):
             series["Jacksboro"].append(measure(jacksboro(f), args.repeats))
     popup = (None if args.no_popup
              else measure_popup(dem, args.repeats, not args.no_jacksboro))
+    meeting = None if args.no_rendezvous else rendezvous()
     memory = None if args.no_memory else measure_memory()
     load = os.getloadavg()[0]
     lines = ["# Long routes: solve time and cost against route length", "",
@@ -328,6 +411,8 @@ def main(argv=None):
     if "Jacksboro" in series:
         lines += [""] + table("Jacksboro DEM diagonal (75 m cells after reprojection)",
                               series["Jacksboro"])
+    if meeting is not None:
+        lines += [""] + rendezvous_table(meeting)
     if popup is not None:
         lines += ["", "### Pop-up threat re-plans", "",
                   "A 300 m threat (area 9e4 m^2) appears 100 s in; the re-plan from where the "

@@ -119,3 +119,33 @@ def test_interceptions_meet_the_target_and_flat_tree_times_are_lengths():
         assert np.allclose(f["path"][-1], at)
         # the path's flight time is the meeting time, to one lattice spacing of flight
         assert abs(length / p.V - (f["T"] - p.t0)) <= 1.5 * info["spacing"] / p.V
+
+
+def test_a_pop_up_threat_on_a_long_rendezvous_is_replanned_round_it():
+    # a 300 m threat appears 100 s in over the middle of the first plan's path: the re-plan
+    # from where the vehicle is must again be a rendezvous extremal, meet the moving target,
+    # pass farther from the threat, and cost less than flying on along the first plan
+    from tfopt.solvers.transcription import route_cost
+
+    first = tfopt.solve(tfopt.scenario_from_dict(RENDEZVOUS_28KM)).trajectory
+    mid = len(first["x"]) // 2
+    threat = {"x": float(first["x"][mid]), "y": float(first["y"][mid]), "height": 300.0,
+              "area": 9e4, "appears_at": 100.0}
+    sc = tfopt.scenario_from_dict({**RENDEZVOUS_28KM, "threats": [threat]})
+    r = tfopt.solve(sc)
+    assert r.success and len(r.plans) == 2
+    assert all(p.message.startswith(KIND) for p in r.plans), [p.message for p in r.plans]
+    check_honest(r)
+    replan = r.plans[1].trajectory
+    at = replan["x"][0], replan["y"][0]
+    p = ShootingProblem.from_scenario(sc, t0=100.0, position=at)
+    on = first["t"] >= 100.0
+    t = np.concatenate([[100.0], first["t"][on]])
+    x = np.concatenate([[at[0]], first["x"][on]])
+    y = np.concatenate([[at[1]], first["y"][on]])
+    assert r.plans[1].cost < route_cost(p, t, x, y)
+
+    def closest(tr):
+        return np.min(np.hypot(tr["x"] - threat["x"], tr["y"] - threat["y"]))
+
+    assert closest(replan) > closest(first) + 500.0
