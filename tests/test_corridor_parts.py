@@ -102,27 +102,23 @@ def test_popup_threat_on_a_long_route_is_replanned_by_the_corridor_search():
     assert closest(replan) > closest(first.plans[0].trajectory)
 
 
-def test_a_long_route_with_moving_threats_is_told_it_has_no_global_lattice_check():
-    # the lattice costs an edge without knowing when it is flown: a moving target over static
-    # threats is a long route of the lattice methods (the rendezvous search), moving threats
-    # are left to the scan and the message must say so; a static long route, a moving short
-    # one and the static route itself get no such note
-    from tfopt.solvers.corridor import is_long_route, unsupported_note
+def test_every_long_route_goes_to_a_lattice_search():
+    # a static long route to the corridors, a moving target or moving threats to the search
+    # in time (the lattice there carries each node's flight time); a short route to the scan
+    from tfopt.solvers.corridor import is_checked_route, is_long_route, is_static
+    from tfopt.solvers.timed import takes
 
     static = ShootingProblem.from_scenario(tfopt.scenario_from_dict(POPUP_ROUTE))
-    assert is_long_route(static) and unsupported_note(static) is None
+    assert is_long_route(static) and is_static(static) and not takes(static)
     moving = tfopt.scenario_from_dict(
         {**POPUP_ROUTE, "target": {**POPUP_ROUTE["target"], "speed": 5.0, "heading_deg": 90.0}})
     p = ShootingProblem.from_scenario(moving)
-    assert is_long_route(p) and unsupported_note(p) is None
+    assert is_long_route(p) and takes(p)
     threat = {"x": float(p.x0 + 0.5 * (p.target[0] - p.x0)),
               "y": float(p.y0 + 0.5 * (p.target[1] - p.y0)), "height": 300.0, "area": 9e4,
               "speed": 3.0, "heading_deg": 45.0}
-    d = moving.model_dump(mode="json", exclude_none=True)
-    d["threats"] = [threat]
-    q = ShootingProblem.from_scenario(tfopt.scenario_from_dict(d))
-    assert not is_long_route(q)  # not taken by the lattice ...
-    note = unsupported_note(q)
-    assert note is not None and "static threats only" in note  # ... and told so
+    q = ShootingProblem.from_scenario(tfopt.scenario_from_dict({**POPUP_ROUTE,
+                                                                "threats": [threat]}))
+    assert is_long_route(q) and takes(q) and not is_static(q)
     short = ShootingProblem.from_scenario(scenario(target={"speed": 5.0}))
-    assert unsupported_note(short) is None
+    assert not is_long_route(short) and not is_checked_route(short)

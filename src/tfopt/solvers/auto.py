@@ -31,12 +31,7 @@ import numpy as np
 
 from tfopt.core.layout import ROW
 from tfopt.solvers import SolverOutcome, converged, levels
-from tfopt.solvers.corridor import (
-    is_checked_route,
-    is_long_route,
-    solve_long,
-    unsupported_note,
-)
+from tfopt.solvers.corridor import is_checked_route, is_long_route, solve_long
 from tfopt.solvers.fallback import fall_back
 from tfopt.solvers.levels import grid_roots, solve_pairs
 from tfopt.solvers.polish import polish_headings
@@ -147,9 +142,9 @@ def _solve(problem, seed_limit=np.inf):
 
 def solve_auto(problem, rng=None, options=None):
     """Global scan + refinement; see the module docstring. A static route longer than
-    :data:`tfopt.solvers.corridor.LONG_ROUTE_FEATURES` feature lengths with static threats
-    goes to :func:`tfopt.solvers.corridor.solve_long` instead (the corridor search, or the
-    rendezvous search for a moving target).
+    :data:`tfopt.solvers.corridor.LONG_ROUTE_FEATURES` feature lengths goes to
+    :func:`tfopt.solvers.corridor.solve_long` instead (the corridor search, or the search in
+    time for a moving target or moving threats).
 
     Extremals are followed only while they may cost less than the two-leg bound
     (:attr:`tfopt.problem.ShootingProblem.cost_bound`) plus :data:`CUT_SLACK`: the optimum
@@ -160,22 +155,21 @@ def solve_auto(problem, rng=None, options=None):
 
     When a flyable two-leg path is cheaper than every extremal found, the method falls back
     (:func:`tfopt.solvers.fallback.fall_back`): to the lattice-seeded extremal of
-    :func:`~tfopt.solvers.corridor.solve_long` where the threats are static, else to a
-    direct transcription started from that path, flown; the outcome's ``trajectory`` is then
+    :func:`~tfopt.solvers.corridor.solve_long`, else to a direct transcription started from
+    that path, flown; the outcome's ``trajectory`` is then
     that path (``direct`` says whether it is a direct transcription's) and its message says
     so.
     """
     outcome = global_search(problem, rng, options)
     fall_back(problem, outcome)
-    outcome.message += unsupported_note(problem) or ""  # a long route the lattice cannot take
     return outcome
 
 
 def global_search(problem, rng, options):
-    """The scan (or, for a long route with static threats, the lattice search), before the
-    fallback; on a route of :func:`~tfopt.solvers.corridor.is_checked_route` the scan's
-    answer is checked against the lattice, and the lattice-seeded extremal replaces it where
-    a lattice path costs less and the extremal refined from it too."""
+    """The scan (or, for a long route, the lattice search), before the fallback; on a route
+    of :func:`~tfopt.solvers.corridor.is_checked_route` the scan's answer is checked against
+    the lattice, and the lattice-seeded extremal replaces it where a lattice path costs less
+    and the extremal refined from it too."""
     if is_long_route(problem):
         return solve_long(problem, rng, options)
     with problem.cost_limit(problem.cost_bound * (1.0 + CUT_SLACK)) as tighter:

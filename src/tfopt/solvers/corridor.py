@@ -25,7 +25,8 @@ global answer another way, and still returns an extremal of the paper's system:
    it (:func:`tfopt.solvers.multishoot.necessary_conditions`) in ``info["necessary_conditions"]``.
 
 Static problems only (a fixed target, no moving threats): the lattice costs an edge without
-knowing when it is flown.
+knowing when it is flown. :func:`solve_long` sends the others to the search in time
+(:mod:`tfopt.solvers.timed`), which shares this method's refinement (:func:`refine`).
 
 **Re-plans.** A solve leaves a :class:`PlanMemory` (its lattice state and its extremal) under
 a key of the problem's static parts (terrain, wind, region, target, airspeed, K, EOM), for
@@ -213,58 +214,33 @@ def is_static(problem) -> bool:
     return not (np.any(problem.target[2:]) or np.any(problem.fields.threats[:, 4:6]))
 
 
-def has_static_threats(problem) -> bool:
-    """No moving threat: the running cost does not depend on time, what the lattice needs
-    (the corridor search for a fixed target, :mod:`tfopt.solvers.rendezvous` for a moving
-    one)."""
-    return not np.any(problem.fields.threats[:, 4:6])
-
-
 def _long(problem, features=LONG_ROUTE_FEATURES) -> bool:
     return (math.isfinite(problem.feature_length)
             and problem.distance > features * problem.feature_length)
 
 
 def is_checked_route(problem) -> bool:
-    """Whether the scan's answer to ``problem`` is checked against the lattice: static
-    threats, more than :data:`CHECKED_ROUTE_FEATURES` feature lengths (and not a long
-    route, which skips the scan)."""
-    return (has_static_threats(problem) and _long(problem, CHECKED_ROUTE_FEATURES)
-            and not _long(problem))
+    """Whether the scan's answer to ``problem`` is checked against the lattice: more than
+    :data:`CHECKED_ROUTE_FEATURES` feature lengths (and not a long route, which skips the
+    scan)."""
+    return _long(problem, CHECKED_ROUTE_FEATURES) and not _long(problem)
 
 
 def is_long_route(problem) -> bool:
     """Whether ``problem`` is a route longer than :data:`LONG_ROUTE_FEATURES` feature
-    lengths with static threats (the rule by which method ``auto`` skips its scan for
-    :func:`solve_long`)."""
-    return has_static_threats(problem) and _long(problem)
+    lengths (the rule by which method ``auto`` skips its scan for :func:`solve_long`)."""
+    return _long(problem)
 
 
 def solve_long(problem, rng=None, options=None, below: float = math.inf) -> SolverOutcome:
-    """The lattice-seeded extremal of a problem with static threats: the corridor search
-    for a fixed target, the rendezvous search (:mod:`tfopt.solvers.rendezvous`) for a moving
-    one; ``below`` as :func:`solve_corridor`'s."""
+    """The lattice-seeded extremal of ``problem``: the corridor search for a fixed target and
+    static threats, the search in time (:mod:`tfopt.solvers.timed`) for a moving target or
+    moving threats; ``below`` as :func:`solve_corridor`'s."""
     if is_static(problem):
         return solve_corridor(problem, rng, options, below)
-    from tfopt.solvers.rendezvous import solve_rendezvous
+    from tfopt.solvers.timed import solve_timed
 
-    return solve_rendezvous(problem, rng, options, below)
-
-
-def unsupported_note(problem) -> str | None:
-    """What a long route that the lattice methods cannot take (moving threats) gets
-    instead, for the solver's message; None when the route is not such a case.
-
-    The lattice costs an edge without knowing when it is flown, so it needs threats that
-    stay put; such a route is left to the scan, whose extremals are too sensitive to their
-    initial conditions past :data:`LONG_ROUTE_FEATURES` feature lengths, and so to the
-    direct fallback when the scan finds none."""
-    if has_static_threats(problem) or not _long(problem):
-        return None
-    return (f"; a route of {problem.distance / problem.feature_length:.0f} feature lengths with "
-            "moving threats: the global lattice searches cover static threats only, so this "
-            "is the scan's answer (or the direct fallback's), without the global check of a "
-            "long route")
+    return solve_timed(problem, rng, options, below)
 
 
 def _on_edge(problem, tr, cells=0.01) -> bool:

@@ -3,9 +3,9 @@
 A plan costlier than the problem's two-leg bound (:attr:`ShootingProblem.cost_bound`) is
 certainly not the optimum: the scan missed the optimum's extremal, or that extremal is too
 sensitive to its initial conditions to be shot (long paths that wait for a target to leave a
-threat). A problem with static threats then goes to the global lattice search and multiple
-shooting (:func:`tfopt.solvers.corridor.solve_long`: the corridors for a fixed target, the
-rendezvous search for a moving one), which returns an extremal. Otherwise (or if that fails) a
+threat). The problem then goes to the global lattice search and multiple shooting
+(:func:`tfopt.solvers.corridor.solve_long`: the corridors for a fixed target and static
+threats, the search in time otherwise), which returns an extremal. Otherwise (or if that fails) a
 direct transcription is started from the two-leg path, and its headings are
 flown through the same equations of motion as the extremals, so the plan is a real path
 with a real cost. It is a local optimum of the direct method, and the plan's message says
@@ -26,7 +26,7 @@ from tfopt.core.layout import FLOWN, ROW
 from tfopt.core.optimality import terminal_hamiltonian
 from tfopt.core.paths import fly_headings, intercept_leg, record_leg
 from tfopt.problem import BOUND_PIECES
-from tfopt.solvers.corridor import has_static_threats, solve_long
+from tfopt.solvers.corridor import solve_long
 
 # the direct transcription's meshes (each warm-started from the last); the largest miss of
 # its flown path, relative to the start-target distance, counted a success; Newton steps of
@@ -39,7 +39,7 @@ DIRECT_CORRECTIONS = 8
 def fall_back(problem, outcome) -> None:
     """When the two-leg bound beats the outcome's answer (its recorded ``trajectory``, else
     its ``best`` extremal; nothing found counts as infinitely costly), put in
-    ``outcome.trajectory`` the lattice method's extremal (static threats) or the direct
+    ``outcome.trajectory`` the lattice method's extremal or the direct
     plan (``outcome.direct``), whichever is found and beats both; the message says which.
     Otherwise ``outcome`` is left as it is."""
     if outcome.trajectory is not None:
@@ -50,7 +50,7 @@ def fall_back(problem, outcome) -> None:
         return
     found = (f"the cheapest extremal the scan found costs {cost:.6g}" if math.isfinite(cost)
              else "the scan found no extremal meeting the target")
-    if has_static_threats(problem) and not ({"corridors", "candidates"} & set(outcome.info)):
+    if not ({"corridors", "candidates"} & set(outcome.info)):
         alt = solve_long(problem)  # (not tried yet)
         if alt.trajectory is not None and alt.trajectory[-1, ROW.J] < cost:
             outcome.success, outcome.best, outcome.trajectory = (alt.success, alt.best,

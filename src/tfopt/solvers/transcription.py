@@ -161,16 +161,16 @@ def _dem_window(ca, x, y, win):
 
 
 def _point_function(ca, eom, V, K, fld, with_dem, slots):
-    """SX function (x, y, psi, window, threats) -> (x', y', L); ``threats``: ``slots`` rows
-    [x, y, height, width, vx, vy] (at t = 0: the problem is static), parameters so that a
-    pop-up threat changes the numbers, not the NLP."""
-    x, y, psi = ca.SX.sym("x"), ca.SX.sym("y"), ca.SX.sym("psi")
+    """SX function (x, y, psi, t, window, threats) -> (x', y', L); ``threats``: ``slots``
+    rows [x, y, height, width, vx, vy] (centred at (x, y) + (vx, vy) t), parameters so that
+    a pop-up threat changes the numbers, not the NLP."""
+    x, y, psi, t = ca.SX.sym("x"), ca.SX.sym("y"), ca.SX.sym("psi"), ca.SX.sym("t")
     win = ca.SX.sym("window", WINDOW_NUMBERS)
     thr = ca.SX.sym("threats", 6 * slots)
     dem = _dem_window(ca, x, y, win) if with_dem else 0
     rows = [tuple(thr[6 * k + c] for c in range(6)) for k in range(slots)]
-    out = point_expressions(ca, x, y, psi, 0.0, eom, V, K, fld._replace(threats=rows), dem)
-    return ca.Function("point", [x, y, psi, win, thr], list(out))
+    out = point_expressions(ca, x, y, psi, t, eom, V, K, fld._replace(threats=rows), dem)
+    return ca.Function("point", [x, y, psi, t, win, thr], list(out))
 
 
 def threat_slots(count: int) -> int:
@@ -191,13 +191,15 @@ GLOBALS = 10  # the NLP's numbers beyond the windows and the threats (see _solve
 
 
 @functools.lru_cache(maxsize=16)
-def _solver(n_intervals, eom, V, K, fields_key, with_dem, slots, tol, mu_init):
+def _solver(n_intervals, eom, V, K, fields_key, with_dem, slots, tol, mu_init, timed=False):
     """The IPOPT instance of the NLP on ``n_intervals`` intervals (see the module docstring).
 
     NLP parameters: the windows' WINDOW_NUMBERS numbers per point, then ``[x0, y0, xT, yT,
     D, Tref, Jref, vx, vy, t0]`` (the target at (xT, yT) + (vx, vy) t, met at t0 + T),
     then ``slots`` threats (:func:`_point_function`). Unknowns: X, Y (positions relative
-    to the start, over D), P (headings), T / Tref.
+    to the start, over D), P (headings), T / Tref. ``timed``: the threats move, and each
+    point's time t0 + T tau_k enters its running cost (else the threats are evaluated at
+    t = 0, where static ones are, and the NLP has no such coupling).
     """
     import casadi as ca
 
@@ -211,7 +213,10 @@ def _solver(n_intervals, eom, V, K, fields_key, with_dem, slots, tol, mu_init):
     g = ca.MX.sym("globals", GLOBALS)
     thr = ca.MX.sym("threats", 6 * slots)
     x0, y0, xT, yT, D, Tref, Jref, vx, vy, t0 = (g[i] for i in range(GLOBALS))
-    F1, F2, L = point.map(M)(x0 + D * X.T, y0 + D * Y.T, P.T, cells, ca.repmat(thr, 1, M))
+    tau = np.linspace(0.0, 1.0, M)[None, :]
+    times = t0 + Ts * Tref * tau if timed else ca.DM.zeros(1, M)
+    F1, F2, L = point.map(M)(x0 + D * X.T, y0 + D * Y.T, P.T, times, cells,
+                             ca.repmat(thr, 1, M))
     F1, F2, L = F1.T * Tref / D, F2.T * Tref / D, L.T
     h = Ts / N
     k, m, k1 = slice(0, 2 * N - 1, 2), slice(1, 2 * N, 2), slice(2, 2 * N + 1, 2)
@@ -388,7 +393,7 @@ def transcribe(problem, path, cells_per_interval: float | None = None,
     dem = fld.dem
     slots = threat_slots(fld.threats.shape[0])
     rest = (problem.eom, float(problem.V), float(problem.K), _fields_key(fld), dem is not None,
-            slots, float(tol), float(mu_init))
+            slots, float(tol), float(mu_init), bool(np.any(fld.threats[:, 4:6])))
     N = int(n_intervals if n_intervals is not None
             else _mesh_size(problem, path, cells_per_interval, rest))
     key = (N, *rest)

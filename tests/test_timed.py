@@ -1,4 +1,4 @@
-"""Rendezvous on long routes: a moving target over static threats (tfopt.solvers.rendezvous).
+"""Long routes in time: a moving target, moving threats (tfopt.solvers.timed).
 
 References: Pontryagin's necessary conditions with the moving target's transversality
 H(tf) = lambda(tf) . v_T (Menon & Kim, eqs. 14, 23, 63; :mod:`tfopt.core.optimality`),
@@ -17,7 +17,7 @@ import pytest
 
 import tfopt
 from tfopt.problem import ShootingProblem
-from tfopt.solvers.rendezvous import KIND, interceptions
+from tfopt.solvers.timed import KIND, candidates
 from tfopt.solvers.transcription import transcribe
 from tfopt.verify import grid_search, sparse_refine, sparse_transcription
 
@@ -111,8 +111,8 @@ def test_interceptions_meet_the_target_and_flat_tree_times_are_lengths():
                    "target": {"x": 4000.0, "y": 3000.0, "speed": 10.0, "heading_deg": 0.0},
                    "terrain": {"base": 100.0}})
     p = ShootingProblem.from_scenario(sc)
-    found, info, _ = interceptions(p, nodes=4000)
-    assert found and info["interceptions"] == len(found)
+    found, info, _ = candidates(p, nodes=4000)
+    assert found and info["candidates"] == len(found)
     for f in found:
         length = float(np.sum(np.hypot(*np.diff(f["path"], axis=0).T)))
         at = p.target_position(f["T"])
@@ -123,8 +123,9 @@ def test_interceptions_meet_the_target_and_flat_tree_times_are_lengths():
 
 def test_a_pop_up_threat_on_a_long_rendezvous_is_replanned_round_it():
     # a 300 m threat appears 100 s in over the middle of the first plan's path: the re-plan
-    # from where the vehicle is must again be a rendezvous extremal, meet the moving target,
-    # pass farther from the threat, and cost less than flying on along the first plan
+    # from where the vehicle is must again be an extremal of the search in time, meet the
+    # moving target, pass farther from the threat, and cost less than flying on along the
+    # first plan
     from tfopt.solvers.transcription import route_cost
 
     first = tfopt.solve(tfopt.scenario_from_dict(RENDEZVOUS_28KM)).trajectory

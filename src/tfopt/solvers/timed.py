@@ -1,0 +1,339 @@
+"""Long routes in time: a moving target (rendezvous) or moving threats, over the lattice.
+
+The corridor search (:mod:`tfopt.solvers.corridor`) costs a lattice edge without knowing when
+it is flown. Here the searches run forward from the start only, and every node carries the
+flight time of its best path, so an edge is costed when it is flown and the target is met
+where it is then.
+
+**The time weight.** Where the running cost does not depend on time (static threats), the
+Hamiltonian is constant along an extremal (H' = K g_t = 0), and H = L + lambda . F says that
+the extremal is one of the *static* problem with running cost L - H = c + K g,
+c = 1 - K - H: the time weight c is the multiplier of the flight time, and transversality
+(H(tf) = lambda(tf) . v_T, eqs. 14, 23, 63) picks its value. Hence, for any c and any path P
+from the start to a point q, flown in tau,
+
+    J(P) = C_c(P) + (1 - K - c) tau >= C*_c(q) + (1 - K - c) tau,
+
+C*_c(q) the least c-cost of any path to q, attained by the c-optimal path to p(T) when it
+takes exactly T - t0: it is then the best path meeting the target at T. Moving threats make
+H vary (H' = K g_t), and the weights are then a family of seeds, no longer a bound.
+
+**The method** (:func:`solve_timed`):
+
+1. the lattice of :mod:`tfopt.solvers.lattice` over the planning region, its half-lattice
+   table of the time-independent fields (terrain, wind, static threats), and for each time
+   weight c of :data:`TIME_WEIGHTS` (times 1 - K; more, up to :data:`MAX_TIME_WEIGHT`, while
+   none meets the target) one Dijkstra from the start (:func:`timed_search`, two weights at
+   a time on two threads): each edge's c-cost from the table plus K times the moving
+   threats' penalty where and when it is flown (from its tail's time, by Simpson's rule),
+   with the flight time of every node's best path;
+2. a moving target is *intercepted* along its track (sampled every half lattice spacing of
+   its motion) where the flight time of the best path to the target's position crosses
+   T - t0; a fixed target is reached by every weight's best path to it. Each is a lattice
+   path meeting the target (at the lattice's resolution), with its J;
+3. the cheapest of them that differ (other corridors, or arrival times more than
+   :data:`DISTINCT_TIME` apart), up to :data:`CANDIDATES`, are refined as the corridor
+   search refines a corridor: a transcription with the target moving and the threats moving
+   (:func:`tfopt.solvers.transcription.transcribe`), block refinement keeping each inner
+   block's duration (:func:`tfopt.solvers.transcription.transcribe_blocks`), and multiple
+   shooting of the reduced-order system (:mod:`tfopt.solvers.multishoot`, whose terminal
+   conditions are the moving target's); a candidate whose lattice J exceeds the best
+   extremal's by more than :data:`tfopt.solvers.corridor.LATTICE_ERROR` is dropped;
+4. the cheapest extremal is the answer, with its necessary conditions.
+
+With moving threats a best path to a node is chosen once, at the time it reaches the node
+(label setting): a dearer path that reaches it when a threat has left is not kept. The
+weights' family of paths (slower and faster ones) makes up for part of it; the answer is an
+extremal, but its global claim is that of the seeds.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+
+from tfopt.core.eom import ground_speed
+from tfopt.core.fields import threat_penalty
+from tfopt.core.jit import kernel
+from tfopt.core.layout import ROW
+from tfopt.solvers import SolverOutcome
+from tfopt.solvers.lattice import _heap_pop, _heap_push
+
+# time weights c / (1 - K) of the Dijkstras (a factor 2 apart: a candidate from either side of
+# the optimal weight lies in its basin); while none meets the target (a chase: only paths near
+# the fastest do) the weight is raised fourfold, up to MAX_TIME_WEIGHT
+TIME_WEIGHTS = (0.125, 0.25, 0.5, 1.0, 2.0, 4.0, 8.0, 16.0)
+MAX_TIME_WEIGHT = 4096.0
+CANDIDATES = 3
+DISTINCT_TIME = 0.1  # of the flight time: candidates this far apart are distinct anyway
+TRACK_SAMPLES_MAX = 4000
+KIND = "multiple-shooting extremal seeded by the global search in time"
+
+
+def takes(problem) -> bool:
+    """Whether this method is the one for ``problem``: a moving target or moving threats."""
+    return bool(np.any(problem.target[2:]) or np.any(problem.fields.threats[:, 4:6]))
+
+
+@kernel(inline="always")
+def _speed(hi, hj, d0, d1, V, eom, tab):
+    """Ground speed along (d0, d1) at half-lattice node (hi, hj)."""
+    return ground_speed(eom, V, d0, d1, tab[3, hi, hj], tab[4, hi, hj], tab[1, hi, hj],
+                        tab[2, hi, hj])
+
+
+@kernel(inline="always")
+def _timed_edge(i, j, oi, oj, h, V, eom, tab, xmin, ymin, t, K, moving):
+    """The lattice edge from node (i, j) along (oi, oj) flown from time t: ``(cost, time)``
+    by Simpson's rule, its cost the table's part plus K times the penalty of the threats of
+    ``moving`` (a FieldArrays) where and when each point is flown; cost -1 if it cannot be
+    flown."""
+    ell = h * math.sqrt(oi * oi + oj * oj)
+    d0 = h * oi / ell
+    d1 = h * oj / ell
+    s0 = _speed(2 * i, 2 * j, d0, d1, V, eom, tab)
+    s1 = _speed(2 * i + oi, 2 * j + oj, d0, d1, V, eom, tab)
+    s2 = _speed(2 * i + 2 * oi, 2 * j + 2 * oj, d0, d1, V, eom, tab)
+    if s0 <= 0.0 or s1 <= 0.0 or s2 <= 0.0:
+        return -1.0, 0.0
+    cost = (tab[0, 2 * i, 2 * j] / s0 + 4.0 * tab[0, 2 * i + oi, 2 * j + oj] / s1
+            + tab[0, 2 * i + 2 * oi, 2 * j + 2 * oj] / s2)
+    dt = ell / 6.0 * (1.0 / s0 + 4.0 / s1 + 1.0 / s2)
+    if moving.threats.shape[0] > 0:
+        x0 = xmin + h * i
+        y0 = ymin + h * j
+        p0 = threat_penalty(x0, y0, t, moving)[0]
+        p1 = threat_penalty(x0 + 0.5 * h * oi, y0 + 0.5 * h * oj, t + 0.5 * dt, moving)[0]
+        p2 = threat_penalty(x0 + h * oi, y0 + h * oj, t + dt, moving)[0]
+        cost += K * (p0 / s0 + 4.0 * p1 / s1 + p2 / s2)
+    return ell / 6.0 * cost, dt
+
+
+@kernel(nogil=True)
+def timed_search(tab, nx, ny, offs, h, V, eom, source, xmin, ymin, t0, K, moving):
+    """Dijkstra from node ``source`` at time t0 over the implicit lattice (node a = i * ny +
+    j), edges costed by :func:`_timed_edge`: ``(cost, predecessor, flight time)`` of every
+    node's best path (infinite, -1 where not reached)."""
+    n = nx * ny
+    dist = np.full(n, np.inf)
+    tau = np.full(n, np.inf)
+    link = np.full(n, -1, np.int64)
+    done = np.zeros(n, np.bool_)
+    cap = 1024
+    hk = np.empty(cap)
+    hv = np.empty(cap, np.int64)
+    dist[source] = 0.0
+    tau[source] = 0.0
+    size = _heap_push(hk, hv, 0, 0.0, source)
+    no = offs.shape[0]
+    while size > 0:
+        _, a, size = _heap_pop(hk, hv, size)
+        if done[a]:
+            continue
+        done[a] = True
+        i = a // ny
+        j = a % ny
+        for k in range(no):
+            ii = i + offs[k, 0]
+            jj = j + offs[k, 1]
+            if ii < 0 or ii >= nx or jj < 0 or jj >= ny:
+                continue
+            b = ii * ny + jj
+            if done[b]:
+                continue
+            c, dt = _timed_edge(i, j, offs[k, 0], offs[k, 1], h, V, eom, tab, xmin, ymin,
+                                t0 + tau[a], K, moving)
+            if c < 0.0:
+                continue
+            if dist[a] + c < dist[b]:
+                dist[b] = dist[a] + c
+                tau[b] = tau[a] + dt
+                link[b] = a
+                if size >= cap:
+                    cap *= 2
+                    hk2 = np.empty(cap)
+                    hv2 = np.empty(cap, np.int64)
+                    hk2[:size] = hk[:size]
+                    hv2[:size] = hv[:size]
+                    hk, hv = hk2, hv2
+                size = _heap_push(hk, hv, size, dist[b], b)
+    return dist, link, tau
+
+
+def candidates(problem, nodes=None):
+    """The lattice search of steps 1-2 (see the module docstring): ``(candidates, info,
+    lattice shape)``, candidates dicts with ``cost`` (J of the lattice path), ``T`` (when it
+    meets the target), ``weight`` (c / (1 - K)), ``path`` ((n, 2) points, start to the
+    target's position at T) and ``nodes``, cheapest first; ``info`` with the lattice's
+    shape, the weights searched and the wall time."""
+    from tfopt.core.shooting import parallel_items
+    from tfopt.solvers.lattice import LATTICE_NODES, _half_lattice, _nearest_node, geometry
+
+    wall = time.perf_counter()
+    box, h, nx, ny, sub, offs = geometry(problem, LATTICE_NODES if nodes is None else nodes)
+    fld = problem.fields
+    moves = np.any(fld.threats[:, 4:6] != 0.0, axis=1)
+    tab = _half_lattice(box[0], box[2], h, nx, ny, sub, problem.t0, problem.K,
+                        fld._replace(threats=fld.threats[~moves]))
+    moving = fld._replace(threats=np.ascontiguousarray(fld.threats[moves]), dem=None)
+    nominal = 1.0 - problem.K
+    floor = nominal - float(tab[0].min())  # c + K g > 0 everywhere: positive edge costs
+    s_node = _nearest_node(problem.x0, problem.y0, box[0], box[2], h, nx, ny)
+    track = _track(problem, box, h, nx, ny)
+    grid = (box, h, nx, ny)
+
+    def search(w):
+        tab_c = tab.copy()
+        tab_c[0] += (w - 1.0) * nominal
+        return timed_search(tab_c, nx, ny, offs, h, problem.V, problem.eom, s_node, box[0],
+                            box[2], problem.t0, problem.K, moving)
+
+    found, weights = [], []
+    batch = [w for w in TIME_WEIGHTS if w * nominal > floor]
+    while batch:
+        out = [None] * len(batch)
+
+        def run(k, batch=batch, out=out):
+            out[k] = search(batch[k])
+
+        parallel_items(run, len(batch))  # (the searches release the GIL)
+        for w, (d_s, pred, tau) in zip(batch, out, strict=True):
+            weights.append(w)
+            found += _meetings(problem, (w - 1.0) * nominal, d_s, pred, tau, track, grid)
+        top = max(batch)
+        batch = [4.0 * top] if not found and top < MAX_TIME_WEIGHT else []
+    found.sort(key=lambda f: f["cost"])
+    info = {"spacing": float(h), "shape": [nx, ny], "directions": int(offs.shape[0]),
+            "time_weights": weights, "candidates": len(found),
+            "moving_threats": int(moves.sum()), "wall_time_s": time.perf_counter() - wall}
+    return found, info, (nx, ny)
+
+
+def _track(problem, box, h, nx, ny):
+    """The target's track inside the region: ``(T, nodes nearest p(T))`` every half lattice
+    spacing of its motion, or None for a fixed target."""
+    from tfopt.solvers.lattice import nearest_nodes
+
+    speed = float(np.hypot(*problem.target[2:]))
+    if speed == 0.0:
+        return None
+    horizon = float(problem.t_max - problem.t0)
+    dT = max(0.5 * h / speed, horizon / TRACK_SAMPLES_MAX)
+    T = problem.t0 + dT * np.arange(1, int(horizon / dT) + 1)
+    pos = problem.target[:2] + np.outer(T, problem.target[2:])
+    inside = ((pos[:, 0] >= box[0]) & (pos[:, 0] <= box[1]) & (pos[:, 1] >= box[2])
+              & (pos[:, 1] <= box[3]))
+    T, pos = T[inside], pos[inside]
+    return T, nearest_nodes(pos[:, 0], pos[:, 1], box[0], box[2], h, nx, ny)
+
+
+def _meetings(problem, extra, d_s, pred, tau, track, grid):
+    """One time weight's paths meeting the target (c = 1 - K + ``extra``; candidates as
+    :func:`candidates` returns them): where the flight time of the best path to the node
+    nearest the moving target's position at T crosses T - t0, or the best path to a fixed
+    target."""
+    from tfopt.solvers.lattice import nearest_nodes, walk
+
+    box, h, nx, ny = grid
+    if track is None:
+        at = problem.target[:2]
+        node = int(nearest_nodes(at[0], at[1], box[0], box[2], h, nx, ny))
+        meets = [(problem.t0 + tau[node], at, node)] if math.isfinite(tau[node]) else []
+    else:
+        T, q = track
+        late = tau[q] - (T - problem.t0)  # > 0: the best path arrives after the target
+        ok = np.isfinite(late)
+        meets = []
+        for k in np.flatnonzero(ok[:-1] & ok[1:] & (np.sign(late[:-1]) != np.sign(late[1:]))):
+            Tm = T[k] + late[k] / (late[k] - late[k + 1]) * (T[k + 1] - T[k])
+            pm = problem.target_position(Tm)
+            meets.append((Tm, pm, int(nearest_nodes(pm[0], pm[1], box[0], box[2], h, nx, ny))))
+    out = []
+    for Tm, pm, node in meets:
+        chain = walk(node, pred)[::-1]
+        i, j = np.divmod(np.asarray(chain), ny)
+        path = np.vstack([(problem.x0, problem.y0),
+                          np.column_stack([box[0] + i * h, box[2] + j * h])[1:], pm])
+        # J of the lattice path: its c-cost less the extra weight on its flight time
+        out.append({"cost": float(d_s[node] - extra * tau[node]), "T": float(Tm),
+                    "weight": 1.0 + extra / (1.0 - problem.K), "path": path, "nodes": chain})
+    return out
+
+
+def _distinct(found, shape, flight_time):
+    """Up to :data:`CANDIDATES` of the cheapest candidates, each through other lattice
+    cells than the ones before it (overlapping them by at most the corridor search's
+    MAX_OVERLAP) or meeting the target more than :data:`DISTINCT_TIME` of the flight time
+    apart from each."""
+    from tfopt.solvers.lattice import MAX_OVERLAP, SEPARATION, dilated
+
+    nx, ny = shape
+    kept, masks = [], []
+    for f in found:
+        if len(kept) >= CANDIDATES:
+            break
+        i, j = np.divmod(np.asarray(f["nodes"]), ny)
+        same = [m[i, j].mean() > MAX_OVERLAP
+                and abs(f["T"] - g["T"]) <= DISTINCT_TIME * flight_time
+                for g, m in zip(kept, masks, strict=True)]
+        if any(same):
+            continue
+        kept.append(f)
+        masks.append(dilated(f["nodes"], nx, ny, SEPARATION))
+    return kept
+
+
+def solve_timed(problem, rng=None, options=None, below: float = math.inf) -> SolverOutcome:
+    """The cheapest extremal meeting the target over the candidates of the lattice search
+    (see the module docstring); the outcome's ``trajectory`` is the recorded extremal.
+    ``below``: refine only if the cheapest candidate costs less (a check of another method's
+    answer of that cost); otherwise the outcome is unsuccessful, with that cost in
+    ``info["lattice_best"]``."""
+    from tfopt.solvers.corridor import (
+        LATTICE_ERROR,
+        describe_refinement,
+        extremal_outcome,
+        refine,
+    )
+
+    wall = time.perf_counter()
+    if not takes(problem):
+        raise ValueError("the search in time is for a moving target or moving threats")
+    found, lattice, shape = candidates(problem)
+    info = {"lattice": lattice, "candidates": [],
+            "lattice_best": found[0]["cost"] if found else math.inf}
+    if found and not found[0]["cost"] < below:
+        info["wall_time_s"] = time.perf_counter() - wall
+        return SolverOutcome(False, f"{KIND}: no lattice path costs less than {below:.6g}",
+                             None, [], info)
+    if not found:
+        info["wall_time_s"] = time.perf_counter() - wall
+        return SolverOutcome(False, f"{KIND}: no lattice path meets the target inside the "
+                             "planning region (it may leave the region first: enlarge "
+                             "terrain.margin)", None, [], info)
+    flight = min(f["T"] for f in found) - problem.t0
+    best = None
+    for f in _distinct(found, shape, flight):
+        entry = {"lattice_cost": f["cost"], "meeting_time": f["T"], "time_weight": f["weight"]}
+        info["candidates"].append(entry)
+        if best is not None and f["cost"] > (1.0 + LATTICE_ERROR) * best[0][-1, ROW.J]:
+            entry["dropped"] = True
+            continue
+        rows, ms = refine(problem, f["path"], entry)
+        if rows is None:
+            continue
+        entry["cost"] = float(rows[-1, ROW.J])
+        if best is None or rows[-1, ROW.J] < best[0][-1, ROW.J]:
+            best = (rows, ms, describe_refinement(entry))
+    if best is None:
+        info["wall_time_s"] = time.perf_counter() - wall
+        return SolverOutcome(False, f"{KIND}: no candidate gave an extremal (transcriptions: "
+                             + ", ".join(e.get("ipopt_status", "dropped")
+                                         for e in info["candidates"]) + ")", None, [], info)
+    rows, ms, how = best
+    head = (f"{KIND}: cheapest of {len(info['candidates'])} lattice paths meeting the target "
+            f"(lattice {lattice['spacing']:.4g} units, {lattice['directions']} directions, "
+            f"{len(lattice['time_weights'])} time weights), {how}")
+    return extremal_outcome(problem, rows, ms, head, info, wall)
