@@ -150,3 +150,48 @@ def test_a_pop_up_threat_on_a_long_rendezvous_is_replanned_round_it():
         return np.min(np.hypot(tr["x"] - threat["x"], tr["y"] - threat["y"]))
 
     assert closest(replan) > closest(first) + 500.0
+
+
+def test_a_long_route_with_a_moving_threat_is_a_global_extremal():
+    # the Jacksboro 28 km diagonal; a 300 m threat (area 4e5 m^2) moving east at 8 m/s crosses
+    # the threat-free optimum's middle when the vehicle gets there. References (the sparse
+    # verifier, 401 knots, the threat moving): from a fine grid path blind to the threat, from
+    # one with the threat frozen where it meets the threat-free path, and from the answer
+    # itself (its mesh-converged value)
+    from .test_long_routes import JACKSBORO_28KM
+
+    sc0 = tfopt.scenario_from_dict(JACKSBORO_28KM)
+    free = tfopt.solve(sc0).trajectory
+    mid = len(free["t"]) // 2
+    v = np.array([0.0, 8.0])  # (north, east) in the planning frame: east
+    centre = np.array([free["x"][mid], free["y"][mid]]) - v * free["t"][mid]
+    threat = {"x": float(centre[0]), "y": float(centre[1]), "height": 300.0, "area": 4e5,
+              "speed": 8.0, "heading_deg": 90.0}
+    sc = tfopt.scenario_from_dict({**JACKSBORO_28KM, "threats": [threat]})
+    p = ShootingProblem.from_scenario(sc)
+    assert np.allclose(p.fields.threats[0, 4:6], v, atol=1e-9)  # (the premise)
+    r = tfopt.solve(sc)
+    assert r.success and r.message.startswith(KIND), r.message
+    check_honest(r)
+    nc = r.solver["plans"][0]["necessary_conditions"]
+    assert nc["heading_rad"] <= HEADING_TOLERANCE_RAD
+    assert nc["transversality"] <= TRANSVERSALITY_TOLERANCE and nc["miss"] <= MISS_TOLERANCE
+    assert r.cost > tfopt.solve(sc0).cost * 1.001  # the threat costs something ...
+    # ... and H varies with it (H' = K g_t)
+    assert np.ptp(r.trajectory["hamiltonian"]) > 1e-6 * abs(p.L0)
+    blind = grid_search(dataclasses.replace(p, fields=p.fields._replace(
+        threats=np.zeros((0, 6)))), cells=240)
+    t_air = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(blind.path, axis=0).T))]) / p.V
+    where = blind.path - (centre + np.outer(t_air, v))
+    k = int(np.argmin(np.hypot(*where.T)))
+    frozen = p.fields.threats.copy()
+    frozen[0, :2] = centre + v * t_air[k]
+    frozen[0, 4:6] = 0.0
+    aware = grid_search(dataclasses.replace(p, fields=p.fields._replace(threats=frozen)),
+                        cells=240)
+    refs = [sparse_refine(p, g.path, nodes=(401,))[-1] for g in (blind, aware)]
+    costs = [d.cost for d in refs if d.success]
+    assert costs and r.cost <= min(costs) * (1.0 + REFERENCE_RTOL)
+    own = sparse_refine(p, np.column_stack([r.trajectory["x"], r.trajectory["y"]])[::20],
+                        nodes=(401,))[-1]
+    assert own.success and abs(r.cost / own.cost - 1.0) <= REFERENCE_RTOL
