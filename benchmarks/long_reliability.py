@@ -17,10 +17,10 @@ dearer local optimum than the corridor search's). Writes a markdown table (``--o
 
 With ``--moving`` the targets move (at 0.1-0.35 V in a random direction; the rendezvous
 search of :mod:`tfopt.solvers.rendezvous`). The grid path then ends on a point, not on the
-moving target, so it bounds nothing; the reference is the best of the 401-knot collocations
-with the target moving, started from fine grid paths to where the target is at 1.0 and 1.1
-times the still-air intercept time (:data:`SEED_TIMES`), and a route passes when it succeeds
-and J <= reference J (1 + 1e-3).
+moving target, so it bounds nothing; the reference is :func:`tfopt.verify.timed_reference`
+(the best of the 401-knot collocations with the target moving, started from fine grid paths
+to where the target is at 1.0 and 1.1 times the still-air intercept time), and a route
+passes when it succeeds and J <= reference J (1 + 1e-3).
 
     python -m benchmarks.long_reliability [--routes 10] [--seed 1] [--moving]
 """
@@ -40,7 +40,6 @@ REFERENCE_RTOL = 1e-3
 LENGTH_KM = (10.0, 30.0)
 JACKSBORO_BOX = (36.50, 36.68, -84.36, -84.14)  # lat, lat, lon, lon of the routes' ends
 TARGET_SPEED = (0.1, 0.35)  # of the airspeed, with --moving
-SEED_TIMES = (1.0, 1.1)  # of the still-air intercept time: the moving references' seeds
 
 
 def fractal_route(rng, dem):
@@ -97,39 +96,23 @@ def moving(rng, spec):
     leaves the planning region before the still-air intercept."""
     import tfopt
     from tfopt.problem import ShootingProblem
+    from tfopt.verify.timed import SEED_TIMES
 
     V = spec["vehicle"]["speed"]
     spec = {**spec, "target": {**spec["target"], "speed": V * rng.uniform(*TARGET_SPEED),
                                "heading_deg": rng.uniform(0.0, 360.0)}}
     p = ShootingProblem.from_scenario(tfopt.scenario_from_dict(spec))
     T = p.still_air_intercept()[0]
-    at = p.target_position(p.t0 + max(SEED_TIMES) * T)
+    at = p.target_position(p.t0 + max(SEED_TIMES) * T)  # (the reference's last seed)
     b = p.box
     return spec if b[0] < at[0] < b[1] and b[2] < at[1] < b[3] else None
-
-
-def moving_reference(p):
-    """The moving references' best J (see the module docstring), nan if none converged."""
-    import dataclasses
-
-    from tfopt.verify import grid_search, sparse_refine
-
-    T = p.still_air_intercept()[0]
-    costs = []
-    for f in SEED_TIMES:
-        at = p.target_position(p.t0 + f * T)
-        grid = grid_search(dataclasses.replace(p, target=np.array([*at, 0.0, 0.0])), cells=240)
-        ref = sparse_refine(p, grid.path, nodes=(401,))[-1]
-        if ref.success:
-            costs.append(ref.cost)
-    return min(costs) if costs else math.nan
 
 
 def check(spec):
     """Solve one route and its references; a row of the table."""
     import tfopt
     from tfopt.problem import ShootingProblem
-    from tfopt.verify import grid_search, sparse_refine
+    from tfopt.verify import grid_search, sparse_refine, timed_reference
 
     sc = tfopt.scenario_from_dict(spec)
     p = ShootingProblem.from_scenario(sc)
@@ -137,7 +120,7 @@ def check(spec):
     r = tfopt.solve(sc)
     solve_s = time.perf_counter() - t
     if np.any(p.target[2:]):
-        ref = moving_reference(p)
+        ref = timed_reference(p)[0]
         return {"km": p.distance / 1000.0, "J": r.cost, "grid": math.nan, "ref": ref,
                 "solve_s": solve_s, "kind": r.message.split(":")[0],
                 "ok": bool(r.success and r.cost <= ref * (1.0 + REFERENCE_RTOL))}

@@ -142,10 +142,10 @@ def jacksboro_rendezvous():
 def with_reference(sc, row):
     """``row`` (of :func:`measure`) with the moving reference's J (nan beyond
     :data:`REFERENCE_KM`)."""
-    from benchmarks.long_reliability import moving_reference
     from tfopt.problem import ShootingProblem
+    from tfopt.verify import timed_reference
 
-    row["ref"] = (moving_reference(ShootingProblem.from_scenario(sc))
+    row["ref"] = (timed_reference(ShootingProblem.from_scenario(sc))[0]
                   if row["km"] <= REFERENCE_KM * 1.01 else float("nan"))
     return row
 

@@ -4,13 +4,11 @@ References: Pontryagin's necessary conditions with the moving target's transvers
 H(tf) = lambda(tf) . v_T (Menon & Kim, eqs. 14, 23, 63; :mod:`tfopt.core.optimality`),
 checked along the answer against the full state-costate system; optimality against the
 independent sparse verifier (:mod:`tfopt.verify.sparse`, its own NLP and its own B-spline
-DEM) started from fine grid paths (:func:`tfopt.verify.grid_search`) to where the target is
-at and after the still-air intercept time (times the solver does not choose).
+DEM) started from fine grid paths chosen from the problem alone
+(:func:`tfopt.verify.timed_reference`).
 """
 
 from __future__ import annotations
-
-import dataclasses
 
 import numpy as np
 import pytest
@@ -19,7 +17,7 @@ import tfopt
 from tfopt.problem import ShootingProblem
 from tfopt.solvers.timed import KIND, candidates
 from tfopt.solvers.transcription import transcribe
-from tfopt.verify import grid_search, sparse_refine, sparse_transcription
+from tfopt.verify import sparse_refine, sparse_transcription, timed_reference
 
 from .conftest import scenario
 from .helpers import check_honest
@@ -40,9 +38,6 @@ RENDEZVOUS_28KM = {
     "terrain": {"dem": "mpl-sample:jacksboro_fault_dem.npz", "crs": "EPSG:4326",
                 "smoothing": 1.0, "margin": 1000.0},
 }
-# the reference's seeds: grid paths to the target's positions at these multiples of the
-# still-air intercept time
-SEED_TIMES = (1.0, 1.1)
 
 
 @pytest.mark.parametrize("eom", ["tangent", "simplified"])
@@ -66,16 +61,9 @@ def test_a_long_rendezvous_is_a_global_extremal(eom):
     # the independent reference: the best of the sparse verifier's 401-knot solutions with
     # the target moving, each started from a fine grid path to where the target is at a
     # multiple of the still-air intercept time
-    T_air = p.still_air_intercept()[0]
-    refs = []
-    for f in SEED_TIMES:
-        at = p.target_position(p.t0 + f * T_air)
-        grid = grid_search(dataclasses.replace(p, target=np.array([*at, 0.0, 0.0])), cells=240)
-        ref = sparse_refine(p, grid.path, nodes=(401,))[-1]
-        if ref.success:
-            refs.append(ref.cost)
-    assert refs
-    assert abs(r.cost / min(refs) - 1.0) <= REFERENCE_RTOL
+    ref, runs = timed_reference(p)
+    assert len(runs) == 2 and any(d.success for d in runs)
+    assert abs(r.cost / ref - 1.0) <= REFERENCE_RTOL
     # and far below the flyable two-leg bound (what such a route got before)
     assert r.cost < p.cost_bound
 
@@ -179,19 +167,9 @@ def test_a_long_route_with_a_moving_threat_is_a_global_extremal():
     assert r.cost > tfopt.solve(sc0).cost * 1.001  # the threat costs something ...
     # ... and H varies with it (H' = K g_t)
     assert np.ptp(r.trajectory["hamiltonian"]) > 1e-6 * abs(p.L0)
-    blind = grid_search(dataclasses.replace(p, fields=p.fields._replace(
-        threats=np.zeros((0, 6)))), cells=240)
-    t_air = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(blind.path, axis=0).T))]) / p.V
-    where = blind.path - (centre + np.outer(t_air, v))
-    k = int(np.argmin(np.hypot(*where.T)))
-    frozen = p.fields.threats.copy()
-    frozen[0, :2] = centre + v * t_air[k]
-    frozen[0, 4:6] = 0.0
-    aware = grid_search(dataclasses.replace(p, fields=p.fields._replace(threats=frozen)),
-                        cells=240)
-    refs = [sparse_refine(p, g.path, nodes=(401,))[-1] for g in (blind, aware)]
-    costs = [d.cost for d in refs if d.success]
-    assert costs and r.cost <= min(costs) * (1.0 + REFERENCE_RTOL)
+    ref, runs = timed_reference(p)  # (a blind seed and a frozen one)
+    assert len(runs) == 2 and any(d.success for d in runs)
+    assert r.cost <= ref * (1.0 + REFERENCE_RTOL)
     own = sparse_refine(p, np.column_stack([r.trajectory["x"], r.trajectory["y"]])[::20],
                         nodes=(401,))[-1]
     assert own.success and abs(r.cost / own.cost - 1.0) <= REFERENCE_RTOL

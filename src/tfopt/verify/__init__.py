@@ -21,6 +21,10 @@ extremals its scan brackets. Two verifiers share nothing with it but the physics
 * :func:`sparse_transcription` (:mod:`tfopt.verify.sparse`): the same collocation at scale
   (hundreds to thousands of knots, for routes of tens of kilometres), solved by IPOPT through
   CasADi with exact derivatives, the DEM as one B-spline.
+* :func:`timed_reference` (:mod:`tfopt.verify.timed`): where the target or threats move, the
+  sparse collocation from grid seeds chosen from the problem alone (grid paths to the target's
+  positions at and after the still-air intercept, blind to the moving threats and with them
+  frozen where they meet the blind path); the cheapest that converges.
 
 A typical check::
 
@@ -32,6 +36,7 @@ A typical check::
 from tfopt.verify.direct import DirectResult, direct_refine, direct_transcription
 from tfopt.verify.grid import GridResult, grid_search
 from tfopt.verify.sparse import sparse_refine, sparse_transcription
+from tfopt.verify.timed import timed_reference
 
 __all__ = ["DirectResult", "GridResult", "direct_refine", "direct_transcription",
-           "grid_search", "sparse_refine", "sparse_transcription"]
+           "grid_search", "sparse_refine", "sparse_transcription", "timed_reference"]
