@@ -20,9 +20,10 @@ scratch and with what the first plan left (``--popup-only`` runs only those, pri
 100 km route across a 3601 x 3601 tile the peak memory (in a fresh process; ``--memory``
 alone runs only that).
 
-A rendezvous series (the target moving; ``--rendezvous-only`` runs only that, printed) times
-the same fractal routes of 10, 30 and 100 km and the Jacksboro diagonal with the target flying
-at 12 m/s, against the sparse verifier's moving-target collocations.
+A series in time (``--rendezvous-only`` runs only that, printed) times the same fractal routes
+of 10, 30 and 100 km and the Jacksboro diagonal with the target flying at 12 m/s, and the
+30 km fractal route and the diagonal with a threat moving across the path, against
+:func:`tfopt.verify.timed_reference`.
 
     python -m benchmarks.long_routes [--repeats 3] [--lengths 1 3 10 30 100] [--no-jacksboro]
         [--no-popup] [--popup-only] [--no-memory] [--memory] [--no-rendezvous]
@@ -49,9 +50,8 @@ MARGIN_M = 6000.0
 
 
 def kind_of(message: str) -> str:
-    for kind in ("scanned extremal", "multiple-shooting extremal seeded by the global search",
-                 "multiple-shooting extremal seeded by the global rendezvous search",
-                 "local direct path"):
+    for kind in ("scanned extremal", "multiple-shooting extremal seeded by the global search in time",
+                 "multiple-shooting extremal seeded by the global search", "local direct path"):
         if message.startswith(kind):
             return kind
     return "failed" if not message else message.split(":")[0]
@@ -114,9 +114,8 @@ def measure(sc, repeats):
 
 # rendezvous: the fractal routes with the target flying toward the start at RENDEZVOUS_SPEED
 # (met after about 5/6 of the route), and the Jacksboro diagonal with the target of
-# tests/test_rendezvous.py; the reference (routes up to REFERENCE_KM) is the best of the
-# sparse verifier's 401-knot moving-target collocations from fine grid paths to where the
-# target is at 1.0 and 1.1 times the still-air intercept time
+# tests/test_timed.py; the reference (routes up to REFERENCE_KM) is
+# tfopt.verify.timed_reference
 RENDEZVOUS_SPEED = 12.0  # m/s
 RENDEZVOUS_KM = (10.0, 30.0, 100.0)
 REFERENCE_KM = 30.0
@@ -139,6 +138,25 @@ def jacksboro_rendezvous():
     return tfopt.scenario_from_dict(d)
 
 
+CROSSING = {"height": 300.0, "area": 4.0e5, "speed": 8.0, "heading_deg": 90.0}
+
+
+def crossing_threat(sc):
+    """``sc`` with a threat (:data:`CROSSING`) moving east that crosses the middle of its
+    threat-free optimum when the vehicle gets there (as in tests/test_timed.py)."""
+    import numpy as np
+
+    import tfopt
+
+    free = tfopt.solve(sc).trajectory
+    mid = len(free["t"]) // 2
+    v = np.array([0.0, CROSSING["speed"]])  # (north, east): east in the planning frame
+    centre = np.array([free["x"][mid], free["y"][mid]]) - v * free["t"][mid]
+    d = sc.model_dump(mode="json", exclude_none=True)
+    d["threats"] = [{"x": float(centre[0]), "y": float(centre[1]), **CROSSING}]
+    return tfopt.scenario_from_dict(d)
+
+
 def with_reference(sc, row):
     """``row`` (of :func:`measure`) with the moving reference's J (nan beyond
     :data:`REFERENCE_KM`)."""
@@ -151,15 +169,20 @@ def with_reference(sc, row):
 
 
 def rendezvous_table(rows):
-    out = ["### Rendezvous: the target moving (static threats)", "",
-           f"The fractal routes with the target flying toward the start at "
+    out = ["### In time: a moving target, a moving threat", "",
+           f"Rendezvous: the fractal routes with the target flying toward the start at "
            f"{RENDEZVOUS_SPEED:g} m/s, and the Jacksboro diagonal with it flying at "
-           f"{RENDEZVOUS_SPEED:g} m/s on heading 200 deg. Reference: the best of the sparse "
-           "verifier's 401-knot moving-target collocations from fine grid paths to where the "
-           "target is at 1.0 and 1.1 times the still-air intercept time (routes up to "
-           f"{REFERENCE_KM:g} km; 401 knots do not resolve 100 km).", "",
-           "| DEM | route to the target's start (km) | answer | J | reference J | J / ref - 1 | "
-           "cold (s) | warm (s) | heading residual (rad) | stages (warm) |",
+           f"{RENDEZVOUS_SPEED:g} m/s on heading 200 deg. Moving threat: a 300 m threat "
+           "(area 4e5 m^2) flying east at 8 m/s that crosses the middle of the threat-free "
+           "optimum when the vehicle gets there (fixed target). Reference: "
+           "`tfopt.verify.timed_reference`, the best of the sparse verifier's 401-knot "
+           "collocations (target and threats moving) from fine grid paths chosen from the "
+           "problem alone (to the target's positions at 1.0 and 1.1 times the still-air "
+           "intercept time; blind to the moving threat and with it frozen where it meets the "
+           f"blind path); routes up to {REFERENCE_KM:g} km (401 knots do not resolve "
+           "100 km).", "",
+           "| case | route to the target's start (km) | answer | J | reference J | "
+           "J / ref - 1 | cold (s) | warm (s) | heading residual (rad) | stages (warm) |",
            "|---|---|---|---|---|---|---|---|---|---|"]
     for name, r in rows:
         out.append(f"| {name} | {r['km']:.1f} | {r['kind']}{'' if r['success'] else ' (FAILED)'}"
@@ -372,14 +395,17 @@ def main(argv=None):
     if not dem.exists():
         write_fractal_geotiff(dem, *DEM_KM, seed=SEED)
     def rendezvous():
-        rows = []
-        for km in RENDEZVOUS_KM:
-            print(f"rendezvous, fractal {km:g} km ...", file=sys.stderr, flush=True)
-            sc = rendezvous_route(long_route_scenario(dem, km, margin_m=MARGIN_M))
-            rows.append(("fractal", with_reference(sc, measure(sc, args.repeats))))
+        cases = [("fractal, target moving", rendezvous_route(
+            long_route_scenario(dem, km, margin_m=MARGIN_M))) for km in RENDEZVOUS_KM]
+        cases.append(("fractal, threat moving",
+                      crossing_threat(long_route_scenario(dem, 30.0, margin_m=MARGIN_M))))
         if not args.no_jacksboro:
-            sc = jacksboro_rendezvous()
-            rows.append(("Jacksboro", with_reference(sc, measure(sc, args.repeats))))
+            cases += [("Jacksboro, target moving", jacksboro_rendezvous()),
+                      ("Jacksboro, threat moving", crossing_threat(jacksboro(1.0)))]
+        rows = []
+        for name, sc in cases:
+            print(f"{name} ...", file=sys.stderr, flush=True)
+            rows.append((name, with_reference(sc, measure(sc, args.repeats))))
         return rows
 
     if args.rendezvous_only:  # printed, not written
