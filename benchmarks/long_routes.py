@@ -50,7 +50,8 @@ MARGIN_M = 6000.0
 
 
 def kind_of(message: str) -> str:
-    for kind in ("scanned extremal", "multiple-shooting extremal seeded by the global search in time",
+    for kind in ("scanned extremal",
+                 "multiple-shooting extremal seeded by the global search in time",
                  "multiple-shooting extremal seeded by the global search", "local direct path"):
         if message.startswith(kind):
             return kind
