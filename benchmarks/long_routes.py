@@ -333,10 +333,10 @@ MEMORY_LIMIT_GB = 2.0
 
 def memory_route():
     """Solve a 100 km route (north-east across a 3601 x 3601 fractal tile, 3 km margin) in
-    this process; print the peak resident memory (``ru_maxrss``) and the solve's result."""
-    import resource
-
+    this process; print the peak resident memory (:func:`benchmarks.run.peak_rss_mb`) and
+    the solve's result."""
     import tfopt
+    from benchmarks.run import peak_rss_mb
     from tfopt.testing import CELL_M, ORIGIN_M, write_fractal_geotiff
 
     DEM_DIR.mkdir(parents=True, exist_ok=True)
@@ -353,7 +353,7 @@ def memory_route():
     t = time.perf_counter()
     r = tfopt.solve(sc)
     wall = time.perf_counter() - t
-    peak_gb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024 ** 2  # KiB on Linux
+    peak_gb = peak_rss_mb() / 1024  # (VmHWM: ru_maxrss would carry the parent's peak)
     print(f"peak {peak_gb:.2f} GB; {r.message.split(';')[0]}; J {r.cost:.6g}; {wall:.1f} s")
 
 
