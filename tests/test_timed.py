@@ -173,3 +173,25 @@ def test_a_long_route_with_a_moving_threat_is_a_global_extremal():
     own = sparse_refine(p, np.column_stack([r.trajectory["x"], r.trajectory["y"]])[::20],
                         nodes=(401,))[-1]
     assert own.success and abs(r.cost / own.cost - 1.0) <= REFERENCE_RTOL
+
+
+def test_the_reference_freezes_a_moving_threat_where_it_meets_the_blind_path():
+    # a straight blind path flown north (x) at V from t0 = 0 and a threat flying east (y)
+    # that is on it at x = 2000 m when the vehicle gets there (t = 40 s): frozen there
+    from tfopt.verify.timed import _frozen, seed_problems
+
+    sc = scenario({"units": "m", "vehicle": {"speed": 50.0, "eom": "simplified"},
+                   "cost": {"K": 0.01}, "start": {"x": 0.0, "y": 0.0},
+                   "target": {"x": 4000.0, "y": 0.0}, "terrain": {"base": 100.0},
+                   "threats": [{"x": 2000.0, "y": -400.0, "height": 100.0, "area": 1e4,
+                                "speed": 10.0, "heading_deg": 90.0}]})
+    p = ShootingProblem.from_scenario(sc)
+    seeds = seed_problems(p)
+    assert len(seeds) == 2 and seeds[0].fields.threats.shape[0] == 0
+    blind = np.column_stack([np.linspace(0.0, 4000.0, 401), np.zeros(401)])
+    frozen = _frozen(seeds[1][1], blind, seeds[1][2]).fields.threats
+    assert frozen.shape == (1, 6) and np.all(frozen[0, 4:6] == 0.0)
+    # the threat's velocity in the planning frame, and where it is at 40 s
+    v = p.fields.threats[0, 4:6]
+    assert np.allclose(frozen[0, :2], p.fields.threats[0, :2] + 40.0 * v, atol=1.0)
+    assert abs(frozen[0, 1]) <= 1.0 and abs(frozen[0, 0] - 2000.0) <= 1.0
