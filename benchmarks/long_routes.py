@@ -454,6 +454,9 @@ def main(argv=None):
                   f"tile (30 m cells), fresh process (`--memory`): {memory} (limit "
                   f"{MEMORY_LIMIT_GB:g} GB)."]
     write_text_atomic(args.output, "\n".join(lines) + "\n")
+    if meeting is not None:  # the rendezvous routes join the plot
+        series["fractal DEM, target moving"] = [r for name, r in meeting
+                                                if name == "fractal, target moving"]
     plot(series, args.plot)
     print("\n".join(lines))
 
