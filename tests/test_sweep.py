@@ -22,6 +22,7 @@ import tfopt
 from tfopt import sweep as sw
 from tfopt.cli.sweep import sweep_command
 from tfopt.sweep import load_sweep, run_sweep
+from tfopt.sweep.run import DELAY_ENV
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 RESULT_NUMBERS = ("cost", "final_time", "miss_distance")
@@ -278,8 +279,9 @@ def test_killed_worker_mid_sweep_loses_nothing_and_repeats_nothing(cluster, tmp_
 
 def test_interrupt_then_resume_skips_finished_rows(cluster, tmp_path):
     local, _ = cluster
-    # 40 points, so that the interrupt lands long before the last row even on a loaded
-    # machine (with 8 a busy test process once saw the sweep finish first)
+    # 40 points, each task held 0.1 s by the sweep's test hook, so that the interrupt lands
+    # long before the last row even on a loaded machine (without the hold, a busy test
+    # process once saw all 40 rows finish before it could send the interrupt)
     path = write_sweep(tmp_path, '[axes]\n"cost.K" = [0.005, 0.0075, 0.01, 0.0125, 0.015, '
                                  '0.0175, 0.02, 0.0225, 0.025, 0.03]\n'
                                  '"terrain.hills.0.height" = [150.0, 250.0, 350.0, 450.0]\n')
@@ -287,6 +289,7 @@ def test_interrupt_then_resume_skips_finished_rows(cluster, tmp_path):
     out = tmp_path / "out.parquet"
     journal = sw.journal_path(out)
     env = {k: v for k, v in os.environ.items() if k != sw.CRASH_ENV}
+    env[DELAY_ENV] = "0.1"
     cmd = [sys.executable, "-c", "from tfopt.cli.sweep import sweep_command; sweep_command()",
            str(path), "-o", str(out), "--workers", "2"]
     # its own session, so SIGINT to the group is Ctrl-C in a terminal: workers get it too

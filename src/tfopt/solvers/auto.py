@@ -31,7 +31,7 @@ import numpy as np
 
 from tfopt.core.layout import ROW
 from tfopt.solvers import SolverOutcome, converged, levels
-from tfopt.solvers.corridor import is_checked_route, is_long_route, solve_long
+from tfopt.solvers.corridor import is_checked_route, is_long_route, is_static, solve_long
 from tfopt.solvers.fallback import fall_back
 from tfopt.solvers.levels import grid_roots, solve_pairs
 from tfopt.solvers.polish import polish_headings
@@ -169,9 +169,15 @@ def global_search(problem, rng, options):
     """The scan (or, for a long route, the lattice search), before the fallback; on a route
     of :func:`~tfopt.solvers.corridor.is_checked_route` the scan's answer is checked against
     the lattice, and the lattice-seeded extremal replaces it where a lattice path costs less
-    and the extremal refined from it too."""
+    and the extremal refined from it too. A long route whose search in time finds no
+    extremal (a target that leaves the lattice's region, say) gets the scan, its lattice
+    search recorded in ``info["lattice_check"]``."""
+    lattice = None
     if is_long_route(problem):
-        return solve_long(problem, rng, options)
+        out = solve_long(problem, rng, options)
+        if out.trajectory is not None or is_static(problem):
+            return out
+        lattice = out.info  # the search in time found no extremal: the scan, as before it
     with problem.cost_limit(problem.cost_bound * (1.0 + CUT_SLACK)) as tighter:
         out = _solve(problem, problem.cost_bound * (1.0 + levels.SEED_SLACK) if tighter
                      else np.inf)
@@ -179,7 +185,9 @@ def global_search(problem, rng, options):
         first = out.info
         out = _solve(problem)
         out.info["cut_search"] = first
-    if is_checked_route(problem):
+    if lattice is not None:
+        out.info["lattice_check"] = lattice
+    elif is_checked_route(problem):
         out = _checked(problem, out, rng, options)
     return out
 

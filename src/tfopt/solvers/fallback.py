@@ -50,7 +50,7 @@ def fall_back(problem, outcome) -> None:
         return
     found = (f"the cheapest extremal the scan found costs {cost:.6g}" if math.isfinite(cost)
              else "the scan found no extremal meeting the target")
-    if not ({"corridors", "candidates"} & set(outcome.info)):
+    if not ({"corridors", "candidates", "lattice_check"} & set(outcome.info)):
         alt = solve_long(problem)  # (not tried yet)
         if alt.trajectory is not None and alt.trajectory[-1, ROW.J] < cost:
             outcome.success, outcome.best, outcome.trajectory = (alt.success, alt.best,

@@ -377,10 +377,10 @@ def _plateaus(order, pred, succ, dist_s):
     return chain, length[:count]
 
 
-def geometry(problem, nodes: int = LATTICE_NODES):
-    """The lattice over ``problem``'s region (see the module docstring): ``(box, spacing,
-    nx, ny, samples per half-lattice cell and axis, stencil offsets)``."""
-    box = region(problem)
+def geometry(problem, nodes: int = LATTICE_NODES, box=None):
+    """The lattice over ``box`` (default: ``problem``'s region; see the module docstring):
+    ``(box, spacing, nx, ny, samples per half-lattice cell and axis, stencil offsets)``."""
+    box = region(problem) if box is None else tuple(float(v) for v in box)
     area = (box[1] - box[0]) * (box[3] - box[2])
     finest = finest_spacing(problem)
     h = max(finest, math.sqrt(area / nodes))

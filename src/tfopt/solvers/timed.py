@@ -22,15 +22,17 @@ H vary (H' = K g_t), and the weights are then a family of seeds, no longer a bou
 
 1. the lattice of :mod:`tfopt.solvers.lattice` over the planning region, its half-lattice
    table of the time-independent fields (terrain, wind, static threats), and for each time
-   weight c of :data:`TIME_WEIGHTS` (times 1 - K; more, up to :data:`MAX_TIME_WEIGHT`, while
-   none meets the target) one Dijkstra from the start (:func:`timed_search`, two weights at
-   a time on two threads): each edge's c-cost from the table plus K times the moving
-   threats' penalty where and when it is flown (from its tail's time, by Simpson's rule),
-   with the flight time of every node's best path;
-2. a moving target is *intercepted* along its track (sampled every half lattice spacing of
-   its motion) where the flight time of the best path to the target's position crosses
-   T - t0; a fixed target is reached by every weight's best path to it. Each is a lattice
-   path meeting the target (at the lattice's resolution), with its J;
+   weight c of :data:`TIME_WEIGHTS` (times 1 - K, or the mean running cost when K = 1;
+   more, up to :data:`MAX_TIME_WEIGHT`, while none meets the target) one Dijkstra from the
+   start (:func:`timed_search`, two weights at a time on two threads): each edge's c-cost
+   from the table plus K times the moving threats' penalty where and when it is flown
+   (from its tail's time, by Simpson's rule), with the flight time of every node's best
+   path;
+2. a moving target is *intercepted* along its track (sampled from t0 every half lattice
+   spacing of its motion, at least twice) where the flight time of the best path to the
+   target's position crosses T - t0; a fixed target is reached by every weight's best path
+   to it. Each is a lattice path meeting the target (at the lattice's resolution), with
+   its J;
 3. the cheapest of them that differ (other corridors, or arrival times more than
    :data:`DISTINCT_TIME` apart), up to :data:`CANDIDATES`, are refined as the corridor
    search refines a corridor: a transcription with the target moving and the threats moving
@@ -172,26 +174,29 @@ def candidates(problem, nodes=None):
     from tfopt.solvers.lattice import LATTICE_NODES, _half_lattice, _nearest_node, geometry
 
     wall = time.perf_counter()
-    box, h, nx, ny, sub, offs = geometry(problem, LATTICE_NODES if nodes is None else nodes)
+    box, h, nx, ny, sub, offs = geometry(problem, LATTICE_NODES if nodes is None else nodes,
+                                         _region(problem))
     fld = problem.fields
     moves = np.any(fld.threats[:, 4:6] != 0.0, axis=1)
     tab = _half_lattice(box[0], box[2], h, nx, ny, sub, problem.t0, problem.K,
                         fld._replace(threats=fld.threats[~moves]))
     moving = fld._replace(threats=np.ascontiguousarray(fld.threats[moves]), dem=None)
     nominal = 1.0 - problem.K
+    # the weights' unit: 1 - K, or where time costs nothing (K = 1) the mean running cost
+    unit = nominal if nominal > 0.0 else float(np.mean(tab[0]))
     floor = nominal - float(tab[0].min())  # c + K g > 0 everywhere: positive edge costs
     s_node = _nearest_node(problem.x0, problem.y0, box[0], box[2], h, nx, ny)
     track = _track(problem, box, h, nx, ny)
     grid = (box, h, nx, ny)
 
     def search(w):
-        tab_c = tab.copy()
-        tab_c[0] += (w - 1.0) * nominal
+        tab_c = tab.copy()  # (each thread its own)
+        tab_c[0] += w * unit - nominal
         return timed_search(tab_c, nx, ny, offs, h, problem.V, problem.eom, s_node, box[0],
                             box[2], problem.t0, problem.K, moving)
 
     found, weights = [], []
-    batch = [w for w in TIME_WEIGHTS if w * nominal > floor]
+    batch = [w for w in TIME_WEIGHTS if w * unit > floor]
     while batch:
         out = [None] * len(batch)
 
@@ -201,7 +206,7 @@ def candidates(problem, nodes=None):
         parallel_items(run, len(batch))  # (the searches release the GIL)
         for w, (d_s, pred, tau) in zip(batch, out, strict=True):
             weights.append(w)
-            found += _meetings(problem, (w - 1.0) * nominal, d_s, pred, tau, track, grid)
+            found += _meetings(problem, w, w * unit - nominal, d_s, pred, tau, track, grid)
         top = max(batch)
         batch = [4.0 * top] if not found and top < MAX_TIME_WEIGHT else []
     found.sort(key=lambda f: f["cost"])
@@ -209,6 +214,28 @@ def candidates(problem, nodes=None):
             "time_weights": weights, "candidates": len(found),
             "moving_threats": int(moves.sum()), "wall_time_s": time.perf_counter() - wall}
     return found, info, (nx, ny)
+
+
+def _region(problem):
+    """The box searched: the terrain's domain, or over analytic terrain (no domain) the box
+    around the start, the target now and where it is met in still air, grown by the grid
+    verifier's margin times their largest distance (the corridor search's box holds only
+    the start and the target's first position, which a receding target leaves)."""
+    from tfopt.verify.grid import BOX_MARGIN
+
+    if np.all(np.isfinite(problem.box)):
+        return None
+    points = [(problem.x0, problem.y0), problem.target_position(problem.t0)]
+    try:
+        T, seg = problem.still_air_intercept()
+    except (ValueError, ZeroDivisionError):  # (not met in still air)
+        T = math.nan
+    if math.isfinite(T) and T > 0.0:
+        points.append((problem.x0 + seg[0], problem.y0 + seg[1]))
+    pts = np.array(points, float)
+    d = float(np.max(np.hypot(*(pts[:, None, :] - pts[None, :, :]).reshape(-1, 2).T)))
+    lo, hi = pts.min(axis=0) - BOX_MARGIN * d, pts.max(axis=0) + BOX_MARGIN * d
+    return lo[0], hi[0], lo[1], hi[1]
 
 
 def _track(problem, box, h, nx, ny):
@@ -220,8 +247,8 @@ def _track(problem, box, h, nx, ny):
     if speed == 0.0:
         return None
     horizon = float(problem.t_max - problem.t0)
-    dT = max(0.5 * h / speed, horizon / TRACK_SAMPLES_MAX)
-    T = problem.t0 + dT * np.arange(1, int(horizon / dT) + 1)
+    n = int(min(max(math.ceil(horizon * speed / (0.5 * h)), 2), TRACK_SAMPLES_MAX))
+    T = problem.t0 + horizon * np.arange(n + 1) / n  # (from t0: an early meeting is seen)
     pos = problem.target[:2] + np.outer(T, problem.target[2:])
     inside = ((pos[:, 0] >= box[0]) & (pos[:, 0] <= box[1]) & (pos[:, 1] >= box[2])
               & (pos[:, 1] <= box[3]))
@@ -229,7 +256,7 @@ def _track(problem, box, h, nx, ny):
     return T, nearest_nodes(pos[:, 0], pos[:, 1], box[0], box[2], h, nx, ny)
 
 
-def _meetings(problem, extra, d_s, pred, tau, track, grid):
+def _meetings(problem, weight, extra, d_s, pred, tau, track, grid):
     """One time weight's paths meeting the target (c = 1 - K + ``extra``; candidates as
     :func:`candidates` returns them): where the flight time of the best path to the node
     nearest the moving target's position at T crosses T - t0, or the best path to a fixed
@@ -258,7 +285,7 @@ def _meetings(problem, extra, d_s, pred, tau, track, grid):
                           np.column_stack([box[0] + i * h, box[2] + j * h])[1:], pm])
         # J of the lattice path: its c-cost less the extra weight on its flight time
         out.append({"cost": float(d_s[node] - extra * tau[node]), "T": float(Tm),
-                    "weight": 1.0 + extra / (1.0 - problem.K), "path": path, "nodes": chain})
+                    "weight": weight, "path": path, "nodes": chain})
     return out
 
 

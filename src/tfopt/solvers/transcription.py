@@ -488,12 +488,12 @@ def transcribe_blocks(problem, start: Transcript, cells_per_interval: float = 2.
                       tol: float = REFINE_TOL) -> Transcript:
     """Refine the transcript ``start`` of the static ``problem`` over its DEM block by block.
 
-    The running cost does not depend on when a stretch is flown (static threats): every
-    sub-arc of the optimal route is itself the optimal route between its end points (the
-    principle of optimality), in free time for a fixed target; for a moving one, in the
-    sub-arc's own flight time (a faster or slower stretch would meet the target elsewhere),
-    so there every block but the last keeps the duration of the stretch it replaces, and the
-    last one ends on the moving target in free time. A block is the stretch of the route over
+    Every sub-arc of the optimal route is itself the optimal route between its end points
+    (the principle of optimality): in free time for a fixed target and static threats; for a
+    moving target or moving threats, flown when it is and in its own flight time (a faster
+    or slower stretch would meet the target elsewhere, or the threats elsewhere), so there
+    every block but the last keeps the duration of the stretch it replaces, and the last one
+    ends on the target in free time. A block is the stretch of the route over
     ``intervals * cells_per_interval`` DEM cells of flight (at the airspeed) from a point of
     it; it is solved as the problem between its end points (:func:`transcribe` on
     ``intervals`` intervals, on the DEM, to ``tol``, started from the route's stretch: one
@@ -513,7 +513,8 @@ def transcribe_blocks(problem, start: Transcript, cells_per_interval: float = 2.
     cell = 0.5 * problem.feature_length
     span = intervals * cells_per_interval * cell / problem.V
     M = 2 * intervals + 1
-    moving = bool(np.any(problem.target[2:]))
+    # the time a block is flown matters when the target or a threat moves
+    moving = bool(np.any(problem.target[2:]) or np.any(problem.fields.threats[:, 4:6]))
     blocks = iterations = rounds = 0
     status, success = "not solved", True
     a = t[0]

@@ -17,6 +17,9 @@ from tfopt.sweep.spec import SweepError, load_sweep
 from tfopt.sweep.table import _failure, _write_table, to_table
 
 CRASH_ENV = "TFOPT_SWEEP_TEST_CRASH_INDEX"
+# test hook: every task sleeps this many seconds first, so that an interrupt lands mid-sweep
+# however fast the machine (tests/test_sweep.py)
+DELAY_ENV = "TFOPT_SWEEP_TEST_DELAY_S"
 # rewrite the table after this many new rows or this many seconds, whichever comes first
 CHECKPOINT_ROWS = 10
 CHECKPOINT_S = 10.0
@@ -38,6 +41,8 @@ def _solve_task(index: int, data: dict, base_dir: str,
     the base scenario's folder); its result numbers and, if asked, its JSON."""
     if os.environ.get(CRASH_ENV) == str(index):  # test hook, see the module docstring
         os._exit(1)
+    if os.environ.get(DELAY_ENV):  # test hook (above)
+        time.sleep(float(os.environ[DELAY_ENV]))
     import tfopt
     from tfopt.core.shooting import set_batch_threads
 
