@@ -10,6 +10,8 @@ DEM) started from fine grid paths chosen from the problem alone
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -90,23 +92,73 @@ def test_transcription_meets_a_moving_target_as_the_sparse_verifier_does():
     assert longer.cost > tr.cost
 
 
-def test_interceptions_meet_the_target_and_flat_tree_times_are_lengths():
-    # over flat terrain without wind an edge is flown at V: the tree's flight time to a node
-    # is its path's length / V, so every interception's path ends where the target is at its
-    # meeting time, reached in that time (to the lattice's rounding of the last node)
-    sc = scenario({"units": "m", "vehicle": {"speed": 50.0, "eom": "simplified"},
-                   "cost": {"K": 0.01}, "start": {"x": 0.0, "y": 0.0},
-                   "target": {"x": 4000.0, "y": 3000.0, "speed": 10.0, "heading_deg": 0.0},
-                   "terrain": {"base": 100.0}})
-    p = ShootingProblem.from_scenario(sc)
+def flat(**changes):
+    """Flat terrain 100 m up, no wind, V = 50 m/s, K = 0.01, start (0, 0); ``changes`` as
+    :func:`tests.conftest.scenario` takes them."""
+    base = {"units": "m", "vehicle": {"speed": 50.0, "eom": "simplified"},
+            "cost": {"K": 0.01}, "start": {"x": 0.0, "y": 0.0},
+            "target": {"x": 4000.0, "y": 3000.0, "speed": 10.0, "heading_deg": 0.0},
+            "terrain": {"base": 100.0}}
+    return ShootingProblem.from_scenario(scenario(base, **changes))
+
+
+def test_interceptions_meet_the_target_and_cost_what_they_fly_on_flat_terrain():
+    # over flat terrain without wind an edge is flown at V and costs L dt, L = (1 - K) + K f:
+    # every interception's path ends where the target is at its meeting time, takes that
+    # time, and costs L (T - t0) (each to the lattice's rounding of the last node)
+    p = flat()
     found, info, _ = candidates(p, nodes=4000)
-    assert found and info["candidates"] == len(found)
+    assert found and len({f["weight"] for f in found}) > 1
+    L = 1.0 - p.K + p.K * 100.0
+    slack = 1.5 * info["spacing"] / p.V  # a lattice spacing's flight, and then some
     for f in found:
         length = float(np.sum(np.hypot(*np.diff(f["path"], axis=0).T)))
-        at = p.target_position(f["T"])
-        assert np.allclose(f["path"][-1], at)
-        # the path's flight time is the meeting time, to one lattice spacing of flight
-        assert abs(length / p.V - (f["T"] - p.t0)) <= 1.5 * info["spacing"] / p.V
+        assert np.hypot(*(f["path"][-2] - p.target_position(f["T"]))) <= info["spacing"]
+        assert abs(length / p.V - (f["T"] - p.t0)) <= slack
+        assert abs(f["cost"] - L * (f["T"] - p.t0)) <= L * slack
+
+
+def test_the_lattice_costs_a_moving_threat_when_it_is_flown():
+    # a strong threat flying east (10 m/s) across a straight 4 km route north, on it at
+    # x = 2000 m at t = 60 s, when a vehicle leaving at t0 = 20 s gets there: the best
+    # lattice path's J is its J flown from t0 (to the start's and the end's hops, 1 %), and
+    # it goes round the threat. A lattice that costed the threat at another time (at t = 0
+    # it is 600 m off the route) would price the straight line at about L T and miss that
+    from tfopt.solvers.transcription import route_cost
+
+    threat = {"x": 2000.0, "y": -600.0, "height": 1000.0, "area": 4e4, "speed": 10.0,
+              "heading_deg": 90.0}
+    p = ShootingProblem.from_scenario(scenario(
+        {"units": "m", "vehicle": {"speed": 50.0, "eom": "simplified"}, "cost": {"K": 0.01},
+         "start": {"x": 0.0, "y": 0.0}, "target": {"x": 4000.0, "y": 0.0},
+         "terrain": {"base": 100.0}, "threats": [threat]}))
+    p = dataclasses.replace(p, t0=20.0)
+    best = candidates(p, nodes=4000)[0][0]
+    path = best["path"]
+    s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(path, axis=0).T))])
+    flown = route_cost(p, p.t0 + s / p.V, path[:, 0], path[:, 1])
+    assert abs(best["cost"] / flown - 1.0) <= 0.01
+    line = np.column_stack([np.linspace(0.0, 4000.0, 801), np.zeros(801)])
+    straight = route_cost(p, p.t0 + np.linspace(0.0, 80.0, 801), line[:, 0], line[:, 1])
+    L = 1.0 - p.K + p.K * 100.0
+    assert straight > 1.05 * L * 80.0  # (the premise: the threat is there then)
+    assert flown < 0.98 * straight
+
+
+def test_slow_targets_receding_targets_and_k_of_one_get_candidates():
+    # a target slower than half a lattice spacing over the horizon; a target receding across
+    # analytic terrain, met far beyond the start-target box (126 feature lengths); K = 1
+    slow = flat(target={"x": 4000.0, "y": 3000.0, "speed": 0.5, "heading_deg": 0.0})
+    assert candidates(slow, nodes=4000)[0]
+    far = ShootingProblem.from_scenario(scenario(
+        {"units": "m", "vehicle": {"speed": 50.0, "eom": "simplified"}, "cost": {"K": 0.005},
+         "start": {"x": 0.0, "y": 0.0},
+         "target": {"x": 40000.0, "y": 0.0, "speed": 25.0, "heading_deg": 0.0},
+         "terrain": {"hills": [{"x": 20000.0, "y": 3000.0, "height": 100.0, "area": 1e5}]}}))
+    found = candidates(far, nodes=4000)[0]
+    assert found and min(f["T"] for f in found) > 1.5 * 40000.0 / 50.0
+    one = flat(cost={"K": 1.0})
+    assert candidates(one, nodes=4000)[0]
 
 
 def test_a_pop_up_threat_on_a_long_rendezvous_is_replanned_round_it():
