@@ -247,3 +247,37 @@ def test_the_reference_freezes_a_moving_threat_where_it_meets_the_blind_path():
     v = p.fields.threats[0, 4:6]
     assert np.allclose(frozen[0, :2], p.fields.threats[0, :2] + 40.0 * v, atol=1.0)
     assert abs(frozen[0, 1]) <= 1.0 and abs(frozen[0, 0] - 2000.0) <= 1.0
+
+
+# random case 6 of `benchmarks.long_reliability --moving --seed 1`: 11.3 km over Jacksboro
+# (76 feature lengths, under the long-route rule), the target moving at 0.12 V; the scan's
+# cheapest extremal costs 793.75, 3 % above the optimum
+CHECKED_ROUTE = {
+    "units": "m", "vehicle": {"speed": 60.0, "eom": "tangent"}, "cost": {"K": 0.005},
+    "start": {"lat": 36.66511358686236, "lon": -84.35128956713388},
+    "target": {"lat": 36.59514606738681, "lon": -84.2589461057652,
+               "speed": 6.935243687248135, "heading_deg": 230.878140890175},
+    "terrain": {"dem": "mpl-sample:jacksboro_fault_dem.npz", "crs": "EPSG:4326",
+                "smoothing": 1.0, "margin": 1000.0},
+}
+
+
+def test_the_lattice_check_replaces_a_dear_scan_answer():
+    # a route of 50-100 feature lengths gets the scan, then the lattice check: here the
+    # search in time's extremal replaces the scan's, which it undercuts by 3 %, and it is
+    # within 0.1 % of the independent reference
+    from tfopt.solvers.corridor import is_checked_route
+
+    sc = tfopt.scenario_from_dict(CHECKED_ROUTE)
+    p = ShootingProblem.from_scenario(sc)
+    assert is_checked_route(p)
+    r = tfopt.solve(sc)
+    assert r.success and r.message.startswith(KIND), r.message
+    check_honest(r)
+    scan = r.solver["plans"][0]["scan"]
+    assert scan["extremals_found"] > 0  # the scan found extremals, all dearer
+    assert "the scan's cheapest extremal costs" in r.message
+    cheapest = float(r.message.split("the scan's cheapest extremal costs ")[1].split(";")[0])
+    assert r.cost < 0.99 * cheapest
+    ref = timed_reference(p)[0]
+    assert r.cost <= ref * (1.0 + REFERENCE_RTOL)

@@ -31,7 +31,13 @@ import numpy as np
 
 from tfopt.core.layout import ROW
 from tfopt.solvers import SolverOutcome, converged, levels
-from tfopt.solvers.corridor import is_checked_route, is_long_route, is_static, solve_long
+from tfopt.solvers.corridor import (
+    CHECK_SLACK,
+    is_checked_route,
+    is_long_route,
+    is_static,
+    solve_long,
+)
 from tfopt.solvers.fallback import fall_back
 from tfopt.solvers.levels import grid_roots, solve_pairs
 from tfopt.solvers.polish import polish_headings
@@ -169,7 +175,8 @@ def global_search(problem, rng, options):
     """The scan (or, for a long route, the lattice search), before the fallback; on a route
     of :func:`~tfopt.solvers.corridor.is_checked_route` the scan's answer is checked against
     the lattice, and the lattice-seeded extremal replaces it where a lattice path costs less
-    and the extremal refined from it too. A long route whose search in time finds no
+    than :data:`~tfopt.solvers.corridor.CHECK_SLACK` above it and the extremal refined from
+    it costs less than the scan's. A long route whose search in time finds no
     extremal (a target that leaves the lattice's region, say) gets the scan, its lattice
     search recorded in ``info["lattice_check"]``."""
     lattice = None
@@ -196,7 +203,7 @@ def _checked(problem, out, rng, options):
     """The scan's outcome ``out``, or the lattice-seeded extremal where it is cheaper (see
     :func:`global_search`)."""
     cost = out.best.cost if out.best is not None else np.inf
-    alt = solve_long(problem, rng, options, below=cost)
+    alt = solve_long(problem, rng, options, below=cost * (1.0 + CHECK_SLACK))
     if alt.trajectory is not None and alt.trajectory[-1, ROW.J] < cost:
         alt.message += ("; " + (f"the scan's cheapest extremal costs {cost:.6g}"
                                 if np.isfinite(cost) else "the scan found no extremal"))

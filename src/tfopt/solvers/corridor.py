@@ -83,6 +83,12 @@ LONG_ROUTE_FEATURES = 100.0
 # (benchmarks/long_reliability.py --moving); below 50 (7.5 km there) the DEM harness of
 # benchmarks/reliability.py finds no such miss in 1000 routes
 CHECKED_ROUTE_FEATURES = 50.0
+# ... refined where the best lattice path costs less than the scan's answer times 1 plus this:
+# a lattice path's cost comes 0.16-0.5 % above the extremal refined from it (LATTICE_ERROR),
+# so a strict comparison let a scan answer 0.13 % dear stand (a random 10.6 km Jacksboro
+# rendezvous of benchmarks/long_reliability.py --moving); the refined extremal replaces the
+# scan's only where it is cheaper
+CHECK_SLACK = 0.005
 # a corridor whose lattice cost exceeds the best extremal's by more than this cannot win: the
 # lattice paths' costs came 0.16-0.5 % above the extremals refined from them (Jacksboro 28 km,
 # fractal 10-100 km), and a 48-direction stencil costs a straight line at most 0.76 % more
