@@ -238,6 +238,18 @@ def _heap_push(hk, hv, n, key, val):
     return n + 1
 
 
+@kernel(inline="always")
+def heap_room(hk, hv, n):
+    """The heap's arrays (keys ``hk``, values ``hv``, ``n`` entries), doubled if full."""
+    if n < hk.shape[0]:
+        return hk, hv
+    hk2 = np.empty(2 * hk.shape[0])
+    hv2 = np.empty(2 * hv.shape[0], np.int64)
+    hk2[:n] = hk[:n]
+    hv2[:n] = hv[:n]
+    return hk2, hv2
+
+
 @kernel()
 def _heap_pop(hk, hv, n):
     key, val = hk[0], hv[0]
@@ -300,9 +312,8 @@ def bounded_search(tab, nx, ny, offs, h, V, eom, source, forward, lower, goal, s
     dist = np.full(n, np.inf)
     link = np.full(n, -1, np.int64)
     done = np.zeros(n, np.bool_)
-    cap = 1024
-    hk = np.empty(cap)
-    hv = np.empty(cap, np.int64)
+    hk = np.empty(1024)
+    hv = np.empty(1024, np.int64)
     size = 0
     limit = np.inf
     if math.isfinite(lower[source]):
@@ -339,13 +350,7 @@ def bounded_search(tab, nx, ny, offs, h, V, eom, source, forward, lower, goal, s
             if nd < dist[b]:
                 dist[b] = nd
                 link[b] = a
-                if size >= cap:
-                    cap *= 2
-                    hk2 = np.empty(cap)
-                    hv2 = np.empty(cap, np.int64)
-                    hk2[:size] = hk[:size]
-                    hv2[:size] = hv[:size]
-                    hk, hv = hk2, hv2
+                hk, hv = heap_room(hk, hv, size)
                 size = _heap_push(hk, hv, size, nd + lower[b], b)
     for a in range(n):
         if not done[a]:

@@ -61,7 +61,7 @@ from tfopt.core.fields import threat_penalty
 from tfopt.core.jit import kernel
 from tfopt.core.layout import ROW
 from tfopt.solvers import SolverOutcome
-from tfopt.solvers.lattice import _heap_pop, _heap_push
+from tfopt.solvers.lattice import _heap_pop, _heap_push, heap_room
 
 # time weights c / (1 - K) of the Dijkstras (a factor 2 apart: a candidate from either side of
 # the optimal weight lies in its basin); while none meets the target (a chase: only paths near
@@ -123,9 +123,8 @@ def timed_search(tab, nx, ny, offs, h, V, eom, source, xmin, ymin, t0, K, moving
     tau = np.full(n, np.inf)
     link = np.full(n, -1, np.int64)
     done = np.zeros(n, np.bool_)
-    cap = 1024
-    hk = np.empty(cap)
-    hv = np.empty(cap, np.int64)
+    hk = np.empty(1024)
+    hv = np.empty(1024, np.int64)
     dist[source] = 0.0
     tau[source] = 0.0
     size = _heap_push(hk, hv, 0, 0.0, source)
@@ -153,13 +152,7 @@ def timed_search(tab, nx, ny, offs, h, V, eom, source, xmin, ymin, t0, K, moving
                 dist[b] = dist[a] + c
                 tau[b] = tau[a] + dt
                 link[b] = a
-                if size >= cap:
-                    cap *= 2
-                    hk2 = np.empty(cap)
-                    hv2 = np.empty(cap, np.int64)
-                    hk2[:size] = hk[:size]
-                    hv2[:size] = hv[:size]
-                    hk, hv = hk2, hv2
+                hk, hv = heap_room(hk, hv, size)
                 size = _heap_push(hk, hv, size, dist[b], b)
     return dist, link, tau
 
