@@ -290,8 +290,12 @@ def test_interrupt_then_resume_skips_finished_rows(cluster, tmp_path):
     journal = sw.journal_path(out)
     env = {k: v for k, v in os.environ.items() if k != sw.CRASH_ENV}
     env[DELAY_ENV] = "0.1"
-    cmd = [sys.executable, "-c", "from tfopt.cli.sweep import sweep_command; sweep_command()",
-           str(path), "-o", str(out), "--workers", "2"]
+    # Python's Ctrl-C handler set in the child even where the test runs from a shell that
+    # started it in the background, which leaves SIGINT ignored, and ignored it is inherited
+    # (the sweep then ran to its end and exited 0)
+    cmd = [sys.executable, "-c", "import signal; signal.signal(signal.SIGINT, "
+           "signal.default_int_handler); from tfopt.cli.sweep import sweep_command; "
+           "sweep_command()", str(path), "-o", str(out), "--workers", "2"]
     # its own session, so SIGINT to the group is Ctrl-C in a terminal: workers get it too
     proc = subprocess.Popen(cmd, cwd=tmp_path, env=env, start_new_session=True,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
