@@ -40,3 +40,25 @@ def test_map_coordinates_have_no_offset():
     assert ax.xaxis.get_major_formatter().get_offset() == ""
     assert ax.yaxis.get_major_formatter().get_offset() == ""
     plt.close(fig)
+
+
+def test_a_dem_map_stays_inside_the_planning_region():
+    # the 28 km Jacksboro diagonal with a 1000 m margin: the route's box plus the map's
+    # margin (15 % of 28 km) reaches far beyond the DEM's planning region, where the spline's
+    # end pieces extrapolate (striped bands, and a colour scale stretched by them)
+    from types import SimpleNamespace
+
+    from tfopt.outputs.plotting import _extent
+    from tfopt.scenario import model
+
+    from .test_long_routes import JACKSBORO_28KM
+
+    sc = tfopt.scenario_from_dict(JACKSBORO_28KM)
+    route = SimpleNamespace(trajectory={"x": np.array([sc.start.x, sc.target.x]),
+                                        "y": np.array([sc.start.y, sc.target.y])},
+                            final_time=0.0)
+    x0, x1, y0, y1 = _extent(route, sc)
+    bx, by = model.field_arrays(sc).dem[:2]
+    assert bx[0] <= x0 < x1 <= bx[-1] and by[0] <= y0 < y1 <= by[-1]
+    # and it still holds the route
+    assert x0 <= min(sc.start.x, sc.target.x) and max(sc.start.x, sc.target.x) <= x1

@@ -24,6 +24,9 @@ def _scenario(result):
 
 
 def _extent(result, sc, margin=0.15):
+    """The map's box ``(xmin, xmax, ymin, ymax)``: the route, the target's track and the
+    hills with ``margin`` of their span around, cut to the DEM's planning region where there
+    is one (beyond it the spline's end pieces extrapolate: stripes, not terrain)."""
     xs = [sc.start.x, sc.target.x, *result.trajectory["x"]]
     ys = [sc.start.y, sc.target.y, *result.trajectory["y"]]
     tf = result.final_time if math.isfinite(result.final_time) else 0.0
@@ -34,8 +37,15 @@ def _extent(result, sc, margin=0.15):
         xs.append(h.x)
         ys.append(h.y)
     span = max(max(xs) - min(xs), max(ys) - min(ys), 1.0)
-    return (min(xs) - margin * span, max(xs) + margin * span,
-            min(ys) - margin * span, max(ys) + margin * span)
+    box = (min(xs) - margin * span, max(xs) + margin * span,
+           min(ys) - margin * span, max(ys) + margin * span)
+    if sc.terrain.dem is None:
+        return box
+    from tfopt.scenario import model
+
+    bx, by = model.field_arrays(sc).dem[:2]
+    return (max(box[0], float(bx[0])), min(box[1], float(bx[-1])),
+            max(box[2], float(by[0])), min(box[3], float(by[-1])))
 
 
 def terrain_heights(sc, x, y):
