@@ -106,19 +106,18 @@ def test_every_long_route_goes_to_a_lattice_search():
     # a static long route to the corridors, a moving target or moving threats to the search
     # in time (the lattice there carries each node's flight time); a short route to the scan
     from tfopt.solvers.corridor import is_checked_route, is_long_route, is_static
-    from tfopt.solvers.timed import takes
 
     static = ShootingProblem.from_scenario(tfopt.scenario_from_dict(POPUP_ROUTE))
-    assert is_long_route(static) and is_static(static) and not takes(static)
+    assert is_long_route(static) and is_static(static)
     moving = tfopt.scenario_from_dict(
         {**POPUP_ROUTE, "target": {**POPUP_ROUTE["target"], "speed": 5.0, "heading_deg": 90.0}})
     p = ShootingProblem.from_scenario(moving)
-    assert is_long_route(p) and takes(p)
+    assert is_long_route(p) and not is_static(p)
     threat = {"x": float(p.x0 + 0.5 * (p.target[0] - p.x0)),
               "y": float(p.y0 + 0.5 * (p.target[1] - p.y0)), "height": 300.0, "area": 9e4,
               "speed": 3.0, "heading_deg": 45.0}
     q = ShootingProblem.from_scenario(tfopt.scenario_from_dict({**POPUP_ROUTE,
                                                                 "threats": [threat]}))
-    assert is_long_route(q) and takes(q) and not is_static(q)
+    assert is_long_route(q) and not is_static(q)
     short = ShootingProblem.from_scenario(scenario(target={"speed": 5.0}))
     assert not is_long_route(short) and not is_checked_route(short)

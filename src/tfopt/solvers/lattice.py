@@ -205,22 +205,37 @@ def _penalty_table(xmin, ymin, h, nx, ny, sub, t, K, fld):
 
 
 @kernel(inline="always")
-def _edge_cost(i, j, oi, oj, h, V, eom, tab):
-    """Simpson cost of the lattice edge from node (i, j) along offset (oi, oj); -1 if it
-    cannot be flown."""
+def _speed(hi, hj, d0, d1, V, eom, tab):
+    """Ground speed along (d0, d1) at half-lattice node (hi, hj)."""
+    return ground_speed(eom, V, d0, d1, tab[3, hi, hj], tab[4, hi, hj], tab[1, hi, hj],
+                        tab[2, hi, hj])
+
+
+@kernel(inline="always")
+def edge_speeds(i, j, oi, oj, h, V, eom, tab):
+    """The lattice edge from node (i, j) along offset (oi, oj): ``(length, s0, s1, s2)``, the
+    ground speeds at its three Simpson points (its ends and midpoint, half-lattice nodes);
+    s0 = -1 if it cannot be flown (some speed not positive)."""
     ell = h * math.sqrt(oi * oi + oj * oj)
     d0 = h * oi / ell
     d1 = h * oj / ell
-    total = 0.0
-    for p in range(3):
-        hi = 2 * i + p * oi
-        hj = 2 * j + p * oj
-        s = ground_speed(eom, V, d0, d1, tab[3, hi, hj], tab[4, hi, hj], tab[1, hi, hj],
-                         tab[2, hi, hj])
-        if s <= 0.0:
-            return -1.0
-        total += (4.0 if p == 1 else 1.0) * tab[0, hi, hj] / s
-    return ell / 6.0 * total
+    s0 = _speed(2 * i, 2 * j, d0, d1, V, eom, tab)
+    s1 = _speed(2 * i + oi, 2 * j + oj, d0, d1, V, eom, tab)
+    s2 = _speed(2 * i + 2 * oi, 2 * j + 2 * oj, d0, d1, V, eom, tab)
+    if s0 <= 0.0 or s1 <= 0.0 or s2 <= 0.0:
+        return ell, -1.0, 0.0, 0.0
+    return ell, s0, s1, s2
+
+
+@kernel(inline="always")
+def _edge_cost(i, j, oi, oj, h, V, eom, tab):
+    """Simpson cost of the lattice edge from node (i, j) along offset (oi, oj); -1 if it
+    cannot be flown."""
+    ell, s0, s1, s2 = edge_speeds(i, j, oi, oj, h, V, eom, tab)
+    if s0 <= 0.0:
+        return -1.0
+    return ell / 6.0 * (tab[0, 2 * i, 2 * j] / s0 + 4.0 * tab[0, 2 * i + oi, 2 * j + oj] / s1
+                        + tab[0, 2 * i + 2 * oi, 2 * j + 2 * oj] / s2)
 
 
 @kernel()
@@ -403,12 +418,6 @@ def nearest_nodes(px, py, xmin, ymin, h, nx, ny):
     return i * ny + j
 
 
-def _nearest_node(px, py, xmin, ymin, h, nx, ny):
-    i = min(max(int(round((px - xmin) / h)), 0), nx - 1)
-    j = min(max(int(round((py - ymin) / h)), 0), ny - 1)
-    return i * ny + j
-
-
 def walk(start, link):
     nodes = [start]
     while link[nodes[-1]] >= 0:
@@ -454,8 +463,8 @@ def corridors(problem, count: int = 3, nodes: int = LATTICE_NODES,
     wall = time.perf_counter()
     box, h, nx, ny, sub, offs = geometry(problem, nodes)
     tx, ty = (float(v) for v in problem.target[:2])
-    s_node = _nearest_node(problem.x0, problem.y0, box[0], box[2], h, nx, ny)
-    t_node = _nearest_node(tx, ty, box[0], box[2], h, nx, ny)
+    s_node = int(nearest_nodes(problem.x0, problem.y0, box[0], box[2], h, nx, ny))
+    t_node = int(nearest_nodes(tx, ty, box[0], box[2], h, nx, ny))
     added = (None if previous is None
              else previous.added_threats(problem, box, float(h), (nx, ny), sub, t_node))
     args = (nx, ny, offs, h, problem.V, problem.eom)

@@ -56,12 +56,11 @@ import time
 
 import numpy as np
 
-from tfopt.core.eom import ground_speed
 from tfopt.core.fields import threat_penalty
 from tfopt.core.jit import kernel
 from tfopt.core.layout import ROW
 from tfopt.solvers import SolverOutcome
-from tfopt.solvers.lattice import _heap_pop, _heap_push, heap_room
+from tfopt.solvers.lattice import _heap_pop, _heap_push, edge_speeds, heap_room
 
 # time weights c / (1 - K) of the Dijkstras (a factor 2 apart: a candidate from either side of
 # the optimal weight lies in its basin); while none meets the target (a chase: only paths near
@@ -74,31 +73,14 @@ TRACK_SAMPLES_MAX = 4000
 KIND = "multiple-shooting extremal seeded by the global search in time"
 
 
-def takes(problem) -> bool:
-    """Whether this method is the one for ``problem``: a moving target or moving threats."""
-    return bool(np.any(problem.target[2:]) or np.any(problem.fields.threats[:, 4:6]))
-
-
 @kernel(inline="always")
-def _speed(hi, hj, d0, d1, V, eom, tab):
-    """Ground speed along (d0, d1) at half-lattice node (hi, hj)."""
-    return ground_speed(eom, V, d0, d1, tab[3, hi, hj], tab[4, hi, hj], tab[1, hi, hj],
-                        tab[2, hi, hj])
-
-
-@kernel(inline="always")
-def _timed_edge(i, j, oi, oj, h, V, eom, tab, xmin, ymin, t, K, moving):
+def _timed_edge(i, j, oi, oj, h, V, eom, tab, extra, xmin, ymin, t, K, moving):
     """The lattice edge from node (i, j) along (oi, oj) flown from time t: ``(cost, time)``
-    by Simpson's rule, its cost the table's part plus K times the penalty of the threats of
-    ``moving`` (a FieldArrays) where and when each point is flown; cost -1 if it cannot be
-    flown."""
-    ell = h * math.sqrt(oi * oi + oj * oj)
-    d0 = h * oi / ell
-    d1 = h * oj / ell
-    s0 = _speed(2 * i, 2 * j, d0, d1, V, eom, tab)
-    s1 = _speed(2 * i + oi, 2 * j + oj, d0, d1, V, eom, tab)
-    s2 = _speed(2 * i + 2 * oi, 2 * j + 2 * oj, d0, d1, V, eom, tab)
-    if s0 <= 0.0 or s1 <= 0.0 or s2 <= 0.0:
+    by Simpson's rule, its cost the table's part, ``extra`` times its time (the weight's
+    change of the time's price) and K times the penalty of the threats of ``moving`` (a
+    FieldArrays) where and when each point is flown; cost -1 if it cannot be flown."""
+    ell, s0, s1, s2 = edge_speeds(i, j, oi, oj, h, V, eom, tab)
+    if s0 <= 0.0:
         return -1.0, 0.0
     cost = (tab[0, 2 * i, 2 * j] / s0 + 4.0 * tab[0, 2 * i + oi, 2 * j + oj] / s1
             + tab[0, 2 * i + 2 * oi, 2 * j + 2 * oj] / s2)
@@ -110,14 +92,15 @@ def _timed_edge(i, j, oi, oj, h, V, eom, tab, xmin, ymin, t, K, moving):
         p1 = threat_penalty(x0 + 0.5 * h * oi, y0 + 0.5 * h * oj, t + 0.5 * dt, moving)[0]
         p2 = threat_penalty(x0 + h * oi, y0 + h * oj, t + dt, moving)[0]
         cost += K * (p0 / s0 + 4.0 * p1 / s1 + p2 / s2)
-    return ell / 6.0 * cost, dt
+    return ell / 6.0 * cost + extra * dt, dt
 
 
 @kernel(nogil=True)
-def timed_search(tab, nx, ny, offs, h, V, eom, source, xmin, ymin, t0, K, moving):
+def timed_search(tab, nx, ny, offs, h, V, eom, source, extra, xmin, ymin, t0, K, moving):
     """Dijkstra from node ``source`` at time t0 over the implicit lattice (node a = i * ny +
-    j), edges costed by :func:`_timed_edge`: ``(cost, predecessor, flight time)`` of every
-    node's best path (infinite, -1 where not reached)."""
+    j), edges costed by :func:`_timed_edge` (``extra``: the weight's extra price of a
+    second): ``(cost, predecessor, flight time)`` of every node's best path (infinite, -1
+    where not reached)."""
     n = nx * ny
     dist = np.full(n, np.inf)
     tau = np.full(n, np.inf)
@@ -144,8 +127,8 @@ def timed_search(tab, nx, ny, offs, h, V, eom, source, xmin, ymin, t0, K, moving
             b = ii * ny + jj
             if done[b]:
                 continue
-            c, dt = _timed_edge(i, j, offs[k, 0], offs[k, 1], h, V, eom, tab, xmin, ymin,
-                                t0 + tau[a], K, moving)
+            c, dt = _timed_edge(i, j, offs[k, 0], offs[k, 1], h, V, eom, tab, extra, xmin,
+                                ymin, t0 + tau[a], K, moving)
             if c < 0.0:
                 continue
             if dist[a] + c < dist[b]:
@@ -164,7 +147,7 @@ def candidates(problem, nodes=None):
     target's position at T) and ``nodes``, cheapest first; ``info`` with the lattice's
     shape, the weights searched and the wall time."""
     from tfopt.core.shooting import parallel_items
-    from tfopt.solvers.lattice import LATTICE_NODES, _half_lattice, _nearest_node, geometry
+    from tfopt.solvers.lattice import LATTICE_NODES, _half_lattice, geometry, nearest_nodes
 
     wall = time.perf_counter()
     box, h, nx, ny, sub, offs = geometry(problem, LATTICE_NODES if nodes is None else nodes,
@@ -178,15 +161,13 @@ def candidates(problem, nodes=None):
     # the weights' unit: 1 - K, or where time costs nothing (K = 1) the mean running cost
     unit = nominal if nominal > 0.0 else float(np.mean(tab[0]))
     floor = nominal - float(tab[0].min())  # c + K g > 0 everywhere: positive edge costs
-    s_node = _nearest_node(problem.x0, problem.y0, box[0], box[2], h, nx, ny)
+    s_node = int(nearest_nodes(problem.x0, problem.y0, box[0], box[2], h, nx, ny))
     track = _track(problem, box, h, nx, ny)
     grid = (box, h, nx, ny)
 
     def search(w):
-        tab_c = tab.copy()  # (each thread its own)
-        tab_c[0] += w * unit - nominal
-        return timed_search(tab_c, nx, ny, offs, h, problem.V, problem.eom, s_node, box[0],
-                            box[2], problem.t0, problem.K, moving)
+        return timed_search(tab, nx, ny, offs, h, problem.V, problem.eom, s_node,
+                            w * unit - nominal, box[0], box[2], problem.t0, problem.K, moving)
 
     found, weights = [], []
     batch = [w for w in TIME_WEIGHTS if w * unit > floor]
@@ -315,11 +296,12 @@ def solve_timed(problem, rng=None, options=None, below: float = math.inf) -> Sol
         LATTICE_ERROR,
         describe_refinement,
         extremal_outcome,
+        is_static,
         refine,
     )
 
     wall = time.perf_counter()
-    if not takes(problem):
+    if is_static(problem):
         raise ValueError("the search in time is for a moving target or moving threats")
     found, lattice, shape = candidates(problem)
     info = {"lattice": lattice, "candidates": [],
