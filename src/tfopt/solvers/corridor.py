@@ -238,6 +238,14 @@ def is_long_route(problem) -> bool:
     return _long(problem)
 
 
+def searched_lattice(info) -> bool:
+    """Whether an outcome's ``info`` records a lattice search of its problem: the outcome is
+    :func:`solve_long`'s (its ``"lattice"``), or the scan's after a lattice check or a long
+    route's search in time that gave nothing (``"lattice_check"``, see
+    :func:`tfopt.solvers.auto.global_search`). The fallback does not search it again."""
+    return "lattice" in info or "lattice_check" in info
+
+
 def solve_long(problem, rng=None, options=None, below: float = math.inf) -> SolverOutcome:
     """The lattice-seeded extremal of ``problem``: the corridor search for a fixed target and
     static threats, the search in time (:mod:`tfopt.solvers.timed`) for a moving target or

@@ -26,7 +26,7 @@ from tfopt.core.layout import FLOWN, ROW
 from tfopt.core.optimality import terminal_hamiltonian
 from tfopt.core.paths import fly_headings, intercept_leg, record_leg
 from tfopt.problem import BOUND_PIECES
-from tfopt.solvers.corridor import solve_long
+from tfopt.solvers.corridor import searched_lattice, solve_long
 
 # the direct transcription's meshes (each warm-started from the last); the largest miss of
 # its flown path, relative to the start-target distance, counted a success; Newton steps of
@@ -50,8 +50,8 @@ def fall_back(problem, outcome) -> None:
         return
     found = (f"the cheapest extremal the scan found costs {cost:.6g}" if math.isfinite(cost)
              else "the scan found no extremal meeting the target")
-    if not ({"corridors", "candidates", "lattice_check"} & set(outcome.info)):
-        alt = solve_long(problem)  # (not tried yet)
+    if not searched_lattice(outcome.info):
+        alt = solve_long(problem)
         if alt.trajectory is not None and alt.trajectory[-1, ROW.J] < cost:
             outcome.success, outcome.best, outcome.trajectory = (alt.success, alt.best,
                                                                  alt.trajectory)
