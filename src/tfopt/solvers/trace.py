@@ -33,11 +33,6 @@ CORRECTOR_REACH = math.radians(4.0)
 SAME_ROOT = 1e-4  # (rad) a root this close to one already known at its level is that one
 
 
-def _angle(d):
-    """Angle differences (rad) wrapped into [-pi, pi)."""
-    return wrap(d)
-
-
 def _correct(problem, h0, pred, branch, ftol):
     """Roots of the miss at ``h0`` near ``pred`` (arrays, one per curve): a bracket
     [pred - w, pred + w] with w doubled from :data:`BRACKET_WIDTH` up to
@@ -58,7 +53,7 @@ def add_root(levels, k, b, psi, err):
     """Put the root (psi, err) into ``levels[k][b]`` unless it is known there; returns
     whether it was new."""
     pa, ea = levels.setdefault(k, {}).get(b, (np.zeros(0), np.zeros(0)))
-    if pa.size and np.min(np.abs(_angle(pa - psi))) <= SAME_ROOT:
+    if pa.size and np.min(np.abs(wrap(pa - psi))) <= SAME_ROOT:
         return False
     levels[k][b] = (np.append(pa, psi), np.append(ea, err))
     return True
@@ -69,7 +64,7 @@ def _known(levels, j, b, pred):
     :data:`BRACKET_WIDTH` of the prediction ``pred`` (the curve was reached from the other
     side)."""
     pa = levels.get(j, {}).get(b, (np.zeros(0),))[0]
-    return bool(pa.size) and float(np.min(np.abs(_angle(pa - pred)))) <= BRACKET_WIDTH
+    return bool(pa.size) and float(np.min(np.abs(wrap(pa - pred)))) <= BRACKET_WIDTH
 
 
 def _follow(problem, hs, levels, curves, ftol):
@@ -92,9 +87,9 @@ def _follow(problem, hs, levels, curves, ftol):
         keep = np.isfinite(root)
         failed.update(int(x) for x in j[~keep])
         for i in np.flatnonzero(keep):
-            add_root(levels, int(j[i]), int(b[i]), float(_angle(root[i])),
+            add_root(levels, int(j[i]), int(b[i]), float(wrap(root[i])),
                  rows[i, H_ERROR] / problem.L0)
-        slope = _angle(root - psi) / (hs[j] - hs[k])
+        slope = wrap(root - psi) / (hs[j] - hs[k])
         keep &= j + d != end
         k, d, b, slope, psi, end = j[keep], d[keep], b[keep], slope[keep], root[keep], end[keep]
     return failed
@@ -106,7 +101,7 @@ def _link_slope(hs, levels, k, end, b, psi):
     pe = levels[end].get(b, (np.zeros(0),))[0]
     if pe.size == 0:
         return 0.0
-    gap = _angle(pe - psi)
+    gap = wrap(pe - psi)
     return float(gap[np.argmin(np.abs(gap))] / (hs[end] - hs[k]))
 
 

@@ -1,5 +1,4 @@
-"""A sparse direct transcription of one planning problem with static threats, solved by IPOPT
-(CasADi).
+"""A sparse direct transcription of one planning problem, solved by IPOPT (CasADi).
 
 Separated Hermite-Simpson collocation on a uniform mesh of N intervals (knots and interval
 midpoints interleaved, 2N + 1 points): unknowns the positions and headings at every point
@@ -10,9 +9,10 @@ and the free flight time T; on every interval
 
 with ``F = V a(psi; f_x, f_y) + w`` (:mod:`tfopt.core.eom`), the start fixed, the last knot
 on the target at t0 + T (fixed, or moving at constant velocity: a rendezvous), and
-J = sum h / 6 (L_k + 4 L_m + L_{k+1}) minimised. The running cost does not depend on time
-(the threats are static), so T enters only as the mesh's step and through the target's
-motion; ``duration`` fixes it (a stretch of a rendezvous route, :func:`transcribe_blocks`).
+J = sum h / 6 (L_k + 4 L_m + L_{k+1}) minimised. T enters as the mesh's step, through the
+target's motion and, where threats move, through each point's time t0 + T tau_k in its
+running cost; ``duration`` fixes it (a stretch of a route in time,
+:func:`transcribe_blocks`).
 
 The DEM enters exactly: tfopt's spline is one bicubic polynomial per cell
 (:mod:`tfopt.core.spline`), and each collocation point gets as NLP parameters the
@@ -22,8 +22,8 @@ derivatives, no interpolation node), exact over the window. Each IPOPT solve kee
 point inside its window (a trust region); where a point ends on its window's edge, the
 windows are re-centred on the cells reached and the NLP is solved again, warm-started, until
 no point is held by its window: the answer is then the NLP's optimum on the spline itself.
-Hills, base height and the wind are written into the SX graph as constants; the (static)
-threats are NLP parameters, in :func:`threat_slots` slots, so that a re-plan at a pop-up
+Hills, base height and the wind are written into the SX graph as constants; the threats
+(static or moving) are NLP parameters, in :func:`threat_slots` slots, so that a re-plan at a pop-up
 threat reuses the NLP.
 
 One NLP (and its IPOPT instance) is built per mesh size and field structure and cached; the
@@ -31,9 +31,9 @@ mesh size is rounded up to a multiple of :data:`MESH_QUANTUM` so that routes of 
 length share it.
 
 :func:`transcribe_blocks` refines a long route's transcript on a finer mesh without the
-whole route's NLP: the running cost does not depend on time, so every stretch of the optimal
-route is the optimal route between its own end points (in its own flight time, when the
-target moves), and the route is re-solved stretch after stretch (overlapping blocks of
+whole route's NLP: every stretch of the optimal route is the optimal route between its own
+end points (flown when it is and in its own flight time, when the target or a threat
+moves), and the route is re-solved stretch after stretch (overlapping blocks of
 :data:`BLOCK_INTERVALS` intervals, one NLP for all of them) by :func:`transcribe` on
 :func:`block_problem`.
 """
@@ -374,9 +374,8 @@ def transcribe(problem, path, cells_per_interval: float | None = None,
                tol: float = IPOPT_OPTIONS["ipopt.tol"],
                mu_init: float = IPOPT_OPTIONS["ipopt.mu_init"],
                duration: float | None = None) -> Transcript:
-    """Solve the collocation NLP of ``problem`` (static threats; a fixed or moving target)
-    started from ``path`` ((n, 2)
-    points, start to target, or a :class:`Transcript` to refine); the mesh has
+    """Solve the collocation NLP of ``problem`` started from ``path`` ((n, 2) points, start
+    to target, or a :class:`Transcript` to refine); the mesh has
     ``n_intervals``, by default :func:`intervals_for` at ``cells_per_interval``
     (:data:`CELLS_PER_INTERVAL` over a DEM, 1 over analytic terrain), or the mesh of an NLP
     already built for up to :data:`REUSE_MESH_FACTOR` times as many.
