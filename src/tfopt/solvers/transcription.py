@@ -173,6 +173,40 @@ def _point_function(ca, eom, V, K, fld, with_dem, slots):
     return ca.Function("point", [x, y, psi, t, win, thr], list(out))
 
 
+def _point_sx(ca, eom, fld, with_dem, slots):
+    """The point function of the compiled NLP (:mod:`tfopt.solvers.compiled_nlp`): inputs
+    those of :func:`_point_function` and ``vk`` = (V, K), parameters there (a new airspeed
+    or K does not compile a new library); a window input even without a DEM (unused)."""
+    x, y, psi, t = ca.SX.sym("x"), ca.SX.sym("y"), ca.SX.sym("psi"), ca.SX.sym("t")
+    win = ca.SX.sym("window", WINDOW_NUMBERS)
+    thr = ca.SX.sym("threats", 6 * slots)
+    vk = ca.SX.sym("vk", 2)
+    rows = [tuple(thr[6 * k + c] for c in range(6)) for k in range(slots)]
+    out = point_expressions(ca, x, y, psi, t, eom, vk[0], vk[1], fld._replace(threats=rows),
+                            _dem_window(ca, x, y, win) if with_dem else 0)
+    return ca.Function("point", [x, y, psi, t, win, thr, vk], list(out))
+
+
+@functools.lru_cache(maxsize=16)
+def _compiled(eom, fields_key, with_dem, slots, timed):
+    """The compiled NLP for this physics (any mesh size), built or loaded from the cache."""
+    import casadi as ca
+
+    from tfopt.solvers import compiled_nlp
+
+    point = _point_sx(ca, eom, _FIELDS[fields_key], with_dem, slots)
+    source = compiled_nlp.library_source(point, WINDOW_NUMBERS, 6 * slots)
+    return compiled_nlp.CompiledNLP(compiled_nlp.build(source), timed, WINDOW_NUMBERS,
+                                    IPOPT_OPTIONS)
+
+
+def use_compiled() -> bool:
+    """Whether transcriptions use the compiled NLP (:func:`compiled_nlp.available`)."""
+    from tfopt.solvers import compiled_nlp
+
+    return compiled_nlp.available()
+
+
 def threat_slots(count: int) -> int:
     """Threat parameters of the NLP for ``count`` threats: none without threats (an unused
     slot costs as much as a used one: 4 of them doubled a solve's time), else a multiple of
@@ -416,6 +450,9 @@ def transcribe(problem, path, cells_per_interval: float | None = None,
     windows = np.zeros((WINDOW_NUMBERS, M))
     stages = [None] if dem is None else (
         [_coarse_for(dem), dem] if coarse_stage and CELLS_PER_INTERVAL > 1 else [dem])
+    compiled = (_compiled(problem.eom, rest[3], dem is not None, slots, rest[-1])
+                if use_compiled()
+                else None)
     for stage in stages:
         stage_rounds = 0
         while stage_rounds < MAX_ROUNDS:
@@ -425,9 +462,15 @@ def transcribe(problem, path, cells_per_interval: float | None = None,
             if stage is not None:
                 windows = _window_bounds(problem, stage, w, lo, hi, D, M)
                 w = np.clip(w, lo, hi)
-            w, (lam_g, lam_x), f, stats = _solve_nlp(_solver(*key), w, lo, hi,
-                                                     np.concatenate([windows.ravel(order="F"),
-                                                                     g]), (lam_g, lam_x))
+            if compiled is not None:
+                w, (lam_g, lam_x), f, stats = compiled.solve(
+                    w, lo, hi, windows.ravel(order="F"), g[:GLOBALS], g[GLOBALS:],
+                    (problem.V, problem.K), (lam_g, lam_x),
+                    {"ipopt.tol": float(tol), "ipopt.mu_init": float(mu_init)})
+            else:
+                w, (lam_g, lam_x), f, stats = _solve_nlp(
+                    _solver(*key), w, lo, hi, np.concatenate([windows.ravel(order="F"), g]),
+                    (lam_g, lam_x))
             iterations += int(stats.get("iter_count", 0))
             status = str(stats.get("return_status", "?"))
             success = bool(stats.get("success", False))
