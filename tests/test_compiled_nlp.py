@@ -95,12 +95,10 @@ def _casadi_side(problem, slots, w, windows, g, sigma, lam):
 @pytest.mark.parametrize("case", list(CASES))
 def test_every_callback_matches_casadis_nlp(case):
     problem = ShootingProblem.from_scenario(tfopt.scenario_from_dict(CASES[case]))
-    fld = problem.fields
     w, windows, g, slots, lam = _nlp_inputs(problem, 1)
-    timed = bool(np.any(fld.threats[:, 4:6]))
-    compiled = tr._compiled(problem.eom, tr._fields_key(fld), fld.dem is not None, slots, timed)
-    ours = compiled.evaluate(w, windows.ravel(order="F"), g[:tr.GLOBALS], g[tr.GLOBALS:],
-                             (problem.V, problem.K), 0.7, lam)
+    ours = tr.compiled_for(problem).evaluate(w, windows.ravel(order="F"), g[:tr.GLOBALS],
+                                             g[tr.GLOBALS:], tr._point_numbers(problem), 0.7,
+                                             lam)
     ref = _casadi_side(problem, slots, w, windows, g, 0.7, lam)
     for name in ("f", "grad_f", "g", "jac_g", "hess_l"):
         a, b = np.asarray(ours[name]), np.asarray(ref[name])

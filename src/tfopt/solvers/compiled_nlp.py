@@ -13,7 +13,8 @@ out once in :data:`_TEMPLATE`, looping over the points. IPOPT is the one CasADi 
 same solver and options.
 
 The shared library is built by the system's C compiler (``cc``) once per physics (EOM, the
-fields' constants, threat slots, whether threats move; the airspeed and K are parameters) and
+hills and vortices, threat slots; the airspeed, K, the base height and the affine wind are
+parameters) and
 kept on disk under :func:`cache_dir`, named by a hash of its source, so that every later
 process loads it. :func:`available` is false without a compiler or with
 ``TFOPT_COMPILED_NLP=0``; the transcription then uses CasADi's NLP.
@@ -91,7 +92,7 @@ def available() -> bool:
 
 def point_code(point_sx) -> str:
     """C (CasADi's code generation) of the three point functions of ``point_sx``: an SX
-    function (x, y, psi, t, window, threats, vk) -> (x', y', L), vk = (V, K):
+    function (x, y, psi, t, window, threats, numbers) -> (x', y', L):
     ``pt_jac`` -> (the outputs, their 3 x 4 Jacobian in (x, y, psi, t), column-major),
     ``pt_val`` -> the outputs, ``pt_hess`` (the same inputs and weights a of the three
     outputs) -> (the gradient and the 4 x 4 Hessian of a . outputs)."""
@@ -127,7 +128,7 @@ _TEMPLATE = r"""
 
 typedef struct {
   int M, N, timed, iterations;
-  const double *win, *glob, *thr, *vk;
+  const double *win, *glob, *thr, *pn;
   double *val, *jac, *beta, *grd, *hes;
   int have_val, have_jac;
   const double* arg[8];
@@ -152,7 +153,7 @@ static void inputs(Data* d, const double* x, int p) {
   d->arg[0] = &d->u[0]; d->arg[1] = &d->u[1]; d->arg[2] = &d->u[2]; d->arg[3] = &d->u[3];
   d->arg[4] = WN ? d->win + (size_t)WN * p : d->dummy;
   d->arg[5] = NTHR ? d->thr : d->dummy;
-  d->arg[6] = d->vk;
+  d->arg[6] = d->pn;
 }
 
 static void values(Data* d, const double* x, int new_x) {
@@ -187,10 +188,13 @@ static double O(Data* d, int c, int p) {
 }
 static double G(Data* d, int c, int j, int p) {
   double so = c < 2 ? TREF / D_ : 1.0;
-  double si = j < 2 ? D_ : (j == 2 ? 1.0 : (d->timed ? TREF * ((double)p / (double)(d->M - 1)) : 0.0));
+  double q = d->timed ? TREF * ((double)p / (double)(d->M - 1)) : 0.0;
+  double si = j < 2 ? D_ : (j == 2 ? 1.0 : q);
   return so * d->jac[12 * p + c + 3 * j] * si;
 }
-static double simpson(int p, int M) { return (p %% 2) ? 4.0 : ((p == 0 || p == M - 1) ? 1.0 : 2.0); }
+static double simpson(int p, int M) {
+  return (p %% 2) ? 4.0 : ((p == 0 || p == M - 1) ? 1.0 : 2.0);
+}
 
 static bool eval_f(ipindex n, ipnumber* x, bool new_x, ipnumber* obj, UserDataPtr ud) {
   Data* d = (Data*)ud;
@@ -228,7 +232,8 @@ static bool eval_g(ipindex n, ipnumber* x, bool new_x, ipindex m, ipnumber* g, U
     for (int i = 0; i < N; i++) {
       int k = 2 * i, mm = k + 1, k1 = k + 2;
       g[2 * c * N + i] = Z[mm] - 0.5 * (Z[k] + Z[k1]) - h / 8.0 * (O(d, c, k) - O(d, c, k1));
-      g[(2 * c + 1) * N + i] = Z[k1] - Z[k] - h / 6.0 * (O(d, c, k) + 4.0 * O(d, c, mm) + O(d, c, k1));
+      g[(2 * c + 1) * N + i] = Z[k1] - Z[k]
+                               - h / 6.0 * (O(d, c, k) + 4.0 * O(d, c, mm) + O(d, c, k1));
     }
   }
   const double* gl = d->glob;
@@ -240,7 +245,9 @@ static bool eval_g(ipindex n, ipnumber* x, bool new_x, ipindex m, ipnumber* g, U
   return true;
 }
 
-#define ENTRY(r, col, v) do { if (vals) vals[e] = (v); else { iRow[e] = (r); jCol[e] = (col); } e++; } while (0)
+/* one nonzero: its value, or (IPOPT's first call) its row and column */
+#define ENTRY(r, col, v) \
+  do { if (vals) vals[e] = (v); else { iRow[e] = (r); jCol[e] = (col); } e++; } while (0)
 
 static bool eval_jac_g(ipindex n, ipnumber* x, bool new_x, ipindex m, ipindex nele,
                        ipindex* iRow, ipindex* jCol, ipnumber* vals, UserDataPtr ud) {
@@ -259,7 +266,8 @@ static bool eval_jac_g(ipindex n, ipnumber* x, bool new_x, ipindex m, ipindex ne
       ENTRY(r, k1, -0.5 * ex + h / 8.0 * G(d, c, 0, k1));
       ENTRY(r, M + k1, -0.5 * ey + h / 8.0 * G(d, c, 1, k1));
       ENTRY(r, 2 * M + k1, h / 8.0 * G(d, c, 2, k1));
-      ENTRY(r, 3 * M, -dh / 8.0 * (O(d, c, k) - O(d, c, k1)) - h / 8.0 * (G(d, c, 3, k) - G(d, c, 3, k1)));
+      ENTRY(r, 3 * M, -dh / 8.0 * (O(d, c, k) - O(d, c, k1))
+                      - h / 8.0 * (G(d, c, 3, k) - G(d, c, 3, k1)));
       r = (2 * c + 1) * N + i;
       ENTRY(r, k, -ex - h / 6.0 * G(d, c, 0, k));
       ENTRY(r, M + k, -ey - h / 6.0 * G(d, c, 1, k));
@@ -297,7 +305,8 @@ static bool eval_h(ipindex n, ipnumber* x, bool new_x, ipnumber sigma, ipindex m
     for (int cc = 0; cc < 2; cc++)
       for (int i = 0; i < N; i++) {
         int k = 2 * i;
-        double lm = lambda[2 * cc * N + i] / (8.0 * N), ld = lambda[(2 * cc + 1) * N + i] / (6.0 * N);
+        double lm = lambda[2 * cc * N + i] / (8.0 * N);
+        double ld = lambda[(2 * cc + 1) * N + i] / (6.0 * N);
         d->beta[3 * k + cc] += -lm - ld;
         d->beta[3 * (k + 1) + cc] += -4.0 * ld;
         d->beta[3 * (k + 2) + cc] += lm - ld;
@@ -340,10 +349,10 @@ static bool intermediate(ipindex alg_mod, ipindex iter, ipnumber obj, ipnumber i
 }
 
 static void setup(Data* d, int M, int timed, const double* win, const double* glob,
-                  const double* thr, const double* vk) {
+                  const double* thr, const double* pn) {
   memset(d, 0, sizeof(Data));
   d->M = M; d->N = (M - 1) / 2; d->timed = timed;
-  d->win = win; d->glob = glob; d->thr = thr; d->vk = vk;
+  d->win = win; d->glob = glob; d->thr = thr; d->pn = pn;
   casadi_int sz_arg, sz_res, sz_iw, sz_w, iw_max = 0, w_max = 0;
   pt_val_work(&sz_arg, &sz_res, &sz_iw, &sz_w);
   if (sz_iw > iw_max) iw_max = sz_iw;
@@ -369,11 +378,11 @@ static void teardown(Data* d) {
 
 /* every callback at x (for tests against CasADi's NLP): 1 if all succeeded */
 int tfopt_evaluate(int M, int timed, const double* win, const double* glob, const double* thr,
-                   const double* vk, double* x, double sigma, double* lambda, double* f,
+                   const double* pn, double* x, double sigma, double* lambda, double* f,
                    double* grad, double* g, int* jrow, int* jcol, double* jval, int* hrow,
                    int* hcol, double* hval) {
   Data dd, *d = &dd;
-  setup(d, M, timed, win, glob, thr, vk);
+  setup(d, M, timed, win, glob, thr, pn);
   int N = d->N, n = 3 * M + 1, m = 4 * N + 4, ok = 1;
   ok &= eval_f(n, x, true, f, d);
   ok &= eval_grad_f(n, x, false, grad, d);
@@ -388,12 +397,12 @@ int tfopt_evaluate(int M, int timed, const double* win, const double* glob, cons
 
 /* one solve; returns IPOPT's status, the iterations in *iterations */
 int tfopt_solve(int M, int timed, const double* win, const double* glob, const double* thr,
-                const double* vk, double* x, double* xl, double* xu, double* gl, double* gu,
+                const double* pn, double* x, double* xl, double* xu, double* gl, double* gu,
                 double* mult_g, double* zl, double* zu, double* obj, int* iterations,
                 int n_str, char** str_keys, char** str_vals, int n_num, char** num_keys,
                 const double* num_vals, int n_int, char** int_keys, const int* int_vals) {
   Data dd, *d = &dd;
-  setup(d, M, timed, win, glob, thr, vk);
+  setup(d, M, timed, win, glob, thr, pn);
   int N = d->N, n = 3 * M + 1, m = 4 * N + 4;
   IpoptProblem nlp = CreateIpoptProblem(n, xl, xu, m, gl, gu, 36 * N + 6, 9 * M + 1, 0,
                                         eval_f, eval_g, eval_grad_f, eval_jac_g, eval_h);
@@ -480,7 +489,8 @@ class CompiledNLP:
                 np.array([v for _, v in nums] or [0.0]), len(ints),
                 chars([k for k, _ in ints]), np.array([v for _, v in ints] or [0], np.intc))
 
-    def solve(self, w, lo, hi, windows, globals_, threats, vk, multipliers, options=None):
+    def solve(self, w, lo, hi, windows, globals_, threats, numbers, multipliers,
+              options=None):
         """IPOPT from ``w`` within ``[lo, hi]``; ``multipliers`` ``(lam_g, lam_x)`` in
         CasADi's convention (lam_x > 0 on an upper bound) or ``(None, None)``: returns
         ``(w, (lam_g, lam_x), objective, stats)``."""
@@ -500,7 +510,7 @@ class CompiledNLP:
         win = np.ascontiguousarray(windows, float)  # (M, WN), a point's numbers contiguous
         glob = np.ascontiguousarray(globals_, float)
         thr = np.ascontiguousarray(threats, float) if len(threats) else np.zeros(1)
-        vk = np.ascontiguousarray(vk, float)
+        pn = np.ascontiguousarray(numbers, float)
         obj = np.zeros(1)
         iters = ctypes.c_int(0)
         opt = self._option_arrays({**self.options, **(options or {})})
@@ -509,7 +519,7 @@ class CompiledNLP:
             return a.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
 
         status = self._solve(M, int(self.timed), ptr(win if win.size else np.zeros(1)),
-                             ptr(glob), ptr(thr), ptr(vk), ptr(x), ptr(xl), ptr(xu),
+                             ptr(glob), ptr(thr), ptr(pn), ptr(x), ptr(xl), ptr(xu),
                              ptr(gl), ptr(gu), ptr(mult_g), ptr(zl), ptr(zu), ptr(obj),
                              ctypes.byref(iters), opt[0], opt[1], opt[2], opt[3], opt[4],
                              ptr(opt[5]), opt[6], opt[7],
@@ -519,7 +529,7 @@ class CompiledNLP:
                  "success": status in SUCCESS}
         return x, (mult_g, zu - zl), float(obj[0]), stats
 
-    def evaluate(self, w, windows, globals_, threats, vk, sigma, lam_g):
+    def evaluate(self, w, windows, globals_, threats, numbers, sigma, lam_g):
         """Every callback at ``w`` (tests against CasADi's NLP): a dict of the objective
         ``f``, its gradient ``grad_f``, the constraints ``g``, the Jacobian ``jac_g`` and the
         lower triangle of the Hessian of the Lagrangian ``hess_l`` (dense arrays)."""
@@ -533,7 +543,7 @@ class CompiledNLP:
         grad, g = np.zeros(n), np.zeros(m)
         jr, jc, hr, hc = (np.zeros(k, np.intc) for k in (nj, nj, nh, nh))
         jv, hv = np.zeros(nj), np.zeros(nh)
-        arrays = [np.ascontiguousarray(a, float) for a in (windows, globals_, threats, vk)]
+        arrays = [np.ascontiguousarray(a, float) for a in (windows, globals_, threats, numbers)]
         arrays[2] = arrays[2] if arrays[2].size else np.zeros(1)
         fn = self._lib.tfopt_evaluate
         fn.restype = ctypes.c_int

@@ -173,31 +173,62 @@ def _point_function(ca, eom, V, K, fld, with_dem, slots):
     return ca.Function("point", [x, y, psi, t, win, thr], list(out))
 
 
+POINT_NUMBERS = 9  # the compiled point function's own parameters: see _point_numbers
+
+
 def _point_sx(ca, eom, fld, with_dem, slots):
     """The point function of the compiled NLP (:mod:`tfopt.solvers.compiled_nlp`): inputs
-    those of :func:`_point_function` and ``vk`` = (V, K), parameters there (a new airspeed
-    or K does not compile a new library); a window input even without a DEM (unused)."""
+    those of :func:`_point_function` and :data:`POINT_NUMBERS` numbers (V, K, the base
+    height and the affine wind's six), parameters there so that a new airspeed, K or wind
+    does not compile a new library; a window input even without a DEM (unused). The hills
+    and the vortices are constants."""
     x, y, psi, t = ca.SX.sym("x"), ca.SX.sym("y"), ca.SX.sym("psi"), ca.SX.sym("t")
     win = ca.SX.sym("window", WINDOW_NUMBERS)
     thr = ca.SX.sym("threats", 6 * slots)
-    vk = ca.SX.sym("vk", 2)
+    pn = ca.SX.sym("numbers", POINT_NUMBERS)
     rows = [tuple(thr[6 * k + c] for c in range(6)) for k in range(slots)]
-    out = point_expressions(ca, x, y, psi, t, eom, vk[0], vk[1], fld._replace(threats=rows),
+    fld = fld._replace(threats=rows, base=[pn[2]], wind_affine=[pn[3 + k] for k in range(6)])
+    out = point_expressions(ca, x, y, psi, t, eom, pn[0], pn[1], fld,
                             _dem_window(ca, x, y, win) if with_dem else 0)
-    return ca.Function("point", [x, y, psi, t, win, thr, vk], list(out))
+    return ca.Function("point", [x, y, psi, t, win, thr, pn], list(out))
+
+
+def _point_numbers(problem) -> np.ndarray:
+    fld = problem.fields
+    return np.concatenate([[problem.V, problem.K, fld.base[0]], fld.wind_affine])
+
+
+def _physics_key(fld):
+    """The compiled NLP's key of the fields: their hills and vortices (the constants)."""
+    key = b"".join(np.ascontiguousarray(a).tobytes() + bytes(str(a.shape), "ascii")
+                   for a in (fld.hills, fld.vortices))
+    _PHYSICS.setdefault(key, fld._replace(dem=None, threats=np.zeros((0, 6))))
+    return key
+
+
+_PHYSICS: dict = {}
 
 
 @functools.lru_cache(maxsize=16)
-def _compiled(eom, fields_key, with_dem, slots, timed):
+def _compiled(eom, physics_key, with_dem, slots, timed):
     """The compiled NLP for this physics (any mesh size), built or loaded from the cache."""
     import casadi as ca
 
     from tfopt.solvers import compiled_nlp
 
-    point = _point_sx(ca, eom, _FIELDS[fields_key], with_dem, slots)
+    point = _point_sx(ca, eom, _PHYSICS[physics_key], with_dem, slots)
     source = compiled_nlp.library_source(point, WINDOW_NUMBERS, 6 * slots)
     return compiled_nlp.CompiledNLP(compiled_nlp.build(source), timed, WINDOW_NUMBERS,
                                     IPOPT_OPTIONS)
+
+
+def compiled_for(problem, slots: int | None = None):
+    """The compiled NLP that :func:`transcribe` uses for ``problem`` (built now if it is not
+    in the cache; ``slots``: threat slots, by default the problem's)."""
+    fld = problem.fields
+    slots = threat_slots(fld.threats.shape[0]) if slots is None else slots
+    return _compiled(problem.eom, _physics_key(fld), fld.dem is not None, slots,
+                     bool(np.any(fld.threats[:, 4:6])))
 
 
 def use_compiled() -> bool:
@@ -450,9 +481,7 @@ def transcribe(problem, path, cells_per_interval: float | None = None,
     windows = np.zeros((WINDOW_NUMBERS, M))
     stages = [None] if dem is None else (
         [_coarse_for(dem), dem] if coarse_stage and CELLS_PER_INTERVAL > 1 else [dem])
-    compiled = (_compiled(problem.eom, rest[3], dem is not None, slots, rest[-1])
-                if use_compiled()
-                else None)
+    compiled = compiled_for(problem, slots) if use_compiled() else None
     for stage in stages:
         stage_rounds = 0
         while stage_rounds < MAX_ROUNDS:
@@ -465,7 +494,7 @@ def transcribe(problem, path, cells_per_interval: float | None = None,
             if compiled is not None:
                 w, (lam_g, lam_x), f, stats = compiled.solve(
                     w, lo, hi, windows.ravel(order="F"), g[:GLOBALS], g[GLOBALS:],
-                    (problem.V, problem.K), (lam_g, lam_x),
+                    _point_numbers(problem), (lam_g, lam_x),
                     {"ipopt.tol": float(tol), "ipopt.mu_init": float(mu_init)})
             else:
                 w, (lam_g, lam_x), f, stats = _solve_nlp(
