@@ -3,10 +3,12 @@
 Routes fly north along the middle of a synthetic fractal DEM (:mod:`tfopt.testing`: spectral
 synthesis, k^-3.5 power spectrum, 100 m relief, 30 m cells, fixed seed, written once to
 ``$TMPDIR/tfopt-bench-dem/`` as a GeoTIFF in UTM zone 16N, never committed), 120 km x 24 km,
-smoothed by one cell as the Jacksboro example; tangent-plane EOM, V = 60 m/s, K = 0.005, a
-6 km margin (with 3 km the 100 km optimum runs along the planning region's edge). A second
-series flies the diagonal of the Jacksboro DEM that matplotlib ships (the issue's
-reproduction, 1.4 to 28 km).
+smoothed by one cell as the Jacksboro example; both EOMs, V = 60 m/s, K = 0.005, a 6 km
+margin (with 3 km the 100 km optimum runs along the planning region's edge). A second series
+flies the diagonal of the Jacksboro DEM that matplotlib ships (the issue's reproduction, 1.4
+to 28 km, tangent EOM). Every static route is checked against :func:`static_reference` (a
+fine grid path, and the transcription started from it alone, converged under mesh
+refinement).
 
 For each route: the kind of answer ``tfopt.solve`` returns (scanned extremal, multiple-shooting
 extremal seeded by the global search, local direct path), its J, the first solve's time
@@ -169,6 +171,43 @@ def with_reference(sc, row):
     return row
 
 
+# the static routes' references: a fine grid path of tfopt.verify.grid_search (cells along the
+# longer side of its box), its cost on edges cut to a quarter cell (a flyable path: an upper
+# bound), and the transcription started from it, refined to one interval per DEM cell and
+# then to two (converged under mesh refinement: the change between them is reported)
+STATIC_GRID_CELLS = 1200
+
+
+def static_reference(sc):
+    """``(grid J, reference J, its change from the mesh before)`` of the static route ``sc``:
+    the fine grid path's J (:data:`STATIC_GRID_CELLS`, re-costed on quarter-cell edges), and
+    the Hermite-Simpson transcription of the problem (tfopt's compiled NLP; the sparse
+    verifier of :mod:`tfopt.verify` did not finish 1601 knots at 100 km in 8 minutes) started
+    from that grid path alone, solved at 4 cells per interval, then at 1 and at 0.5."""
+    import math
+
+    import numpy as np
+
+    from benchmarks.long_reliability import fine_cost
+    from tfopt.problem import ShootingProblem
+    from tfopt.solvers.transcription import MESH_QUANTUM, REFINE_TOL, transcribe
+    from tfopt.verify import grid_search
+
+    p = ShootingProblem.from_scenario(sc)
+    grid = grid_search(p, cells=STATIC_GRID_CELLS)
+    bound = fine_cost(p, grid.path)
+    tr = transcribe(p, grid.path)
+    costs = []
+    for cells in (1.0, 0.5):  # DEM cells per interval (a cell: half a feature length)
+        length = float(np.sum(np.hypot(*np.diff(tr.path, axis=0).T)))
+        n = MESH_QUANTUM * math.ceil(length / (cells * 0.5 * p.feature_length) / MESH_QUANTUM)
+        tr = transcribe(p, tr, coarse_stage=False, n_intervals=n, tol=REFINE_TOL)
+        if not tr.success:
+            return bound, float("nan"), float("nan")
+        costs.append(tr.cost)
+    return bound, costs[-1], costs[-1] / costs[0] - 1.0
+
+
 def rendezvous_table(rows):
     out = ["### In time: a moving target, a moving threat", "",
            f"Rendezvous: the fractal routes with the target flying toward the start at "
@@ -289,13 +328,22 @@ def popup_table(popups):
 
 def table(title, rows):
     out = [f"### {title}", "",
-           "| route (km) | answer | J | J / km | cold (s) | warm (s) | heading residual (rad) "
-           "| stages (warm) |", "|---|---|---|---|---|---|---|---|"]
+           "| route (km) | answer | J | J / km | cold (s) | warm (s) | grid J | reference J "
+           "(its change from 1 to 0.5 cells) | J / ref - 1 | heading residual (rad) | "
+           "stages (warm) |", "|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         out.append(f"| {r['km']:.1f} | {r['kind']}{'' if r['success'] else ' (FAILED)'} | "
-                   f"{r['J']:.6g} | {r['J'] / r['km']:.4g} | {r['cold_s']:.2f} | "
-                   f"{r['warm_s']:.2f} | {r['heading_rad']:.1e} | {r['stages']} |")
+                   f"{r['J']:.6f} | {r['J'] / r['km']:.4g} | {r['cold_s']:.2f} | "
+                   f"{r['warm_s']:.2f} | {r['grid']:.6f} | {r['ref']:.6f} "
+                   f"({r['ref_change']:+.0e}) | {r['J'] / r['ref'] - 1:+.1e} | "
+                   f"{r['heading_rad']:.1e} | {r['stages']} |")
     return out
+
+
+def with_static_reference(sc, row):
+    """``row`` (of :func:`measure`) with :func:`static_reference`'s numbers."""
+    row["grid"], row["ref"], row["ref_change"] = static_reference(sc)
+    return row
 
 
 def plot(series, path):
@@ -415,16 +463,19 @@ def main(argv=None):
     if args.popup_only:  # printed, not written: the report needs every part
         print("\n".join(popup_table(measure_popup(dem, args.repeats, not args.no_jacksboro))))
         return
-    series = {"fractal DEM": []}
+    series = {"fractal DEM, tangent": [], "fractal DEM, simplified": []}
     for km in args.lengths:
         print(f"fractal {km:g} km ...", file=sys.stderr, flush=True)
-        series["fractal DEM"].append(measure(long_route_scenario(dem, km, margin_m=MARGIN_M),
-                                             args.repeats))
+        for eom in ("tangent", "simplified"):
+            sc = long_route_scenario(dem, km, eom=eom, margin_m=MARGIN_M)
+            series[f"fractal DEM, {eom}"].append(with_static_reference(
+                sc, measure(sc, args.repeats)))
     if not args.no_jacksboro:
         series["Jacksboro"] = []
         for f in JACKSBORO_FRACTIONS:
             print(f"Jacksboro {f:g} of the diagonal ...", file=sys.stderr, flush=True)
-            series["Jacksboro"].append(measure(jacksboro(f), args.repeats))
+            sc = jacksboro(f)
+            series["Jacksboro"].append(with_static_reference(sc, measure(sc, args.repeats)))
     popup = (None if args.no_popup
              else measure_popup(dem, args.repeats, not args.no_jacksboro))
     meeting = None if args.no_rendezvous else rendezvous()
@@ -434,10 +485,18 @@ def main(argv=None):
              f"{time.strftime('%Y-%m-%d %H:%M')}, {os.cpu_count()} cores, load average at the "
              f"end {load:.1f}; `python -m benchmarks.long_routes --repeats {args.repeats}`. "
              "Warm targets: 30 km <= 1 s, 100 km <= 5 s.", ""]
-    lines += table("Synthetic fractal DEM (30 m cells, tangent EOM)", series["fractal DEM"])
+    lines += ["Reference of a static route: the fine grid path of `tfopt.verify.grid_search` "
+              f"({STATIC_GRID_CELLS} cells along its box; grid J: its cost on quarter-cell "
+              "edges, a flyable path, an upper bound), and the Hermite-Simpson transcription "
+              "started from that path alone, at 4 DEM cells per interval, then 1, then 0.5 "
+              "(reference J, and in brackets its change from 1 to 0.5 cells: converged under "
+              "mesh refinement).", ""]
+    for eom in ("tangent", "simplified"):
+        lines += table(f"Synthetic fractal DEM (30 m cells, {eom} EOM)",
+                       series[f"fractal DEM, {eom}"]) + [""]
     if "Jacksboro" in series:
-        lines += [""] + table("Jacksboro DEM diagonal (75 m cells after reprojection)",
-                              series["Jacksboro"])
+        lines += table("Jacksboro DEM diagonal (75 m cells after reprojection, tangent EOM)",
+                       series["Jacksboro"])
     if meeting is not None:
         lines += [""] + rendezvous_table(meeting)
     if popup is not None:

@@ -17,11 +17,8 @@ import tfopt
 from tfopt.collocation import scaled_start_and_bounds
 from tfopt.problem import ShootingProblem
 from tfopt.solvers import transcription as tr
-from tfopt.solvers.compiled_nlp import available
 
 from .test_long_blocks import ROUTE
-
-pytestmark = pytest.mark.skipif(not available(), reason="no C compiler for the compiled NLP")
 
 HILLS = [{"x": 500.0, "y": 1000.0, "height": 300.0, "area": 1.0e5},
          {"x": 800.0, "y": 600.0, "height": 150.0, "area": 4.0e4}]

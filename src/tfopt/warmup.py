@@ -1,7 +1,8 @@
 """Compile, once per installation, every kernel a solve needs, so that no solve waits for it.
 
 tfopt's kernels are compiled by numba on first use and cached on disk
-(:mod:`tfopt.core.jit`). Each kind of terrain is a separate compilation of the whole
+(:mod:`tfopt.core.jit`), and so are the long routes' collocation NLPs (by the C compiler,
+:mod:`tfopt.solvers.compiled_nlp`). Each kind of terrain is a separate compilation of the whole
 integrator: analytic fields (hills, threats, wind) and a gridded DEM's spline, tens of
 seconds in all. :func:`warmup` solves two small scenarios in memory, one of each kind, with a
 moving target, moving threats and a pop-up threat, so that both the one-unknown and the
@@ -22,6 +23,7 @@ lock against) is compiled here, so the cache ends complete either way.
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import tempfile
 import time
@@ -92,6 +94,22 @@ def _fallback_and_maps(sc) -> None:
     _fields_for_maps(problem)
 
 
+def _compiled_nlps(sc) -> None:
+    """The long routes' compiled collocation NLPs over a DEM (:mod:`tfopt.solvers.
+    compiled_nlp`): both EOMs, without threats and with up to two (static or moving: one
+    library), in any wind; another hill or vortex builds its own on first use."""
+    from tfopt.core.arrays import EOM_SIMPLIFIED, EOM_TANGENT
+    from tfopt.problem import ShootingProblem
+    from tfopt.solvers import transcription
+
+    if not transcription.use_compiled():
+        return
+    problem = ShootingProblem.from_scenario(sc)
+    for eom in (EOM_TANGENT, EOM_SIMPLIFIED):
+        for slots in (0, transcription.THREAT_QUANTUM):
+            transcription.compiled_for(dataclasses.replace(problem, eom=eom), slots)
+
+
 def run_part(name: str) -> float:
     """Compile (or load) the kernels of one of :data:`PARTS`; its wall time (s)."""
     import tfopt
@@ -109,6 +127,8 @@ def run_part(name: str) -> float:
             tfopt.solve(sc)
         if name in ("analytic", "dem extras"):
             _fallback_and_maps(sc)
+        if name == "dem extras":
+            _compiled_nlps(sc)
     return time.perf_counter() - start
 
 
