@@ -6,7 +6,7 @@ synthesis, k^-3.5 power spectrum, 100 m relief, 30 m cells, fixed seed, written 
 smoothed by one cell as the Jacksboro example; both EOMs, V = 60 m/s, K = 0.005, a 6 km
 margin (with 3 km the 100 km optimum runs along the planning region's edge). A second series
 flies the diagonal of the Jacksboro DEM that matplotlib ships (the issue's reproduction, 1.4
-to 28 km, tangent EOM). Every static route is checked against :func:`static_reference` (a
+to 28 km, tangent EOM). Every static route is checked against :func:`transcription_reference` (a
 fine grid path, and the transcription started from it alone, converged under mesh
 refinement).
 
@@ -168,44 +168,58 @@ def with_reference(sc, row):
 
     row["ref"] = (timed_reference(ShootingProblem.from_scenario(sc))[0]
                   if row["km"] <= REFERENCE_KM * 1.01 else float("nan"))
+    _, row["tref"], row["tref_change"] = transcription_reference(sc)
     return row
 
 
-# the static routes' references: a fine grid path of tfopt.verify.grid_search (cells along the
-# longer side of its box), its cost on edges cut to a quarter cell (a flyable path: an upper
-# bound), and the transcription started from it, refined to one interval per DEM cell and
-# then to two (converged under mesh refinement: the change between them is reported)
-STATIC_GRID_CELLS = 1200
+# the references of routes beyond the sparse verifier's reach: fine grid paths of
+# tfopt.verify.grid_search (cells along the longer side of the box; where things move, the
+# seeds of tfopt.verify.timed_reference), the static one's cost on quarter-cell edges (a
+# flyable path: an upper bound), and the transcription started from each path alone, refined
+# to one interval per DEM cell and then to two (converged under mesh refinement: the change
+# between them is reported); the cheapest is the reference
+REFERENCE_GRID_CELLS = 1200
 
 
-def static_reference(sc):
-    """``(grid J, reference J, its change from the mesh before)`` of the static route ``sc``:
-    the fine grid path's J (:data:`STATIC_GRID_CELLS`, re-costed on quarter-cell edges), and
-    the Hermite-Simpson transcription of the problem (tfopt's compiled NLP; the sparse
-    verifier of :mod:`tfopt.verify` did not finish 1601 knots at 100 km in 8 minutes) started
-    from that grid path alone, solved at 4 cells per interval, then at 1 and at 0.5."""
+def transcription_reference(sc):
+    """``(grid J, reference J, its change from the mesh before)`` of route ``sc`` (grid J nan
+    where things move): the Hermite-Simpson transcription of the problem (tfopt's compiled
+    NLP; the sparse verifier of :mod:`tfopt.verify` did not finish 1601 knots at 100 km in 8
+    minutes) started from each grid path of :data:`REFERENCE_GRID_CELLS` cells, solved at 4
+    DEM cells per interval, then at 1 and at 0.5; the cheapest that converges."""
     import math
 
     import numpy as np
 
     from benchmarks.long_reliability import fine_cost
     from tfopt.problem import ShootingProblem
+    from tfopt.solvers.corridor import is_static
     from tfopt.solvers.transcription import MESH_QUANTUM, REFINE_TOL, transcribe
     from tfopt.verify import grid_search
+    from tfopt.verify.timed import seed_paths
 
     p = ShootingProblem.from_scenario(sc)
-    grid = grid_search(p, cells=STATIC_GRID_CELLS)
-    bound = fine_cost(p, grid.path)
-    tr = transcribe(p, grid.path)
-    costs = []
-    for cells in (1.0, 0.5):  # DEM cells per interval (a cell: half a feature length)
-        length = float(np.sum(np.hypot(*np.diff(tr.path, axis=0).T)))
-        n = MESH_QUANTUM * math.ceil(length / (cells * 0.5 * p.feature_length) / MESH_QUANTUM)
-        tr = transcribe(p, tr, coarse_stage=False, n_intervals=n, tol=REFINE_TOL)
-        if not tr.success:
-            return bound, float("nan"), float("nan")
-        costs.append(tr.cost)
-    return bound, costs[-1], costs[-1] / costs[0] - 1.0
+    if is_static(p):
+        paths = [grid_search(p, cells=REFERENCE_GRID_CELLS).path]
+        bound = fine_cost(p, paths[0])
+    else:
+        paths = seed_paths(p, REFERENCE_GRID_CELLS)
+        bound = float("nan")
+    best = (float("nan"), float("nan"))
+    for path in paths:
+        tr = transcribe(p, path)
+        costs = []
+        for cells in (1.0, 0.5):  # DEM cells per interval (a cell: half a feature length)
+            if not tr.success:
+                break
+            length = float(np.sum(np.hypot(*np.diff(tr.path, axis=0).T)))
+            n = MESH_QUANTUM * math.ceil(length / (cells * 0.5 * p.feature_length)
+                                         / MESH_QUANTUM)
+            tr = transcribe(p, tr, coarse_stage=False, n_intervals=n, tol=REFINE_TOL)
+            costs.append(tr.cost)
+        if tr.success and len(costs) == 2 and not costs[-1] >= best[0]:
+            best = (costs[-1], costs[-1] / costs[0] - 1.0)
+    return bound, *best
 
 
 def rendezvous_table(rows):
@@ -220,13 +234,18 @@ def rendezvous_table(rows):
            "problem alone (to the target's positions at 1.0 and 1.1 times the still-air "
            "intercept time; blind to the moving threat and with it frozen where it meets the "
            f"blind path); routes up to {REFERENCE_KM:g} km (401 knots do not resolve "
-           "100 km).", "",
+           "100 km). Transcription reference: the transcription started from each of those "
+           f"seeds' grid paths at {REFERENCE_GRID_CELLS} cells, refined to 1 and 0.5 DEM "
+           "cells per interval (in brackets the change between them), the cheapest.", "",
            "| case | route to the target's start (km) | answer | J | reference J | "
-           "J / ref - 1 | cold (s) | warm (s) | heading residual (rad) | stages (warm) |",
-           "|---|---|---|---|---|---|---|---|---|---|"]
+           "J / ref - 1 | transcription reference J | J / it - 1 | cold (s) | warm (s) | "
+           "heading residual (rad) | stages (warm) |",
+           "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for name, r in rows:
         out.append(f"| {name} | {r['km']:.1f} | {r['kind']}{'' if r['success'] else ' (FAILED)'}"
                    f" | {r['J']:.6f} | {r['ref']:.6f} | {r['J'] / r['ref'] - 1:+.1e} | "
+                   f"{r['tref']:.6f} ({r['tref_change']:+.0e}) | "
+                   f"{r['J'] / r['tref'] - 1:+.1e} | "
                    f"{r['cold_s']:.2f} | {r['warm_s']:.2f} | {r['heading_rad']:.1e} | "
                    f"{r['stages']} |")
     return out
@@ -341,8 +360,8 @@ def table(title, rows):
 
 
 def with_static_reference(sc, row):
-    """``row`` (of :func:`measure`) with :func:`static_reference`'s numbers."""
-    row["grid"], row["ref"], row["ref_change"] = static_reference(sc)
+    """``row`` (of :func:`measure`) with :func:`transcription_reference`'s numbers."""
+    row["grid"], row["ref"], row["ref_change"] = transcription_reference(sc)
     return row
 
 
@@ -486,7 +505,7 @@ def main(argv=None):
              f"end {load:.1f}; `python -m benchmarks.long_routes --repeats {args.repeats}`. "
              "Warm targets: 30 km <= 1 s, 100 km <= 5 s.", ""]
     lines += ["Reference of a static route: the fine grid path of `tfopt.verify.grid_search` "
-              f"({STATIC_GRID_CELLS} cells along its box; grid J: its cost on quarter-cell "
+              f"({REFERENCE_GRID_CELLS} cells along its box; grid J: its cost on quarter-cell "
               "edges, a flyable path, an upper bound), and the Hermite-Simpson transcription "
               "started from that path alone, at 4 DEM cells per interval, then 1, then 0.5 "
               "(reference J, and in brackets its change from 1 to 0.5 cells: converged under "

@@ -63,20 +63,29 @@ def _frozen(problem, blind_path, moving):
         threats=np.vstack([fld.threats, frozen])))
 
 
-def timed_reference(problem, nodes: int = NODES):
-    """The reference J of ``problem`` (the cheapest converged collocation on ``nodes``
-    knots over the seeds; nan if none converged) and the collocations, one per seed."""
+def seed_paths(problem, cells: int = GRID_CELLS) -> list:
+    """The fine grid paths (``cells`` along the longer side of the box) of
+    :func:`seed_problems`, in their order: the seeds of the references."""
     from tfopt.verify.grid import grid_search
-    from tfopt.verify.sparse import sparse_refine
 
-    results = []
+    paths = []
     blind_path = None
     for seed in seed_problems(problem):
         frozen = isinstance(seed, tuple)  # (after its target's blind seed)
         path = grid_search(_frozen(seed[1], blind_path, seed[2]) if frozen else seed,
-                           cells=GRID_CELLS).path
+                           cells=cells).path
         if not frozen:
             blind_path = path
-        results.append(sparse_refine(problem, path, nodes=(nodes,))[-1])
+        paths.append(path)
+    return paths
+
+
+def timed_reference(problem, nodes: int = NODES):
+    """The reference J of ``problem`` (the cheapest converged collocation on ``nodes``
+    knots over the seeds; nan if none converged) and the collocations, one per seed."""
+    from tfopt.verify.sparse import sparse_refine
+
+    results = [sparse_refine(problem, path, nodes=(nodes,))[-1]
+               for path in seed_paths(problem)]
     costs = [r.cost for r in results if r.success]
     return (min(costs) if costs else math.nan), results
