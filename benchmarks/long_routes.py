@@ -372,17 +372,20 @@ def plot(series, path):
     import matplotlib.pyplot as plt
 
     fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(10, 4))
-    for name, rows in series.items():
+    colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    for k, (name, rows) in enumerate(series.items()):
         km = [r["km"] for r in rows]
-        ax1.loglog(km, [r["warm_s"] for r in rows], "o-", label=f"{name}, warm")
-        ax1.loglog(km, [r["cold_s"] for r in rows], "x--", label=f"{name}, cold")
-        ax2.semilogx(km, [r["J"] / r["km"] for r in rows], "o-", label=name)
+        c = colours[k % len(colours)]  # one colour a series: warm solid, cold dashed
+        ax1.loglog(km, [r["warm_s"] for r in rows], "o-", color=c, label=f"{name}, warm")
+        ax1.loglog(km, [r["cold_s"] for r in rows], "x--", color=c, alpha=0.6,
+                   label=f"{name}, cold")
+        ax2.semilogx(km, [r["J"] / r["km"] for r in rows], "o-", color=c, label=name)
     for km, s in TARGETS_S.items():
         ax1.plot([km], [s], "k*", ms=10)
     ax1.plot([], [], "k*", label="target (warm)")
     ax1.set_xlabel("route length (km)")
     ax1.set_ylabel("solve time (s)")
-    ax1.legend(fontsize=7)
+    ax1.legend(fontsize=7, loc="upper left")
     ax1.grid(True, which="both", alpha=0.3)
     ax2.set_xlabel("route length (km)")
     ax2.set_ylabel("J per km")

@@ -145,6 +145,36 @@ def test_the_lattice_costs_a_moving_threat_when_it_is_flown():
     assert flown < 0.98 * straight
 
 
+def test_tabled_and_stopped_searches_give_the_full_searchs_labels():
+    # the edges tabled once for all the weights (no moving threat) against the edges costed
+    # on the fly, and a search stopped once its goal nodes are settled against one run over
+    # the whole lattice: the same cost, flight time and predecessor at every goal node
+    from tfopt.solvers.lattice import _half_lattice, geometry
+    from tfopt.solvers.timed import _edge_tables, tabled_search, timed_search
+
+    p = ShootingProblem.from_scenario(scenario(RENDEZVOUS_28KM))
+    box, h, nx, ny, sub, offs = geometry(p, 6000, None)
+    fld = p.fields
+    tab = _half_lattice(box[0], box[2], h, nx, ny, sub, p.t0, p.K, fld)
+    none = fld._replace(threats=np.zeros((0, 6)), dem=None)
+    everything = np.ones(nx * ny, bool)
+    goal = np.zeros(nx * ny, bool)
+    goal[np.random.default_rng(3).choice(nx * ny, 40, replace=False)] = True
+    extra = 0.7 * (1.0 - p.K)
+    full = timed_search(tab, nx, ny, offs, h, p.V, p.eom, 0, extra, box[0], box[2], p.t0, p.K,
+                        none, everything)
+    cost, dt = _edge_tables(tab, nx, ny, offs, h, p.V, p.eom)
+    for out in (tabled_search(cost, dt, nx, ny, offs, 0, extra, everything),
+                tabled_search(cost, dt, nx, ny, offs, 0, extra, goal),
+                timed_search(tab, nx, ny, offs, h, p.V, p.eom, 0, extra, box[0], box[2], p.t0,
+                             p.K, none, goal)):
+        np.testing.assert_allclose(out[0][goal], full[0][goal], rtol=1e-12)
+        np.testing.assert_allclose(out[2][goal], full[2][goal], rtol=1e-12)
+        assert np.array_equal(out[1][goal], full[1][goal])
+    stopped = tabled_search(cost, dt, nx, ny, offs, 0, extra, goal)
+    assert np.isinf(stopped[0]).any()  # (the premise: it did stop before the whole lattice)
+
+
 def test_slow_targets_receding_targets_and_k_of_one_get_candidates():
     # a target slower than half a lattice spacing over the horizon; a target receding across
     # analytic terrain, met far beyond the start-target box (126 feature lengths); K = 1
