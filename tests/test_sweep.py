@@ -245,6 +245,14 @@ def test_crashed_worker_gives_one_failure_row_and_the_sweep_goes_on(cluster, tmp
     assert sorted(r["index"] for r in journal_rows(sw.journal_path(out))) == [0, 1, 2]
 
 
+def _set_env(name, value):
+    """Set (or with None remove) an environment variable in this process (a dask worker's)."""
+    if value is None:
+        os.environ.pop(name, None)
+    else:
+        os.environ[name] = value
+
+
 def test_killed_worker_mid_sweep_loses_nothing_and_repeats_nothing(cluster, tmp_path):
     local, client = cluster
     path = write_sweep(tmp_path, '[axes]\n"cost.K" = [0.005, 0.01, 0.02]\n'
@@ -252,6 +260,9 @@ def test_killed_worker_mid_sweep_loses_nothing_and_repeats_nothing(cluster, tmp_
     out = tmp_path / "out.parquet"
     pids_before = client.run(os.getpid)
     killed = []
+    # every task held 0.5 s by the sweep's test hook, so that a task is still running when the
+    # first row is in (without it, a fast run once finished all 6 before the killer looked)
+    client.run(_set_env, DELAY_ENV, "0.5")
 
     def kill_a_busy_worker():
         deadline = time.monotonic() + RUN_TIMEOUT_S
@@ -267,9 +278,12 @@ def test_killed_worker_mid_sweep_loses_nothing_and_repeats_nothing(cluster, tmp_
 
     killer = threading.Thread(target=kill_a_busy_worker)
     killer.start()
-    table = run_sweep(path, out, scheduler=local.scheduler_address)
-    killer.join()
-    client.wait_for_workers(2, timeout=START_TIMEOUT_S)
+    try:
+        table = run_sweep(path, out, scheduler=local.scheduler_address)
+    finally:
+        killer.join()
+        client.wait_for_workers(2, timeout=START_TIMEOUT_S)
+        client.run(_set_env, DELAY_ENV, None)
     assert killed and killed[0] not in client.run(os.getpid).values()
     assert table.column("index").to_pylist() == list(range(6))
     assert sorted(r["index"] for r in journal_rows(sw.journal_path(out))) == list(range(6))
