@@ -150,7 +150,7 @@ def test_tabled_and_stopped_searches_give_the_full_searchs_labels():
     # on the fly, and a search stopped once its goal nodes are settled against one run over
     # the whole lattice: the same cost, flight time and predecessor at every goal node
     from tfopt.solvers.lattice import _half_lattice, geometry
-    from tfopt.solvers.timed import _edge_tables, tabled_search, timed_search
+    from tfopt.solvers.timed import _edge_tables, timed_search
 
     p = ShootingProblem.from_scenario(scenario(RENDEZVOUS_28KM))
     box, h, nx, ny, sub, offs = geometry(p, 6000, None)
@@ -161,18 +161,19 @@ def test_tabled_and_stopped_searches_give_the_full_searchs_labels():
     goal = np.zeros(nx * ny, bool)
     goal[np.random.default_rng(3).choice(nx * ny, 40, replace=False)] = True
     extra = 0.7 * (1.0 - p.K)
-    full = timed_search(tab, nx, ny, offs, h, p.V, p.eom, 0, extra, box[0], box[2], p.t0, p.K,
-                        none, everything)
-    cost, dt = _edge_tables(tab, nx, ny, offs, h, p.V, p.eom)
-    for out in (tabled_search(cost, dt, nx, ny, offs, 0, extra, everything),
-                tabled_search(cost, dt, nx, ny, offs, 0, extra, goal),
-                timed_search(tab, nx, ny, offs, h, p.V, p.eom, 0, extra, box[0], box[2], p.t0,
-                             p.K, none, goal)):
+    empty = np.empty((0, 0))
+    tables = _edge_tables(tab, nx, ny, offs, h, p.V, p.eom, none)
+
+    def search(mask, cost, dt):
+        return timed_search(tab, nx, ny, offs, h, p.V, p.eom, 0, extra, box[0], box[2], p.t0,
+                            p.K, none, mask, cost, dt)
+
+    full = search(everything, empty, empty)
+    for out in (search(everything, *tables), search(goal, *tables), search(goal, empty, empty)):
         np.testing.assert_allclose(out[0][goal], full[0][goal], rtol=1e-12)
         np.testing.assert_allclose(out[2][goal], full[2][goal], rtol=1e-12)
         assert np.array_equal(out[1][goal], full[1][goal])
-    stopped = tabled_search(cost, dt, nx, ny, offs, 0, extra, goal)
-    assert np.isinf(stopped[0]).any()  # (the premise: it did stop before the whole lattice)
+    assert np.isinf(search(goal, *tables)[0]).any()  # (the premise: it stopped early)
 
 
 def test_slow_targets_receding_targets_and_k_of_one_get_candidates():

@@ -97,12 +97,14 @@ def _timed_edge(i, j, oi, oj, h, V, eom, tab, extra, xmin, ymin, t, K, moving):
 
 @kernel(nogil=True)
 def timed_search(tab, nx, ny, offs, h, V, eom, source, extra, xmin, ymin, t0, K, moving,
-                 goal):
+                 goal, cost, dt):
     """Dijkstra from node ``source`` at time t0 over the implicit lattice (node a = i * ny +
     j), edges costed by :func:`_timed_edge` (``extra``: the weight's extra price of a
-    second): ``(cost, predecessor, flight time)`` of every node's best path (infinite, -1
-    where not reached), final for the nodes of the mask ``goal`` and those settled before
-    them: the search stops once all of ``goal`` are settled."""
+    second), or without moving threats read from the tables ``cost``, ``dt`` of
+    :func:`edge_table` (an edge costs ``cost + extra * dt``; empty tables: costed here):
+    ``(cost, predecessor, flight time)`` of every node's best path (infinite, -1 where not
+    reached), final for the nodes of the mask ``goal`` and those settled before them: the
+    search stops once all of ``goal`` are settled."""
     n = nx * ny
     dist = np.full(n, np.inf)
     tau = np.full(n, np.inf)
@@ -114,6 +116,7 @@ def timed_search(tab, nx, ny, offs, h, V, eom, source, extra, xmin, ymin, t0, K,
     tau[source] = 0.0
     size = _heap_push(hk, hv, 0, 0.0, source)
     no = offs.shape[0]
+    tabled = cost.shape[0] > 0
     left = np.count_nonzero(goal)
     while size > 0 and left > 0:
         _, a, size = _heap_pop(hk, hv, size)
@@ -132,13 +135,19 @@ def timed_search(tab, nx, ny, offs, h, V, eom, source, extra, xmin, ymin, t0, K,
             b = ii * ny + jj
             if done[b]:
                 continue
-            c, dt = _timed_edge(i, j, offs[k, 0], offs[k, 1], h, V, eom, tab, extra, xmin,
-                                ymin, t0 + tau[a], K, moving)
+            if tabled:
+                c = cost[a, k]
+                step = dt[a, k]
+                if c >= 0.0:
+                    c += extra * step
+            else:
+                c, step = _timed_edge(i, j, offs[k, 0], offs[k, 1], h, V, eom, tab, extra,
+                                      xmin, ymin, t0 + tau[a], K, moving)
             if c < 0.0:
                 continue
             if dist[a] + c < dist[b]:
                 dist[b] = dist[a] + c
-                tau[b] = tau[a] + dt
+                tau[b] = tau[a] + step
                 link[b] = a
                 hk, hv = heap_room(hk, hv, size)
                 size = _heap_push(hk, hv, size, dist[b], b)
@@ -146,11 +155,12 @@ def timed_search(tab, nx, ny, offs, h, V, eom, source, extra, xmin, ymin, t0, K,
 
 
 @kernel(nogil=True)
-def edge_table(tab, nx, ny, offs, h, V, eom, first, last, cost, dt):
-    """The time-independent part of :func:`_timed_edge` for the edges out of nodes
-    ``first`` to ``last - 1``: their Simpson cost and time into ``cost``, ``dt`` (rows: the
-    nodes, columns: the offsets; cost -1 where the edge leaves the lattice or cannot be
-    flown). Without moving threats that is the whole edge, the same for every time weight."""
+def edge_table(tab, nx, ny, offs, h, V, eom, first, last, none, cost, dt):
+    """:func:`_timed_edge` of the edges out of nodes ``first`` to ``last - 1`` without
+    threats (``none``: fields without any) and without the time's extra price: their cost
+    and time into ``cost``, ``dt`` (rows: the nodes, columns: the offsets; cost -1 where the
+    edge leaves the lattice or cannot be flown). Without moving threats that is all of an
+    edge, the same at any time and for every time weight."""
     no = offs.shape[0]
     for a in range(first, last):
         i = a // ny
@@ -161,59 +171,11 @@ def edge_table(tab, nx, ny, offs, h, V, eom, first, last, cost, dt):
             if i + oi < 0 or i + oi >= nx or j + oj < 0 or j + oj >= ny:
                 cost[a, k] = -1.0
                 continue
-            ell, s0, s1, s2 = edge_speeds(i, j, oi, oj, h, V, eom, tab)
-            if s0 <= 0.0:
-                cost[a, k] = -1.0
-                continue
-            cost[a, k] = ell / 6.0 * (tab[0, 2 * i, 2 * j] / s0
-                                      + 4.0 * tab[0, 2 * i + oi, 2 * j + oj] / s1
-                                      + tab[0, 2 * i + 2 * oi, 2 * j + 2 * oj] / s2)
-            dt[a, k] = ell / 6.0 * (1.0 / s0 + 4.0 / s1 + 1.0 / s2)
+            cost[a, k], dt[a, k] = _timed_edge(i, j, oi, oj, h, V, eom, tab, 0.0, 0.0, 0.0,
+                                               0.0, 0.0, none)
 
 
-@kernel(nogil=True)
-def tabled_search(cost, dt, nx, ny, offs, source, extra, goal):
-    """:func:`timed_search` without moving threats, its edges read from the tables of
-    :func:`edge_table` (an edge costs ``cost + extra * dt``)."""
-    n = nx * ny
-    dist = np.full(n, np.inf)
-    tau = np.full(n, np.inf)
-    link = np.full(n, -1, np.int64)
-    done = np.zeros(n, np.bool_)
-    hk = np.empty(1024)
-    hv = np.empty(1024, np.int64)
-    dist[source] = 0.0
-    tau[source] = 0.0
-    size = _heap_push(hk, hv, 0, 0.0, source)
-    no = offs.shape[0]
-    left = np.count_nonzero(goal)
-    while size > 0 and left > 0:
-        _, a, size = _heap_pop(hk, hv, size)
-        if done[a]:
-            continue
-        done[a] = True
-        if goal[a]:
-            left -= 1
-        i = a // ny
-        j = a % ny
-        for k in range(no):
-            base = cost[a, k]
-            if base < 0.0:
-                continue
-            b = (i + offs[k, 0]) * ny + j + offs[k, 1]
-            if done[b]:
-                continue
-            c = base + extra * dt[a, k]
-            if dist[a] + c < dist[b]:
-                dist[b] = dist[a] + c
-                tau[b] = tau[a] + dt[a, k]
-                link[b] = a
-                hk, hv = heap_room(hk, hv, size)
-                size = _heap_push(hk, hv, size, dist[b], b)
-    return dist, link, tau
-
-
-def _edge_tables(tab, nx, ny, offs, h, V, eom):
+def _edge_tables(tab, nx, ny, offs, h, V, eom, none):
     """:func:`edge_table` for every node, its halves on the batch threads."""
     from tfopt.core.shooting import parallel_items
 
@@ -223,7 +185,7 @@ def _edge_tables(tab, nx, ny, offs, h, V, eom):
     cuts = np.linspace(0, n, 3).astype(np.int64)
 
     def run(k):
-        edge_table(tab, nx, ny, offs, h, V, eom, cuts[k], cuts[k + 1], cost, dt)
+        edge_table(tab, nx, ny, offs, h, V, eom, cuts[k], cuts[k + 1], none, cost, dt)
 
     parallel_items(run, 2)
     return cost, dt
@@ -255,16 +217,14 @@ def candidates(problem, nodes=None):
     grid = (box, h, nx, ny)
 
     goal = _goal(problem, track, grid)
-    if moves.any():
-        def search(w):
-            return timed_search(tab, nx, ny, offs, h, problem.V, problem.eom, s_node,
-                                w * unit - nominal, box[0], box[2], problem.t0, problem.K,
-                                moving, goal)
-    else:  # every edge the same at any time: tabled once for all the weights
-        cost, dt = _edge_tables(tab, nx, ny, offs, h, problem.V, problem.eom)
+    # without moving threats every edge is the same at any time: tabled once for all weights
+    cost, dt = (_edge_tables(tab, nx, ny, offs, h, problem.V, problem.eom, moving)
+                if not moves.any() else (np.empty((0, 0)), np.empty((0, 0))))
 
-        def search(w):
-            return tabled_search(cost, dt, nx, ny, offs, s_node, w * unit - nominal, goal)
+    def search(w):
+        return timed_search(tab, nx, ny, offs, h, problem.V, problem.eom, s_node,
+                            w * unit - nominal, box[0], box[2], problem.t0, problem.K,
+                            moving, goal, cost, dt)
 
     found, weights = [], []
     batch = [w for w in TIME_WEIGHTS if w * unit > floor]
