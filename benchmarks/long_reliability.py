@@ -80,15 +80,10 @@ def jacksboro_route(rng):
 
 def fine_cost(problem, path, pieces_per_cell=4):
     """J along ``path`` flown straight between its points, each edge cut into pieces of a
-    ``1 / pieces_per_cell`` DEM cell (Simpson on each)."""
-    from tfopt.solvers.lattice import _path_cost
+    ``1 / pieces_per_cell`` DEM cell (:func:`tfopt.verify.grid.path_cost`)."""
+    from tfopt.verify.grid import path_cost
 
-    step = 0.5 * problem.feature_length / pieces_per_cell
-    points = [path[:1]]
-    for a, b in zip(path[:-1], path[1:], strict=True):
-        n = max(1, math.ceil(math.hypot(*(b - a)) / step))
-        points.append(a + (b - a) * (np.arange(1, n + 1) / n)[:, None])
-    return _path_cost(problem, np.vstack(points))
+    return path_cost(problem, path, pieces_per_cell)
 
 
 def moving(rng, spec):

@@ -76,6 +76,38 @@ def test_28_km_route_is_a_global_extremal(eom):
         assert nc[key] <= JUNCTION_TOLERANCE, key
 
 
+# a 13 km route across the Jacksboro DEM (random route 15 of benchmarks.long_reliability,
+# seed 1) whose optimum, with a 1 km margin, presses against the planning region's edge: the
+# corridor along the edge gives no extremal, and the cheapest extremal costs 1.1 % more than
+# that corridor's path (before: that extremal was the answer, 1.0 % above the grid path)
+EDGE_ROUTE = {**JACKSBORO_28KM, "start": {"lat": 36.64882855932021, "lon": -84.16518554132381},
+              "target": {"lat": 36.61886396849369, "lon": -84.3059785012065}}
+
+
+def test_an_optimum_against_the_regions_edge_is_a_flown_direct_path_that_says_so():
+    from tfopt.verify.grid import path_cost
+
+    sc = scenario(EDGE_ROUTE)
+    p = ShootingProblem.from_scenario(sc)
+    r = tfopt.solve(sc)
+    assert r.success and r.status == 1  # a direct path, not an extremal
+    assert r.message.startswith("direct path along the planning region's edge")
+    assert "enlarge terrain.margin" in r.message
+    check_honest(r)  # flown at V through the EOM, meets the target, J its integral
+    # never above the best path of a fine global lattice over the same region (re-costed on
+    # edges of a quarter cell: flyable, an upper bound)
+    grid = grid_search(p, cells=480)
+    assert r.cost <= path_cost(p, grid.path) * (1.0 + GRID_UNDERCUT)
+    # the path does run along the edge
+    x, y = r.trajectory["x"], r.trajectory["y"]
+    b = p.box
+    edge = np.minimum.reduce([x - b[0], b[1] - x, y - b[2], b[3] - y])
+    assert edge.min() <= 0.05 * p.feature_length
+    # and with room beyond it (a 2 km margin) the optimum is an extremal, cheaper again
+    wide = tfopt.solve(scenario(EDGE_ROUTE, terrain={**EDGE_ROUTE["terrain"], "margin": 2000.0}))
+    assert wide.status == 0 and wide.cost < r.cost
+
+
 def test_multiple_shooting_reproduces_a_shot_extremal():
     # the paper's hill with the tangent EOM: single shooting finds the optimum; multiple
     # shooting (on 8 segments) from a perturbed copy of it must return the same extremal

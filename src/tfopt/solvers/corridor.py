@@ -71,6 +71,7 @@ import numpy as np
 from tfopt.core.layout import ROW, STATUS_ARRIVED
 from tfopt.problem import Evaluation
 from tfopt.solvers import SolverOutcome
+from tfopt.solvers.flown import fly_schedule, miss_of
 
 CORRIDORS = 3  # the best lattice path and up to two competitors
 # a static route longer than this many feature lengths goes straight to this method (the
@@ -104,6 +105,13 @@ COARSE_PATIENCE = 2
 # 1), then the whole route's NLP at one cell per interval (the old refinement, 2.4 GB to build
 # on that route: the last resort)
 REFINE_CELLS_PER_INTERVAL = (2.0, 1.0)
+# a corridor along the planning region's edge that gave no extremal replaces the cheapest
+# extremal when its transcript costs this fraction less (the issue's accuracy: transcripts
+# and extremals of one optimum differ by 1e-5 to 1e-4) and its flown path, meeting the target
+# to EDGE_MISS of the distance, costs less too (random 13-14 km Jacksboro routes: such a path
+# 0.9-1.1 % cheaper than the extremal returned before)
+EDGE_GAIN = 1e-3
+EDGE_MISS = 1e-3
 
 
 @dataclass
@@ -290,7 +298,7 @@ def _refined(problem, coarse, tr, cells):
 def refine(problem, path, entry):
     """One corridor transcribed (coarse mesh, then, while Newton needs it, block by block on
     finer meshes and as a last resort whole on the cells) and polished; ``(rows or None,
-    shooting info)``, ``entry`` filled in."""
+    shooting info, the last transcript that succeeded or None)``, ``entry`` filled in."""
     from tfopt.solvers.multishoot import RETRIES, polish
     from tfopt.solvers.transcription import transcribe
 
@@ -300,7 +308,7 @@ def refine(problem, path, entry):
                   "trust_rounds": tr.rounds, "transcription_s": tr.wall_time,
                   "on_region_edge": _on_edge(problem, tr)})
     if not tr.success:
-        return None, {}
+        return None, {}, None
     over_dem = problem.fields.dem is not None
     rows, ms = polish(problem, tr.t, tr.x, tr.y, tr.psi, retries=0,
                       patience=COARSE_PATIENCE if over_dem else None)
@@ -327,7 +335,37 @@ def refine(problem, path, entry):
     if "segments" in ms:
         entry.update({"segments": ms["segments"], "newton_iterations": ms["newton_iterations"],
                       "shooting_residual": ms["residual"], "shooting_s": shooting_s})
-    return rows, ms
+    return rows, ms, tr
+
+
+def edge_path(problem, tr, extremal_cost, info):
+    """The transcript ``tr`` of a corridor along the planning region's edge that gave no
+    extremal (the optimum presses against the region: no extremal of the unconstrained
+    problem runs there), flown (:func:`tfopt.solvers.flown.fly_schedule`): its rows when it
+    meets the target and costs less than :data:`EDGE_GAIN` below ``extremal_cost`` (the
+    cheapest extremal found, inf if none), else None; ``info["edge_path"]`` records it."""
+    if not tr.cost < (1.0 - EDGE_GAIN) * extremal_cost:
+        return None
+    rows = fly_schedule(problem, tr.t, tr.psi, float(tr.t[-1]))
+    miss = miss_of(problem, rows)
+    info["edge_path"] = {"transcription_cost": tr.cost, "flown_cost": float(rows[-1, ROW.J]),
+                         "miss": miss, "intervals": tr.intervals}
+    if not (miss <= EDGE_MISS * problem.distance and rows[-1, ROW.J] < extremal_cost):
+        return None
+    return rows
+
+
+def edge_outcome(problem, rows, head, extremal_cost, info, wall) -> SolverOutcome:
+    """The outcome of :func:`edge_path`'s path (rows [t, x, y, H, psi, J]): a direct path,
+    its message starting with ``head``."""
+    info["wall_time_s"] = time.perf_counter() - wall
+    alt = (f"; the cheapest extremal found costs {extremal_cost:.6g}"
+           if math.isfinite(extremal_cost) else "; no corridor gave an extremal")
+    message = (f"direct path along the planning region's edge, {head}, flown: J "
+               f"{rows[-1, ROW.J]:.6g}, miss {miss_of(problem, rows):.3g}{alt} (the optimum "
+               "presses against the planning region's edge, where it is not an extremal of the "
+               "paper's system: enlarge terrain.margin for one)")
+    return SolverOutcome(True, message, None, [], info, trajectory=rows, direct=True)
 
 
 def describe_refinement(entry) -> str:
@@ -369,7 +407,7 @@ def solve_corridor(problem, rng=None, options=None, below: float = math.inf) -> 
         info["wall_time_s"] = time.perf_counter() - wall
         return SolverOutcome(False, f"{KIND}: no lattice path costs less than {below:.6g}",
                              None, [], info)
-    best = None
+    best = edge = None
     for c in found:
         if best is not None and c.cost > (1.0 + LATTICE_ERROR) * best[0][-1, ROW.J]:
             info["corridors"].append({"lattice_cost": c.cost, "dropped": True})
@@ -381,18 +419,27 @@ def solve_corridor(problem, rng=None, options=None, below: float = math.inf) -> 
             rows, ms, how = _from_previous(problem, c, memory.corridor, seed,
                                            lattice.spacing, entry)
         if rows is None:
-            rows, ms = refine(problem, c.path, entry)
+            rows, ms, tr = refine(problem, c.path, entry)
             how = describe_refinement(entry)
+            if rows is None and tr is not None and entry["on_region_edge"] and (
+                    edge is None or tr.cost < edge[0].cost):
+                edge = (tr, how)
         if rows is None:
             continue
         entry["cost"] = float(rows[-1, ROW.J])
         if best is None or rows[-1, ROW.J] < best[0][-1, ROW.J]:
             best = (rows, ms, how, c.path, entry.get("reused"))
+    cheapest = best[0][-1, ROW.J] if best is not None else math.inf
+    flown = edge_path(problem, edge[0], cheapest, info) if edge is not None else None
+    if flown is not None:
+        head = (f"seeded by the global search: cheapest of {len(found)} corridors (lattice "
+                f"{lattice.spacing:.4g} units, {lattice.directions} directions), {edge[1]}")
+        return edge_outcome(problem, flown, head, cheapest, info, wall)
     if best is None:
         info["wall_time_s"] = time.perf_counter() - wall
-        edge = any(e.get("on_region_edge") for e in info["corridors"])
+        on_edge = any(e.get("on_region_edge") for e in info["corridors"])
         why = ("; the transcribed path runs along the planning region's edge, where the "
-               "optimum is not an extremal: enlarge terrain.margin" if edge else "")
+               "optimum is not an extremal: enlarge terrain.margin" if on_edge else "")
         return SolverOutcome(False, f"{KIND}: no corridor gave an extremal (transcriptions: "
                              + ", ".join(e.get("ipopt_status", "dropped")
                                          for e in info["corridors"]) + ")"

@@ -21,19 +21,17 @@ import math
 
 import numpy as np
 
-from tfopt.core.fields import penalties
 from tfopt.core.layout import FLOWN, ROW
-from tfopt.core.optimality import terminal_hamiltonian
-from tfopt.core.paths import fly_headings, intercept_leg, record_leg
+from tfopt.core.paths import intercept_leg, record_leg
 from tfopt.problem import BOUND_PIECES
 from tfopt.solvers.corridor import searched_lattice, solve_long
+from tfopt.solvers.flown import fly_schedule, hamiltonian_along, miss_of
 
 # the direct transcription's meshes (each warm-started from the last); the largest miss of
 # its flown path, relative to the start-target distance, counted a success; Newton steps of
 # the heading correction that makes the flown path meet the target
 DIRECT_NODES = (40,)
 DIRECT_MISS = 1e-3
-DIRECT_CORRECTIONS = 8
 
 
 def fall_back(problem, outcome) -> None:
@@ -59,7 +57,7 @@ def fall_back(problem, outcome) -> None:
             outcome.info["corridor"] = alt.info
             return  # an extremal, recorded
     direct, d = direct_plan(problem)
-    miss = math.inf if direct is None else _miss(problem, direct)
+    miss = math.inf if direct is None else miss_of(problem, direct)
     if direct is not None:
         outcome.info["direct_fallback"] = {"cost": d.cost, "knots": int(d.t.size),
                                            "max_defect": d.max_defect,
@@ -67,7 +65,7 @@ def fall_back(problem, outcome) -> None:
     met = miss <= DIRECT_MISS * problem.distance
     # the bound's own path, when the direct plan does not meet the target or costs more
     legs = None if met and direct[-1, ROW.J] <= problem.cost_bound else two_leg_plan(problem)
-    if legs is not None and not (_miss(problem, legs) <= DIRECT_MISS * problem.distance):
+    if legs is not None and not (miss_of(problem, legs) <= DIRECT_MISS * problem.distance):
         legs = None  # (the intercept did not converge: not a path meeting the target)
     if legs is not None and legs[-1, ROW.J] < cost and not (
             met and direct[-1, ROW.J] <= legs[-1, ROW.J]):
@@ -91,12 +89,6 @@ def fall_back(problem, outcome) -> None:
                        f"miss {miss:.3g}; {found} (a local optimum of the direct method, "
                        "not an extremal of the global scan)")
     outcome.trajectory, outcome.direct = direct, True
-
-
-def _miss(problem, rows) -> float:
-    """Distance from a path's last row (rows [t, x, y, ...]) to the target then."""
-    end = rows[-1]
-    return math.hypot(*(end[ROW.x:ROW.y + 1] - problem.target_position(end[ROW.t])))
 
 
 def two_leg_plan(problem):
@@ -130,7 +122,7 @@ def two_leg_plan(problem):
                       float(end[1] - way[1]), n2, dyn, fld, second):
         return None
     out = np.vstack([first, second[1:]])  # (the waypoint once)
-    return np.column_stack([out[:, :3], _hamiltonian_along(problem, out), out[:, 3:]])
+    return np.column_stack([out[:, :3], hamiltonian_along(problem, out), out[:, 3:]])
 
 
 def direct_plan(problem):
@@ -149,40 +141,6 @@ def direct_plan(problem):
     tk = np.concatenate([d.t, 0.5 * (d.t[:-1] + d.t[1:])])
     psik = np.concatenate([d.psi, d.psi_mid])
     order = np.argsort(tk)
-    tk, psik = tk[order], np.unwrap(psik[order])
-    s = (tk - tk[0]) / (tk[-1] - tk[0])
-    out = np.empty((int(math.ceil(d.duration / problem.dt)) + 2, 5))
-
-    def fly(correction):
-        """The headings plus a + b s, flown: rows in ``out`` and the miss vector."""
-        n = fly_headings(tk, psik + correction[0] + correction[1] * s, problem.x0,
-                         problem.y0, d.final_time, problem.dt, problem.dynamics,
-                         problem.fields, out)
-        return n, out[n - 1, 1:3] - problem.target_position(d.final_time)
-
-    corr = np.zeros(2)
-    n, miss = fly(corr)
-    for _ in range(DIRECT_CORRECTIONS):
-        if math.hypot(*miss) <= 1e-9 * problem.distance:
-            break
-        jac = np.column_stack([(fly(corr + e)[1] - miss) / 1e-7 for e in np.eye(2) * 1e-7])
-        try:
-            corr = corr - np.linalg.solve(jac, miss)
-        except np.linalg.LinAlgError:
-            break
-        n, miss = fly(corr)
-    n, miss = fly(corr)  # the rows in ``out`` are those of the last trial: fly the answer
-    out = out[:n].copy()
-    return np.column_stack([out[:, :3], _hamiltonian_along(problem, out), out[:, 3:]]), d
+    return fly_schedule(problem, tk[order], psik[order], d.final_time), d
 
 
-def _hamiltonian_along(problem, out):
-    """H(t) on flown rows ``[t, x, y, psi, J]``: transversality at the last row, then
-    H(t) = H(tf) - int_t^tf K g_t dt (trapezoid rule)."""
-    t, x, y = (np.ascontiguousarray(out[:, c]) for c in range(3))
-    h_end = terminal_hamiltonian(x[-1], y[-1], t[-1], out[-1, 3], problem.target[2],
-                                 problem.target[3], problem.V, problem.K, problem.eom,
-                                 problem.fields)
-    gt = problem.K * penalties(x, y, t, problem.fields, 3)
-    steps = 0.5 * (gt[1:] + gt[:-1]) * np.diff(t)
-    return h_end - np.concatenate([np.cumsum(steps[::-1])[::-1], [0.0]])

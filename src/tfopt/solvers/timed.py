@@ -395,7 +395,7 @@ def solve_timed(problem, rng=None, options=None, below: float = math.inf) -> Sol
         if best is not None and f["cost"] > (1.0 + LATTICE_ERROR) * best[0][-1, ROW.J]:
             entry["dropped"] = True
             continue
-        rows, ms = refine(problem, f["path"], entry)
+        rows, ms, _ = refine(problem, f["path"], entry)
         if rows is None:
             continue
         entry["cost"] = float(rows[-1, ROW.J])

@@ -119,6 +119,27 @@ def segment(xa, ya, xb, yb, t, V, K, eom, fld):
     return ell / 6.0 * (ta + 4.0 * tm + tb), ell / 6.0 * (ca + 4.0 * cm + cb)
 
 
+def path_cost(problem, path, pieces_per_cell: float = 4.0) -> float:
+    """J of the polyline ``path`` ((n, 2) points) flown straight between its points, each
+    edge cut into pieces of at most ``1 / pieces_per_cell`` DEM cell (half a feature
+    length) and costed by Simpson's rule on each (:func:`segment`): a flyable path's cost,
+    free of the lattice's own three-point rule over edges of several cells (which on the
+    fractal benchmark routes undercut the optimum by up to 0.8 %); inf if impassable."""
+    step = 0.5 * problem.feature_length / pieces_per_cell
+    path = np.asarray(path, float)
+    cost = 0.0
+    for a, b in zip(path[:-1], path[1:], strict=True):
+        n = max(1, math.ceil(math.hypot(*(b - a)) / step)) if math.isfinite(step) else 1
+        pts = a + (b - a) * (np.arange(n + 1) / n)[:, None]
+        for (xa, ya), (xb, yb) in zip(pts[:-1], pts[1:], strict=True):
+            c = segment(xa, ya, xb, yb, problem.t0, problem.V, problem.K, problem.eom,
+                        problem.fields)[1]
+            if c < 0.0:
+                return math.inf
+            cost += c
+    return float(cost)
+
+
 @kernel()
 def _half_lattice(xmin, ymin, h, nx, ny, t, K, fld):
     """(L, f_x, f_y, u, v) at every node of the lattice of spacing h / 2.
