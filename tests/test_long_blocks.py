@@ -137,7 +137,7 @@ def test_a_corridor_newton_cannot_polish_is_refined(route, monkeypatch, failures
     p, _ = route
     path = corridors(p, 1)[0][0].path
     direct = {}
-    rows, _ = corridor.refine(p, path, direct)
+    rows, _, _ = corridor.refine(p, path, direct)
     assert rows is not None and "refinement" not in direct
     real_polish = multishoot.polish
     calls = []
@@ -150,7 +150,7 @@ def test_a_corridor_newton_cannot_polish_is_refined(route, monkeypatch, failures
 
     monkeypatch.setattr(multishoot, "polish", fails_first)
     entry = {}
-    refined, ms = corridor.refine(p, path, entry)
+    refined, ms, _ = corridor.refine(p, path, entry)
     assert len(calls) == failures + 1 and refined is not None
     assert entry["refinement"] == refinement
     assert entry["refined_cells_per_interval"] == cells
@@ -176,6 +176,6 @@ def test_a_corridor_whose_transcription_fails_gives_no_extremal(route, monkeypat
 
     monkeypatch.setattr(transcription, "transcribe", fails)
     entry = {}
-    rows, ms = corridor.refine(p, path, entry)
-    assert rows is None and ms == {}
+    rows, ms, last = corridor.refine(p, path, entry)
+    assert rows is None and ms == {} and last is None  # (no transcript to fly either)
     assert entry["ipopt_status"] == "Maximum_Iterations_Exceeded"

@@ -76,6 +76,34 @@ def test_28_km_route_is_a_global_extremal(eom):
         assert nc[key] <= JUNCTION_TOLERANCE, key
 
 
+@pytest.mark.parametrize("eom", ["tangent", "simplified"])
+def test_28_km_route_in_wind_is_global(eom):
+    # the diagonal in a 7 m/s wind from the south-east: the corridors' lattice and the
+    # transcription fly it in the wind; below the fine grid path, and within 0.1 % of (or
+    # below: IPOPT settles in a dearer valley from the grid path with the tangent EOM, -0.7 %)
+    # the 401-knot collocation started from it
+    from tfopt.verify.grid import path_cost
+
+    sc = scenario({**JACKSBORO_28KM, "vehicle": {"speed": 60.0, "eom": eom},
+                   "wind": {"uniform": [-6.0, 4.0]}})
+    p = ShootingProblem.from_scenario(sc)
+    r = tfopt.solve(sc)
+    assert r.success and r.status == 0, r.message
+    assert r.message.startswith("multiple-shooting extremal seeded by the global search")
+    check_honest(r)  # (the airspeed V relative to the air, the ground track in the wind)
+    grid = grid_search(p, cells=240)
+    assert r.cost <= path_cost(p, grid.path) * (1.0 + GRID_UNDERCUT)
+    refs = [sparse_refine(p, grid.path, nodes=n)[-1] for n in ((401,), (101, 401))]
+    ref = min((d for d in refs if d.success), key=lambda d: d.cost)
+    assert r.cost <= ref.cost * (1.0 + REFERENCE_RTOL)
+    nc = r.solver["plans"][0]["necessary_conditions"]
+    assert nc["heading_rad"] <= HEADING_TOLERANCE_RAD
+    assert nc["transversality"] <= TRANSVERSALITY_TOLERANCE
+    # the premise: the wind changes the answer (calm: J 1594.0028 with the tangent EOM)
+    calm = tfopt.solve(jacksboro_28km(eom))
+    assert abs(r.cost / calm.cost - 1.0) > 0.01
+
+
 # a 13 km route across the Jacksboro DEM (random route 15 of benchmarks.long_reliability,
 # seed 1) whose optimum, with a 1 km margin, presses against the planning region's edge: the
 # corridor along the edge gives no extremal, and the cheapest extremal costs 1.1 % more than
