@@ -120,3 +120,26 @@ def test_ipopt_takes_the_same_path_on_both(case, monkeypatch):
     assert abs(compiled.iterations - reference.iterations) <= 1
     gap = np.max(np.hypot(compiled.x - reference.x, compiled.y - reference.y))
     assert gap <= 1e-5 * problem.distance
+
+
+def test_a_failed_build_warns_and_leaves_casadis_nlp(tmp_path, monkeypatch):
+    # no working compiler (and an empty cache): the transcription warns once and still
+    # solves, through CasADi's NLP, to what the compiled NLP gives
+    from tfopt.solvers import compiled_nlp
+
+    spec = {**WINDY, "terrain": {"hills": [{"x": 510.0, "y": 990.0, "height": 290.0,
+                                            "area": 1.1e5}]}}  # (a physics of its own)
+    problem = ShootingProblem.from_scenario(tfopt.scenario_from_dict(spec))
+    tx, ty = problem.target[:2]
+    line = np.column_stack([np.linspace(problem.x0, tx, 20), np.linspace(problem.y0, ty, 20)])
+    monkeypatch.setenv(compiled_nlp.ENV_CACHE, str(tmp_path / "cache"))
+    monkeypatch.setattr(compiled_nlp.tempfile, "gettempdir", lambda: str(tmp_path / "tmp"))
+    monkeypatch.setattr(compiled_nlp, "_compiler", lambda: "false")
+    with pytest.warns(RuntimeWarning, match="compiling the collocation NLP failed"):
+        fallback = tr.transcribe(problem, line, n_intervals=64)
+    assert tr.compiled_for(problem) is None  # (remembered: no second attempt, no warning)
+    monkeypatch.undo()
+    tr._UNBUILT.clear()
+    compiled = tr.transcribe(problem, line, n_intervals=64)
+    assert fallback.success and compiled.success
+    assert fallback.cost == pytest.approx(compiled.cost, rel=1e-8)

@@ -427,14 +427,31 @@ def library_source(point_sx, window_numbers: int, threat_numbers: int) -> str:
                         "NTHR": threat_numbers}
 
 
+class BuildError(RuntimeError):
+    """The compiled NLP could not be built (no writable cache, or the compiler failed)."""
+
+
 def build(source: str) -> Path:
     """The shared library of ``source``: from the cache, or compiled into it (written to a
-    temporary name and renamed, so that concurrent processes never load half a file)."""
+    temporary name and renamed, so that concurrent processes never load half a file; an
+    unwritable cache falls back to the system's temporary directory). Raises
+    :class:`BuildError` when neither is writable or the compiler fails."""
     digest = hashlib.sha256((source + " ".join(CFLAGS)).encode()).hexdigest()[:24]
-    out = cache_dir() / f"collocation-{digest}.so"
-    if out.exists():
-        return out
-    out.parent.mkdir(parents=True, exist_ok=True)
+    name = f"collocation-{digest}.so"
+    fallback = Path(tempfile.gettempdir()) / f"tfopt-nlp-{os.getuid()}"
+    for folder in (cache_dir(), fallback):
+        if (folder / name).exists():
+            return folder / name
+    for folder in (cache_dir(), fallback):
+        try:
+            folder.mkdir(parents=True, exist_ok=True)
+            return _compile(source, folder / name)
+        except OSError as err:
+            why = f"{folder}: {err}"
+    raise BuildError(f"no writable folder for the compiled NLP ({why})")
+
+
+def _compile(source: str, out: Path) -> Path:
     d = _casadi_dir()
     with tempfile.TemporaryDirectory(dir=out.parent) as tmp:
         c_file = Path(tmp) / "nlp.c"
@@ -444,7 +461,8 @@ def build(source: str) -> Path:
                f"-I{d / 'include' / 'coin-or'}", f"-L{d}", "-lipopt", f"-Wl,-rpath,{d}", "-lm"]
         run = subprocess.run(cmd, capture_output=True, text=True)
         if run.returncode != 0:
-            raise RuntimeError(f"compiling the collocation NLP failed: {run.stderr[-2000:]}")
+            raise BuildError(f"compiling the collocation NLP failed ({cmd[0]}): "
+                             f"{run.stderr[-2000:]}")
         os.replace(so, out)
     return out
 

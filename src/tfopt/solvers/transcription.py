@@ -44,6 +44,7 @@ import dataclasses
 import functools
 import math
 import time
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -224,11 +225,26 @@ def _compiled(eom, physics_key, with_dem, slots, timed):
 
 def compiled_for(problem, slots: int | None = None):
     """The compiled NLP that :func:`transcribe` uses for ``problem`` (built now if it is not
-    in the cache; ``slots``: threat slots, by default the problem's)."""
+    in the cache; ``slots``: threat slots, by default the problem's), or None where it
+    cannot be built: a warning says why, once per physics, and CasADi's NLP serves."""
+    from tfopt.solvers.compiled_nlp import BuildError
+
     fld = problem.fields
     slots = threat_slots(fld.threats.shape[0]) if slots is None else slots
-    return _compiled(problem.eom, _physics_key(fld), fld.dem is not None, slots,
-                     bool(np.any(fld.threats[:, 4:6])))
+    key = (problem.eom, _physics_key(fld), fld.dem is not None, slots,
+           bool(np.any(fld.threats[:, 4:6])))
+    if key in _UNBUILT:
+        return None
+    try:
+        return _compiled(*key)
+    except BuildError as err:
+        _UNBUILT.add(key)
+        warnings.warn(f"{err}; the transcription uses CasADi's NLP (the same answers, "
+                      "slower)", RuntimeWarning, stacklevel=2)
+        return None
+
+
+_UNBUILT: set = set()  # the keys of compiled NLPs whose build failed in this process
 
 
 def use_compiled() -> bool:
