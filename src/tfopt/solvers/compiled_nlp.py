@@ -436,7 +436,11 @@ def build(source: str) -> Path:
     temporary name and renamed, so that concurrent processes never load half a file; an
     unwritable cache falls back to the system's temporary directory). Raises
     :class:`BuildError` when neither is writable or the compiler fails."""
-    digest = hashlib.sha256((source + " ".join(CFLAGS)).encode()).hexdigest()[:24]
+    import casadi
+
+    # the IPOPT it links (by path) is part of its identity: another CasADi, another library
+    identity = "\n".join([source, " ".join(CFLAGS), str(_casadi_dir()), casadi.__version__])
+    digest = hashlib.sha256(identity.encode()).hexdigest()[:24]
     name = f"collocation-{digest}.so"
     fallback = Path(tempfile.gettempdir()) / f"tfopt-nlp-{os.getuid()}"
     for folder in (cache_dir(), fallback):
@@ -475,7 +479,10 @@ class CompiledNLP:
         self.path = path
         self.timed = bool(timed)
         self.window_numbers = window_numbers
-        self._lib = ctypes.CDLL(str(path))
+        try:
+            self._lib = ctypes.CDLL(str(path))
+        except OSError as err:
+            raise BuildError(f"loading the compiled NLP {path} failed: {err}") from err
         f = self._lib.tfopt_solve
         dp = ctypes.POINTER(ctypes.c_double)
         cpp = ctypes.POINTER(ctypes.c_char_p)
