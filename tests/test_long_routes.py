@@ -136,6 +136,22 @@ def test_an_optimum_against_the_regions_edge_is_a_flown_direct_path_that_says_so
     assert wide.status == 0 and wide.cost < r.cost
 
 
+def test_a_rendezvous_against_the_regions_edge_is_a_flown_direct_path_too():
+    # the same route with the target moving west at 6 m/s: the search in time's candidate
+    # along the edge gives no extremal either, and is flown. With a 2 km margin the answer
+    # is an extremal, within the 0.1 % of that path (which lies in the wider region
+    # too: a bound there; measured 7e-4 above it, a neighbouring extremal)
+    target = {**EDGE_ROUTE["target"], "speed": 6.0, "heading_deg": 270.0}
+    r = tfopt.solve(scenario({**EDGE_ROUTE, "target": target}))
+    assert r.success and r.status == 1
+    assert r.message.startswith("direct path along the planning region's edge, seeded by the "
+                                "global search in time")
+    check_honest(r)  # (meets the moving target where it is then)
+    wide = tfopt.solve(scenario({**EDGE_ROUTE, "target": target,
+                                 "terrain": {**EDGE_ROUTE["terrain"], "margin": 2000.0}}))
+    assert wide.status == 0 and wide.cost <= r.cost * (1.0 + REFERENCE_RTOL)
+
+
 def test_multiple_shooting_reproduces_a_shot_extremal():
     # the paper's hill with the tangent EOM: single shooting finds the optimum; multiple
     # shooting (on 8 segments) from a perturbed copy of it must return the same extremal

@@ -367,6 +367,8 @@ def solve_timed(problem, rng=None, options=None, below: float = math.inf) -> Sol
     from tfopt.solvers.corridor import (
         LATTICE_ERROR,
         describe_refinement,
+        edge_outcome,
+        edge_path,
         extremal_outcome,
         is_static,
         refine,
@@ -388,19 +390,28 @@ def solve_timed(problem, rng=None, options=None, below: float = math.inf) -> Sol
                              "planning region (it may leave the region first: enlarge "
                              "terrain.margin)", None, [], info)
     flight = min(f["T"] for f in found) - problem.t0
-    best = None
+    best = edge = None
     for f in _distinct(found, shape, flight):
         entry = {"lattice_cost": f["cost"], "meeting_time": f["T"], "time_weight": f["weight"]}
         info["candidates"].append(entry)
         if best is not None and f["cost"] > (1.0 + LATTICE_ERROR) * best[0][-1, ROW.J]:
             entry["dropped"] = True
             continue
-        rows, ms, _ = refine(problem, f["path"], entry)
+        rows, ms, tr = refine(problem, f["path"], entry)
         if rows is None:
+            if tr is not None and entry["on_region_edge"] and (
+                    edge is None or tr.cost < edge[0].cost):
+                edge = (tr, describe_refinement(entry))  # (see corridor.edge_path)
             continue
         entry["cost"] = float(rows[-1, ROW.J])
         if best is None or rows[-1, ROW.J] < best[0][-1, ROW.J]:
             best = (rows, ms, describe_refinement(entry))
+    cheapest = best[0][-1, ROW.J] if best is not None else math.inf
+    flown = edge_path(problem, edge[0], cheapest, info) if edge is not None else None
+    if flown is not None:
+        head = (f"seeded by the global search in time: cheapest of "
+                f"{len(info['candidates'])} lattice paths meeting the target, {edge[1]}")
+        return edge_outcome(problem, flown, head, cheapest, info, wall)
     if best is None:
         info["wall_time_s"] = time.perf_counter() - wall
         return SolverOutcome(False, f"{KIND}: no candidate gave an extremal (transcriptions: "
