@@ -26,9 +26,11 @@ Hills, base height and the wind are written into the SX graph as constants; the 
 (static or moving) are NLP parameters, in :func:`threat_slots` slots, so that a re-plan at a pop-up
 threat reuses the NLP.
 
-One NLP (and its IPOPT instance) is built per mesh size and field structure and cached; the
-mesh size is rounded up to a multiple of :data:`MESH_QUANTUM` so that routes of similar
-length share it.
+Where a C compiler is available the NLP is the compiled one of :mod:`tfopt.solvers.compiled_nlp`
+(the same NLP, written once in C around these point functions, any mesh size, 4.5-6 times
+faster in IPOPT); otherwise CasADi's, one NLP (and its IPOPT instance) built per mesh size
+and field structure and cached. Either way the mesh size is rounded up to a multiple of
+:data:`MESH_QUANTUM` so that routes of similar length share it.
 
 :func:`transcribe_blocks` refines a long route's transcript on a finer mesh without the
 whole route's NLP: every stretch of the optimal route is the optimal route between its own
