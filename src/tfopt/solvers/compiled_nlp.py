@@ -14,10 +14,10 @@ same solver and options.
 
 The shared library is built by the system's C compiler (``cc``) once per physics (EOM, the
 hills and vortices, threat slots; the airspeed, K, the base height and the affine wind are
-parameters) and
-kept on disk under :func:`cache_dir`, named by a hash of its source, so that every later
-process loads it. :func:`available` is false without a compiler or with
-``TFOPT_COMPILED_NLP=0``; the transcription then uses CasADi's NLP.
+parameters) and kept on disk under :func:`cache_dir`, named by a hash of its source and of
+the CasADi it links, so that every later process loads it. :func:`available` is false
+without a compiler or with ``TFOPT_COMPILED_NLP=0``; the transcription then uses CasADi's
+NLP, as it does (with a warning) where a build fails.
 
 The NLP (scaled as :func:`tfopt.solvers.transcription._solver` documents): unknowns
 ``[X (M), Y (M), P (M), Ts]``, M = 2N + 1 points; constraints the N midpoint and N Simpson
@@ -56,7 +56,7 @@ RETURN_STATUS = {
     -11: "Invalid_Problem_Definition", -12: "Invalid_Option", -13: "Invalid_Number_Detected",
     -100: "Unrecoverable_Exception", -101: "NonIpopt_Exception_Thrown",
     -102: "Insufficient_Memory", -199: "Internal_Error"}
-SUCCESS = (0, 1)  # CasADi's "success" for IPOPT
+SUCCESS = (0, 1)  # solved, to the tolerance or to its acceptable level
 
 
 def cache_dir() -> Path:
