@@ -297,6 +297,7 @@ static bool eval_h(ipindex n, ipnumber* x, bool new_x, ipnumber sigma, ipindex m
   Data* d = (Data*)ud;
   int M = d->M, N = d->N, e = 0;
   double Ts = 0.0, tt = 0.0, a[3];
+  if (new_x) { d->have_val = 0; d->have_jac = 0; }  /* (the caches are of another x) */
   if (vals) {
     Ts = x[3 * M];
     double c = TREF / (6.0 * N * d->glob[6]);
