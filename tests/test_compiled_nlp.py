@@ -143,3 +143,35 @@ def test_a_failed_build_warns_and_leaves_casadis_nlp(tmp_path, monkeypatch):
     compiled = tr.transcribe(problem, line, n_intervals=64)
     assert fallback.success and compiled.success
     assert fallback.cost == pytest.approx(compiled.cost, rel=1e-8)
+
+
+def test_options_ipopt_refuses_raise_instead_of_being_dropped():
+    # a misspelled option, or one of the wrong type (IPOPT's max_iter is an integer), would
+    # otherwise be ignored by IPOPT with a line on its output and the solve run on defaults
+    problem = ShootingProblem.from_scenario(tfopt.scenario_from_dict(WINDY))
+    w, windows, g, slots, _ = _nlp_inputs(problem, 2)
+    nlp = tr.compiled_for(problem)
+    lo, hi = np.full(w.size, -np.inf), np.full(w.size, np.inf)
+    args = (w, lo, hi, windows.ravel(order="F"), g[:tr.GLOBALS], g[tr.GLOBALS:],
+            tr._point_numbers(problem), (None, None))
+    for bad in ({"ipopt.max_iter": 3.0}, {"ipopt.no_such_option": 1}):
+        with pytest.raises(ValueError, match="IPOPT refused an option"):
+            nlp.solve(*args, bad)
+    assert nlp.solve(*args, {"ipopt.max_iter": np.int64(3)})[3]["iter_count"] == 3
+    with pytest.raises(ValueError, match="windows"):
+        nlp.solve(w, lo, hi, windows.ravel(order="F")[:-1], *args[4:])
+
+
+def test_a_temporary_folder_others_may_write_is_not_used(tmp_path, monkeypatch):
+    # the fallback for an unwritable cache: a library planted in a folder that another user
+    # can write would run in this process
+    import os
+
+    from tfopt.solvers import compiled_nlp
+
+    monkeypatch.setattr(compiled_nlp.tempfile, "gettempdir", lambda: str(tmp_path))
+    folder = tmp_path / f"tfopt-nlp-{os.getuid()}"
+    assert compiled_nlp._private_temporary_folder() == folder  # created, 0700
+    assert folder.stat().st_mode & 0o777 == 0o700
+    folder.chmod(0o777)
+    assert compiled_nlp._private_temporary_folder() is None

@@ -56,7 +56,8 @@ RETURN_STATUS = {
     -11: "Invalid_Problem_Definition", -12: "Invalid_Option", -13: "Invalid_Number_Detected",
     -100: "Unrecoverable_Exception", -101: "NonIpopt_Exception_Thrown",
     -102: "Insufficient_Memory", -199: "Internal_Error"}
-SUCCESS = (0, 1)  # solved, to the tolerance or to its acceptable level
+OPTION_REFUSED = -1000  # (the template's)
+SUCCESS = (0, 1, 6)  # solved (to the tolerance, to its acceptable level), feasible
 
 
 def cache_dir() -> Path:
@@ -85,6 +86,11 @@ def available() -> bool:
     and not switched off by ``TFOPT_COMPILED_NLP=0``."""
     if os.environ.get(ENV_SWITCH, "1") == "0" or _compiler() is None:
         return False
+    return _casadi_has_ipopt()
+
+
+@functools.lru_cache(maxsize=1)
+def _casadi_has_ipopt() -> bool:
     d = _casadi_dir()
     return (d / "include" / "coin-or" / "IpStdCInterface.h").exists() and any(
         d.glob("libipopt.so*"))
@@ -123,6 +129,8 @@ _TEMPLATE = r"""
 %(POINTS)s
 
 #define WN %(WN)d           /* numbers of a point's DEM window */
+#define OPTION_REFUSED -1000  /* tfopt_solve's status when IPOPT refused an option */
+_Static_assert(sizeof(ipindex) == sizeof(int), "tfopt passes IPOPT 32-bit indices");
 #define NTHR %(NTHR)d       /* threat numbers */
 #define MAXW 64
 
@@ -132,7 +140,7 @@ typedef struct {
   double *val, *jac, *beta, *grd, *hes;
   int have_val, have_jac;
   const double* arg[8];
-  double* res[4];
+  double* res[2];
   casadi_int* iw;
   double* w;
   double u[4];
@@ -349,7 +357,7 @@ static bool intermediate(ipindex alg_mod, ipindex iter, ipnumber obj, ipnumber i
   return true;
 }
 
-static void setup(Data* d, int M, int timed, const double* win, const double* glob,
+static int setup(Data* d, int M, int timed, const double* win, const double* glob,
                   const double* thr, const double* pn) {
   memset(d, 0, sizeof(Data));
   d->M = M; d->N = (M - 1) / 2; d->timed = timed;
@@ -371,6 +379,7 @@ static void setup(Data* d, int M, int timed, const double* win, const double* gl
   d->beta = (double*)malloc(3 * (size_t)M * sizeof(double));
   d->grd = (double*)malloc(4 * sizeof(double));
   d->hes = (double*)malloc(16 * sizeof(double));
+  return d->iw && d->w && d->val && d->jac && d->beta && d->grd && d->hes;
 }
 
 static void teardown(Data* d) {
@@ -380,10 +389,10 @@ static void teardown(Data* d) {
 /* every callback at x (for tests against CasADi's NLP): 1 if all succeeded */
 int tfopt_evaluate(int M, int timed, const double* win, const double* glob, const double* thr,
                    const double* pn, double* x, double sigma, double* lambda, double* f,
-                   double* grad, double* g, int* jrow, int* jcol, double* jval, int* hrow,
-                   int* hcol, double* hval) {
+                   double* grad, double* g, ipindex* jrow, ipindex* jcol, double* jval,
+                   ipindex* hrow, ipindex* hcol, double* hval) {
   Data dd, *d = &dd;
-  setup(d, M, timed, win, glob, thr, pn);
+  if (!setup(d, M, timed, win, glob, thr, pn)) { teardown(d); return 0; }
   int N = d->N, n = 3 * M + 1, m = 4 * N + 4, ok = 1;
   ok &= eval_f(n, x, true, f, d);
   ok &= eval_grad_f(n, x, false, grad, d);
@@ -403,17 +412,18 @@ int tfopt_solve(int M, int timed, const double* win, const double* glob, const d
                 int n_str, char** str_keys, char** str_vals, int n_num, char** num_keys,
                 const double* num_vals, int n_int, char** int_keys, const int* int_vals) {
   Data dd, *d = &dd;
-  setup(d, M, timed, win, glob, thr, pn);
+  if (!setup(d, M, timed, win, glob, thr, pn)) { teardown(d); *iterations = 0; return -102; }
   int N = d->N, n = 3 * M + 1, m = 4 * N + 4;
   IpoptProblem nlp = CreateIpoptProblem(n, xl, xu, m, gl, gu, 36 * N + 6, 9 * M + 1, 0,
                                         eval_f, eval_g, eval_grad_f, eval_jac_g, eval_h);
   int status = -199;
   if (nlp) {
-    for (int i = 0; i < n_str; i++) AddIpoptStrOption(nlp, str_keys[i], str_vals[i]);
-    for (int i = 0; i < n_num; i++) AddIpoptNumOption(nlp, num_keys[i], num_vals[i]);
-    for (int i = 0; i < n_int; i++) AddIpoptIntOption(nlp, int_keys[i], int_vals[i]);
+    int refused = 0;  /* an option IPOPT does not take (its name or its type) */
+    for (int i = 0; i < n_str; i++) refused += !AddIpoptStrOption(nlp, str_keys[i], str_vals[i]);
+    for (int i = 0; i < n_num; i++) refused += !AddIpoptNumOption(nlp, num_keys[i], num_vals[i]);
+    for (int i = 0; i < n_int; i++) refused += !AddIpoptIntOption(nlp, int_keys[i], int_vals[i]);
     SetIntermediateCallback(nlp, intermediate);
-    status = IpoptSolve(nlp, x, NULL, obj, mult_g, zl, zu, d);
+    status = refused ? OPTION_REFUSED : IpoptSolve(nlp, x, NULL, obj, mult_g, zl, zu, d);
     FreeIpoptProblem(nlp);
   }
   *iterations = d->iterations;
@@ -434,26 +444,52 @@ class BuildError(RuntimeError):
 
 def build(source: str) -> Path:
     """The shared library of ``source``: from the cache, or compiled into it (written to a
-    temporary name and renamed, so that concurrent processes never load half a file; an
-    unwritable cache falls back to the system's temporary directory). Raises
-    :class:`BuildError` when neither is writable or the compiler fails."""
+    temporary name and renamed, so that concurrent processes never load half a file). Where
+    the cache cannot be written, a folder of the system's temporary directory that is this
+    user's alone (created with mode 0700; one that another user could write is refused)
+    serves instead. Raises :class:`BuildError` when neither serves or the compiler fails."""
     import casadi
 
     # the IPOPT it links (by path) is part of its identity: another CasADi, another library
     identity = "\n".join([source, " ".join(CFLAGS), str(_casadi_dir()), casadi.__version__])
     digest = hashlib.sha256(identity.encode()).hexdigest()[:24]
     name = f"collocation-{digest}.so"
-    fallback = Path(tempfile.gettempdir()) / f"tfopt-nlp-{os.getuid()}"
-    for folder in (cache_dir(), fallback):
+    folder = cache_dir()
+    try:
         if (folder / name).exists():
             return folder / name
-    for folder in (cache_dir(), fallback):
-        try:
-            folder.mkdir(parents=True, exist_ok=True)
-            return _compile(source, folder / name)
-        except OSError as err:
-            why = f"{folder}: {err}"
-    raise BuildError(f"no writable folder for the compiled NLP ({why})")
+        folder.mkdir(parents=True, exist_ok=True)
+        return _compile(source, folder / name)
+    except OSError as err:
+        why = f"{folder}: {err}"
+    folder = _private_temporary_folder()
+    if folder is None:
+        raise BuildError(f"no writable folder for the compiled NLP ({why}; and no private "
+                         "one in the temporary directory)")
+    if (folder / name).exists():
+        return folder / name
+    try:
+        return _compile(source, folder / name)
+    except OSError as err:
+        raise BuildError(f"no writable folder for the compiled NLP ({why}; {folder}: "
+                         f"{err})") from err
+
+
+def _private_temporary_folder() -> Path | None:
+    """``$TMPDIR/tfopt-nlp-<uid>``, created 0700 if missing; None unless this user owns it
+    and nobody else may write to it (a library planted there would run in this process)."""
+    import stat
+
+    folder = Path(tempfile.gettempdir()) / f"tfopt-nlp-{os.getuid()}"
+    try:
+        folder.mkdir(mode=0o700, exist_ok=True)
+        info = os.lstat(folder)
+    except OSError:
+        return None
+    if (not stat.S_ISDIR(info.st_mode) or info.st_uid != os.getuid()
+            or info.st_mode & (stat.S_IWGRP | stat.S_IWOTH)):
+        return None
+    return folder
 
 
 def _compile(source: str, out: Path) -> Path:
@@ -464,7 +500,10 @@ def _compile(source: str, out: Path) -> Path:
         so = Path(tmp) / "nlp.so"
         cmd = [_compiler(), *CFLAGS, str(c_file), "-o", str(so),
                f"-I{d / 'include' / 'coin-or'}", f"-L{d}", "-lipopt", f"-Wl,-rpath,{d}", "-lm"]
-        run = subprocess.run(cmd, capture_output=True, text=True)
+        try:
+            run = subprocess.run(cmd, capture_output=True, text=True)
+        except OSError as err:  # (the compiler itself would not start)
+            raise BuildError(f"compiling the collocation NLP failed ({cmd[0]}): {err}") from err
         if run.returncode != 0:
             raise BuildError(f"compiling the collocation NLP failed ({cmd[0]}): "
                              f"{run.stderr[-2000:]}")
@@ -476,10 +515,15 @@ class CompiledNLP:
     """One compiled collocation NLP (any mesh size): ``solve`` takes and returns what
     :func:`tfopt.solvers.transcription._solve_nlp` does with CasADi's solver."""
 
-    def __init__(self, path: Path, timed: bool, window_numbers: int, options: dict):
+    def __init__(self, path: Path, timed: bool, sizes: dict, options: dict):
+        """``sizes``: the numbers the C side reads, ``window`` (per point), ``threats``,
+        ``globals`` and ``point`` (the point function's own)."""
         self.path = path
         self.timed = bool(timed)
-        self.window_numbers = window_numbers
+        self.window_numbers = sizes["window"]
+        self.threat_numbers = sizes["threats"]
+        self.global_numbers = sizes["globals"]
+        self.point_numbers = sizes["point"]
         try:
             self._lib = ctypes.CDLL(str(path))
         except OSError as err:
@@ -494,6 +538,18 @@ class CompiledNLP:
         self._solve = f
         self.options = dict(options)
 
+    def _check_sizes(self, w, windows, globals_, threats, numbers):
+        """The arrays' sizes are what the C side reads (it would read beyond them)."""
+        M = (np.size(w) - 1) // 3
+        if np.size(w) != 3 * M + 1 or M < 3 or M % 2 == 0:
+            raise ValueError(f"{np.size(w)} unknowns: not 3 (2N + 1) + 1")
+        for name, a, n in (("windows", windows, self.window_numbers * M),
+                           ("globals", globals_, self.global_numbers),
+                           ("threats", threats, self.threat_numbers),
+                           ("numbers", numbers, self.point_numbers)):
+            if np.size(a) != n:
+                raise ValueError(f"{name}: {np.size(a)} numbers, the NLP reads {n}")
+
     def _option_arrays(self, options):
         strs, nums, ints = [], [], []
         for key, value in options.items():
@@ -502,7 +558,7 @@ class CompiledNLP:
             name = key[len("ipopt."):].encode()
             if isinstance(value, str):
                 strs.append((name, value.encode()))
-            elif isinstance(value, bool) or isinstance(value, int):
+            elif isinstance(value, (bool, int, np.integer)):
                 ints.append((name, int(value)))
             else:
                 nums.append((name, float(value)))
@@ -523,6 +579,7 @@ class CompiledNLP:
         M = (w.size - 1) // 3
         N = (M - 1) // 2
         m = 4 * N + 4
+        self._check_sizes(w, windows, globals_, threats, numbers)
         x = np.array(w, float)
         xl = np.nan_to_num(np.asarray(lo, float), neginf=-INFINITY, posinf=INFINITY)
         xu = np.nan_to_num(np.asarray(hi, float), neginf=-INFINITY, posinf=INFINITY)
@@ -537,9 +594,10 @@ class CompiledNLP:
         glob = np.ascontiguousarray(globals_, float)
         thr = np.ascontiguousarray(threats, float) if len(threats) else np.zeros(1)
         pn = np.ascontiguousarray(numbers, float)
-        obj = np.zeros(1)
+        obj = np.full(1, np.nan)  # (IPOPT writes it only where it got that far)
         iters = ctypes.c_int(0)
-        opt = self._option_arrays({**self.options, **(options or {})})
+        opts_given = {**self.options, **(options or {})}
+        opt = self._option_arrays(opts_given)
 
         def ptr(a):
             return a.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
@@ -550,6 +608,9 @@ class CompiledNLP:
                              ctypes.byref(iters), opt[0], opt[1], opt[2], opt[3], opt[4],
                              ptr(opt[5]), opt[6], opt[7],
                              opt[8].ctypes.data_as(ctypes.POINTER(ctypes.c_int)))
+        if status == OPTION_REFUSED:
+            raise ValueError(f"IPOPT refused an option of {sorted(opts_given)} (a name it does "
+                             "not know, or a value of another type)")
         stats = {"iter_count": int(iters.value),
                  "return_status": RETURN_STATUS.get(status, f"status {status}"),
                  "success": status in SUCCESS}
@@ -562,6 +623,7 @@ class CompiledNLP:
         M = (w.size - 1) // 3
         N = (M - 1) // 2
         n, m = w.size, 4 * N + 4
+        self._check_sizes(w, windows, globals_, threats, numbers)
         nj, nh = 36 * N + 6, 9 * M + 1
         x = np.array(w, float)
         lam = np.array(lam_g, float)

@@ -338,6 +338,13 @@ def refine(problem, path, entry):
     return rows, ms, tr
 
 
+def is_edge_candidate(problem, tr, edge) -> bool:
+    """Whether the last successful transcript ``tr`` of a corridor that gave no extremal
+    (None: none succeeded) runs along the planning region's edge and is cheaper than the
+    ``edge`` transcript kept so far (None: none)."""
+    return tr is not None and _on_edge(problem, tr) and (edge is None or tr.cost < edge.cost)
+
+
 def edge_path(problem, tr, extremal_cost, info):
     """The transcript ``tr`` of a corridor along the planning region's edge that gave no
     extremal (the optimum presses against the region: no extremal of the unconstrained
@@ -348,9 +355,15 @@ def edge_path(problem, tr, extremal_cost, info):
         return None
     rows = fly_schedule(problem, tr.t, tr.psi, float(tr.t[-1]))
     miss = miss_of(problem, rows)
+    b = problem.box
+    x, y = rows[:, ROW.x], rows[:, ROW.y]
+    outside = float(max(np.max(b[0] - x), np.max(x - b[1]), np.max(b[2] - y),
+                        np.max(y - b[3]), 0.0))
     info["edge_path"] = {"transcription_cost": tr.cost, "flown_cost": float(rows[-1, ROW.J]),
-                         "miss": miss, "intervals": tr.intervals}
-    if not (miss <= EDGE_MISS * problem.distance and rows[-1, ROW.J] < extremal_cost):
+                         "miss": miss, "outside_region": outside, "intervals": tr.intervals}
+    tol = 0.01 * 0.5 * problem.feature_length  # (the edge's own tolerance, _on_edge)
+    if not (miss <= EDGE_MISS * problem.distance and rows[-1, ROW.J] < extremal_cost
+            and outside <= tol):
         return None
     return rows
 
@@ -421,19 +434,19 @@ def solve_corridor(problem, rng=None, options=None, below: float = math.inf) -> 
         if rows is None:
             rows, ms, tr = refine(problem, c.path, entry)
             how = describe_refinement(entry)
-            if rows is None and tr is not None and entry["on_region_edge"] and (
-                    edge is None or tr.cost < edge[0].cost):
-                edge = (tr, how)
+            if rows is None and is_edge_candidate(problem, tr, edge):
+                edge = tr
         if rows is None:
             continue
         entry["cost"] = float(rows[-1, ROW.J])
         if best is None or rows[-1, ROW.J] < best[0][-1, ROW.J]:
             best = (rows, ms, how, c.path, entry.get("reused"))
     cheapest = best[0][-1, ROW.J] if best is not None else math.inf
-    flown = edge_path(problem, edge[0], cheapest, info) if edge is not None else None
+    flown = edge_path(problem, edge, cheapest, info) if edge is not None else None
     if flown is not None:
         head = (f"seeded by the global search: cheapest of {len(found)} corridors (lattice "
-                f"{lattice.spacing:.4g} units, {lattice.directions} directions), {edge[1]}")
+                f"{lattice.spacing:.4g} units, {lattice.directions} directions), "
+                f"transcribed on {edge.intervals} intervals (IPOPT)")
         return edge_outcome(problem, flown, head, cheapest, info, wall)
     if best is None:
         info["wall_time_s"] = time.perf_counter() - wall

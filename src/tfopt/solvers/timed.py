@@ -281,7 +281,12 @@ def _goal(problem, track, grid):
         at = problem.target[:2]
         goal[int(nearest_nodes(at[0], at[1], box[0], box[2], h, nx, ny))] = True
         return goal
-    return dilated(track[1], nx, ny, 1).ravel()
+    T = track[0]
+    # a meeting lies between two samples, at most half their spacing from one of them: its
+    # node within that many lattice spacings (and one more for rounding) of that sample's
+    step = float(np.hypot(*problem.target[2:])) * (float(np.max(np.diff(T))) if T.size > 1
+                                                   else 0.0)
+    return dilated(track[1], nx, ny, 1 + math.ceil(0.5 * step / h)).ravel()
 
 
 def _track(problem, box, h, nx, ny):
@@ -370,6 +375,7 @@ def solve_timed(problem, rng=None, options=None, below: float = math.inf) -> Sol
         edge_outcome,
         edge_path,
         extremal_outcome,
+        is_edge_candidate,
         is_static,
         refine,
     )
@@ -399,18 +405,18 @@ def solve_timed(problem, rng=None, options=None, below: float = math.inf) -> Sol
             continue
         rows, ms, tr = refine(problem, f["path"], entry)
         if rows is None:
-            if tr is not None and entry["on_region_edge"] and (
-                    edge is None or tr.cost < edge[0].cost):
-                edge = (tr, describe_refinement(entry))  # (see corridor.edge_path)
+            if is_edge_candidate(problem, tr, edge):
+                edge = tr  # (see corridor.edge_path)
             continue
         entry["cost"] = float(rows[-1, ROW.J])
         if best is None or rows[-1, ROW.J] < best[0][-1, ROW.J]:
             best = (rows, ms, describe_refinement(entry))
     cheapest = best[0][-1, ROW.J] if best is not None else math.inf
-    flown = edge_path(problem, edge[0], cheapest, info) if edge is not None else None
+    flown = edge_path(problem, edge, cheapest, info) if edge is not None else None
     if flown is not None:
         head = (f"seeded by the global search in time: cheapest of "
-                f"{len(info['candidates'])} lattice paths meeting the target, {edge[1]}")
+                f"{len(info['candidates'])} lattice paths meeting the target, transcribed on "
+                f"{edge.intervals} intervals (IPOPT)")
         return edge_outcome(problem, flown, head, cheapest, info, wall)
     if best is None:
         info["wall_time_s"] = time.perf_counter() - wall

@@ -221,8 +221,15 @@ def _compiled(eom, physics_key, with_dem, slots, timed):
 
     point = _point_sx(ca, eom, _PHYSICS[physics_key], with_dem, slots)
     source = compiled_nlp.library_source(point, WINDOW_NUMBERS, 6 * slots)
-    return compiled_nlp.CompiledNLP(compiled_nlp.build(source), timed, WINDOW_NUMBERS,
-                                    IPOPT_OPTIONS)
+    sizes = {"window": WINDOW_NUMBERS, "threats": 6 * slots, "globals": GLOBALS,
+             "point": POINT_NUMBERS}
+    path = compiled_nlp.build(source)
+    try:
+        return compiled_nlp.CompiledNLP(path, timed, sizes, IPOPT_OPTIONS)
+    except compiled_nlp.BuildError:  # a cached library that does not load: built again
+        path.unlink(missing_ok=True)
+        return compiled_nlp.CompiledNLP(compiled_nlp.build(source), timed, sizes,
+                                        IPOPT_OPTIONS)
 
 
 def compiled_for(problem, slots: int | None = None):
@@ -418,11 +425,13 @@ def _coarse_for(dem):
 def _mesh_size(problem, path, cells_per_interval, rest) -> int:
     """Intervals for ``path`` at ``cells_per_interval`` (:data:`CELLS_PER_INTERVAL` over a
     DEM, 1 over analytic terrain), or those of an NLP already built with the same ``rest``
-    of its key for up to :data:`REUSE_MESH_FACTOR` times as many."""
+    of its key for up to :data:`REUSE_MESH_FACTOR` times as many (``rest`` None: never)."""
     if cells_per_interval is None:
         cells_per_interval = CELLS_PER_INTERVAL if problem.fields.dem is not None else 1
     needed = intervals_for(problem, float(np.sum(np.hypot(*np.diff(path, axis=0).T))),
                            cells_per_interval)
+    if rest is None:
+        return needed
     built = [k[0] for k in _BUILT
              if k[1:] == rest and needed <= k[0] <= REUSE_MESH_FACTOR * needed]
     return min(built) if built else needed
@@ -476,10 +485,14 @@ def transcribe(problem, path, cells_per_interval: float | None = None,
     slots = threat_slots(fld.threats.shape[0])
     rest = (problem.eom, float(problem.V), float(problem.K), _fields_key(fld), dem is not None,
             slots, float(tol), float(mu_init), bool(np.any(fld.threats[:, 4:6])))
+    compiled = compiled_for(problem, slots) if use_compiled() else None
+    # the compiled NLP takes any mesh: a route's mesh is its own, whatever was solved before
     N = int(n_intervals if n_intervals is not None
-            else _mesh_size(problem, path, cells_per_interval, rest))
+            else _mesh_size(problem, path, cells_per_interval,
+                            None if compiled is not None else rest))
     key = (N, *rest)
-    _BUILT.add(key)
+    if compiled is None:
+        _BUILT.add(key)
     M = 2 * N + 1
     D = max(problem.distance, 1e-12)
     Tref = D / problem.V
@@ -499,7 +512,6 @@ def transcribe(problem, path, cells_per_interval: float | None = None,
     windows = np.zeros((WINDOW_NUMBERS, M))
     stages = [None] if dem is None else (
         [_coarse_for(dem), dem] if coarse_stage and CELLS_PER_INTERVAL > 1 else [dem])
-    compiled = compiled_for(problem, slots) if use_compiled() else None
     for stage in stages:
         stage_rounds = 0
         while stage_rounds < MAX_ROUNDS:
