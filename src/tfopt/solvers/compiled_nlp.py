@@ -434,6 +434,8 @@ int tfopt_solve(int M, int timed, const double* win, const double* glob, const d
 
 
 def library_source(point_sx, window_numbers: int, threat_numbers: int) -> str:
+    """The C source of the compiled NLP around ``point_sx`` (see :func:`point_code`), whose
+    window and threat inputs hold ``window_numbers`` and ``threat_numbers`` numbers."""
     return _TEMPLATE % {"POINTS": point_code(point_sx), "WN": window_numbers,
                         "NTHR": threat_numbers}
 
