@@ -95,6 +95,21 @@ def test_direct_fallback_beats_the_missed_extremal_and_is_honest():
     assert r.cost == pytest.approx(fine.cost, rel=1e-3)
 
 
+def test_a_direct_path_from_the_lattice_method_stays_a_direct_path(monkeypatch):
+    # the lattice method can answer with a direct path (along the planning region's edge,
+    # tfopt.solvers.corridor.edge_path): the fallback that takes it must not label it an
+    # extremal (the result's status 1, not 0)
+    from tfopt.solvers import SolverOutcome, fallback
+
+    p = ShootingProblem.from_scenario(tfopt.scenario_from_dict(SENSITIVE))
+    rows = fallback.two_leg_plan(p)  # (any flyable path cheaper than the scan's answer)
+    monkeypatch.setattr(fallback, "solve_long", lambda problem: SolverOutcome(
+        True, "direct path along the planning region's edge (a stand-in)", None, [], {},
+        trajectory=rows, direct=True))
+    out = solve_auto(p)
+    assert out.trajectory is rows and out.direct and out.success
+
+
 # random moving case 300140 of benchmarks/reliability.py: no extremal meets the target (the
 # dense reference finds none either) and SLSQP's direct transcription from the two-leg path
 # stops at its iteration limit with headings that, flown, miss the target

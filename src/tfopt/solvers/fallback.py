@@ -53,9 +53,10 @@ def fall_back(problem, outcome) -> None:
         if alt.trajectory is not None and alt.trajectory[-1, ROW.J] < cost:
             outcome.success, outcome.best, outcome.trajectory = (alt.success, alt.best,
                                                                  alt.trajectory)
+            outcome.direct = alt.direct  # (a path along the region's edge is not an extremal)
             outcome.message = f"{alt.message}; {found}"
             outcome.info["corridor"] = alt.info
-            return  # an extremal, recorded
+            return  # the lattice method's path, recorded
     direct, d = direct_plan(problem)
     miss = math.inf if direct is None else miss_of(problem, direct)
     if direct is not None:
