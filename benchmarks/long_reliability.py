@@ -78,14 +78,6 @@ def jacksboro_route(rng):
                         "smoothing": 1.0, "margin": 1000.0}}
 
 
-def fine_cost(problem, path, pieces_per_cell=4):
-    """J along ``path`` flown straight between its points, each edge cut into pieces of a
-    ``1 / pieces_per_cell`` DEM cell (:func:`tfopt.verify.grid.path_cost`)."""
-    from tfopt.verify.grid import path_cost
-
-    return path_cost(problem, path, pieces_per_cell)
-
-
 def moving(rng, spec):
     """``spec`` with its target moving (see the module docstring), or None when the target
     leaves the planning region before the still-air intercept."""
@@ -108,6 +100,7 @@ def check(spec):
     import tfopt
     from tfopt.problem import ShootingProblem
     from tfopt.verify import grid_search, sparse_refine, timed_reference
+    from tfopt.verify.grid import path_cost
 
     sc = tfopt.scenario_from_dict(spec)
     p = ShootingProblem.from_scenario(sc)
@@ -120,7 +113,7 @@ def check(spec):
                 "solve_s": solve_s, "kind": r.message.split(":")[0],
                 "ok": bool(r.success and r.cost <= ref * (1.0 + REFERENCE_RTOL))}
     grid = grid_search(p, cells=240)
-    grid_cost = fine_cost(p, grid.path)
+    grid_cost = path_cost(p, grid.path)
     refs = [sparse_refine(p, grid.path, nodes=n)[-1] for n in ((401,), (101, 401))]
     good = [d for d in refs if d.success]
     ref = min(good, key=lambda d: d.cost).cost if good else math.nan

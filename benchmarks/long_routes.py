@@ -191,17 +191,17 @@ def transcription_reference(sc):
 
     import numpy as np
 
-    from benchmarks.long_reliability import fine_cost
     from tfopt.problem import ShootingProblem
     from tfopt.solvers.corridor import is_static
     from tfopt.solvers.transcription import MESH_QUANTUM, REFINE_TOL, transcribe
     from tfopt.verify import grid_search
+    from tfopt.verify.grid import path_cost
     from tfopt.verify.timed import seed_paths
 
     p = ShootingProblem.from_scenario(sc)
     if is_static(p):
         paths = [grid_search(p, cells=REFERENCE_GRID_CELLS).path]
-        bound = fine_cost(p, paths[0])
+        bound = path_cost(p, paths[0])
     else:
         paths = seed_paths(p, REFERENCE_GRID_CELLS)
         bound = float("nan")

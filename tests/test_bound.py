@@ -97,7 +97,7 @@ def test_direct_fallback_beats_the_missed_extremal_and_is_honest():
 
 def test_a_direct_path_from_the_lattice_method_stays_a_direct_path(monkeypatch):
     # the lattice method can answer with a direct path (along the planning region's edge,
-    # tfopt.solvers.corridor.edge_path): the fallback that takes it must not label it an
+    # tfopt.solvers.corridor.edge_answer): the fallback that takes it must not label it an
     # extremal (the result's status 1, not 0)
     from tfopt.solvers import SolverOutcome, fallback
 

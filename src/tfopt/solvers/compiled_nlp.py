@@ -538,6 +538,7 @@ class CompiledNLP:
                       dp, dp, ctypes.POINTER(ctypes.c_int), ctypes.c_int, cpp, cpp,
                       ctypes.c_int, cpp, dp, ctypes.c_int, cpp, ctypes.POINTER(ctypes.c_int)]
         self._solve = f
+        self._lib.tfopt_evaluate.restype = ctypes.c_int
         self.options = dict(options)
 
     def _check_sizes(self, w, windows, globals_, threats, numbers):
@@ -635,8 +636,7 @@ class CompiledNLP:
         jv, hv = np.zeros(nj), np.zeros(nh)
         arrays = [np.ascontiguousarray(a, float) for a in (windows, globals_, threats, numbers)]
         arrays[2] = arrays[2] if arrays[2].size else np.zeros(1)
-        fn = self._lib.tfopt_evaluate
-        fn.restype = ctypes.c_int
+        fn = self._lib.tfopt_evaluate  # (restype set in __init__)
 
         def p(a):
             return ctypes.c_void_p(a.ctypes.data)

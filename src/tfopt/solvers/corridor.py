@@ -345,39 +345,37 @@ def is_edge_candidate(problem, tr, edge) -> bool:
     return tr is not None and _on_edge(problem, tr) and (edge is None or tr.cost < edge.cost)
 
 
-def edge_path(problem, tr, extremal_cost, info):
-    """The transcript ``tr`` of a corridor along the planning region's edge that gave no
-    extremal (the optimum presses against the region: no extremal of the unconstrained
-    problem runs there), flown (:func:`tfopt.solvers.flown.fly_schedule`): its rows when it
-    meets the target and costs less than :data:`EDGE_GAIN` below ``extremal_cost`` (the
-    cheapest extremal found, inf if none), else None; ``info["edge_path"]`` records it."""
-    if not tr.cost < (1.0 - EDGE_GAIN) * extremal_cost:
+def edge_answer(problem, edge, extremal, head, info, wall) -> SolverOutcome | None:
+    """The outcome of the transcript ``edge`` (None: none) of a candidate along the planning
+    region's edge that gave no extremal (the optimum presses against the region: no
+    extremal of the unconstrained problem runs there), flown
+    (:func:`tfopt.solvers.flown.fly_schedule`): a direct path, its message starting with
+    ``head`` (the search that found it), when its transcript costs :data:`EDGE_GAIN` less
+    than the cheapest extremal's rows ``extremal`` (None: none found) and its flown path
+    meets the target, stays inside the region and costs less too; else None.
+    ``info["edge_path"]`` records the flight."""
+    extremal_cost = extremal[-1, ROW.J] if extremal is not None else math.inf
+    if edge is None or not edge.cost < (1.0 - EDGE_GAIN) * extremal_cost:
         return None
-    rows = fly_schedule(problem, tr.t, tr.psi, float(tr.t[-1]))
+    rows = fly_schedule(problem, edge.t, edge.psi, float(edge.t[-1]))
     miss = miss_of(problem, rows)
     b = problem.box
     x, y = rows[:, ROW.x], rows[:, ROW.y]
     outside = float(max(np.max(b[0] - x), np.max(x - b[1]), np.max(b[2] - y),
                         np.max(y - b[3]), 0.0))
-    info["edge_path"] = {"transcription_cost": tr.cost, "flown_cost": float(rows[-1, ROW.J]),
-                         "miss": miss, "outside_region": outside, "intervals": tr.intervals}
+    cost = float(rows[-1, ROW.J])
+    info["edge_path"] = {"transcription_cost": edge.cost, "flown_cost": cost, "miss": miss,
+                         "outside_region": outside, "intervals": edge.intervals}
     tol = 0.01 * 0.5 * problem.feature_length  # (the edge's own tolerance, _on_edge)
-    if not (miss <= EDGE_MISS * problem.distance and rows[-1, ROW.J] < extremal_cost
-            and outside <= tol):
+    if not (miss <= EDGE_MISS * problem.distance and cost < extremal_cost and outside <= tol):
         return None
-    return rows
-
-
-def edge_outcome(problem, rows, head, extremal_cost, info, wall) -> SolverOutcome:
-    """The outcome of :func:`edge_path`'s path (rows [t, x, y, H, psi, J]): a direct path,
-    its message starting with ``head``."""
     info["wall_time_s"] = time.perf_counter() - wall
     alt = (f"; the cheapest extremal found costs {extremal_cost:.6g}"
-           if math.isfinite(extremal_cost) else "; no corridor gave an extremal")
-    message = (f"direct path along the planning region's edge, {head}, flown: J "
-               f"{rows[-1, ROW.J]:.6g}, miss {miss_of(problem, rows):.3g}{alt} (the optimum "
-               "presses against the planning region's edge, where it is not an extremal of the "
-               "paper's system: enlarge terrain.margin for one)")
+           if math.isfinite(extremal_cost) else "; no candidate gave an extremal")
+    message = (f"direct path along the planning region's edge, {head}, transcribed on "
+               f"{edge.intervals} intervals (IPOPT), flown: J {cost:.6g}, miss {miss:.3g}"
+               f"{alt} (the optimum presses against the planning region's edge, where it is "
+               "not an extremal of the paper's system: enlarge terrain.margin for one)")
     return SolverOutcome(True, message, None, [], info, trajectory=rows, direct=True)
 
 
@@ -441,13 +439,12 @@ def solve_corridor(problem, rng=None, options=None, below: float = math.inf) -> 
         entry["cost"] = float(rows[-1, ROW.J])
         if best is None or rows[-1, ROW.J] < best[0][-1, ROW.J]:
             best = (rows, ms, how, c.path, entry.get("reused"))
-    cheapest = best[0][-1, ROW.J] if best is not None else math.inf
-    flown = edge_path(problem, edge, cheapest, info) if edge is not None else None
+    flown = edge_answer(problem, edge, best[0] if best is not None else None,
+                        f"seeded by the global search: cheapest of {len(found)} corridors "
+                        f"(lattice {lattice.spacing:.4g} units, {lattice.directions} "
+                        "directions)", info, wall)
     if flown is not None:
-        head = (f"seeded by the global search: cheapest of {len(found)} corridors (lattice "
-                f"{lattice.spacing:.4g} units, {lattice.directions} directions), "
-                f"transcribed on {edge.intervals} intervals (IPOPT)")
-        return edge_outcome(problem, flown, head, cheapest, info, wall)
+        return flown
     if best is None:
         info["wall_time_s"] = time.perf_counter() - wall
         on_edge = any(e.get("on_region_edge") for e in info["corridors"])

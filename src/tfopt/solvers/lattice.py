@@ -51,7 +51,7 @@ import numpy as np
 from tfopt.core.eom import ground_speed
 from tfopt.core.fields import cost_rate, terrain, threat_penalty, wind
 from tfopt.core.jit import kernel
-from tfopt.verify.grid import default_box, segment, stencil
+from tfopt.verify.grid import default_box, path_cost, stencil
 
 LATTICE_NODES = 40_000  # the lattice's resolution: about this many nodes over the region
 STENCIL_RADIUS = 4  # 48 directions: a straight line costs at most 0.76 % more on the lattice
@@ -434,17 +434,6 @@ def dilated(nodes, nx, ny, radius):
     return mask
 
 
-def _path_cost(problem, path):
-    cost = 0.0
-    for (xa, ya), (xb, yb) in zip(path[:-1], path[1:], strict=True):
-        c = segment(xa, ya, xb, yb, problem.t0, problem.V, problem.K, problem.eom,
-                    problem.fields)[1]
-        if c < 0.0:
-            return math.inf
-        cost += c
-    return cost
-
-
 def corridors(problem, count: int = 3, nodes: int = LATTICE_NODES,
               previous: LatticeState | None = None):
     """The best lattice path and up to ``count - 1`` competing corridors (see the module
@@ -497,7 +486,8 @@ def corridors(problem, count: int = 3, nodes: int = LATTICE_NODES,
         return np.vstack([(problem.x0, problem.y0), inner, (tx, ty)])
 
     best_nodes = walk(t_node, pred)[::-1]
-    chosen = [Corridor(_path_cost(problem, points(best_nodes)), points(best_nodes), best)]
+    first = points(best_nodes)
+    chosen = [Corridor(path_cost(problem, first, None), first, best)]
     taken = dilated(best_nodes, nx, ny, SEPARATION)
     # one candidate per plateau: its node of least total cost
     labelled = np.flatnonzero(chain >= 0)
@@ -516,7 +506,7 @@ def corridors(problem, count: int = 3, nodes: int = LATTICE_NODES,
             if taken[i, j].mean() > MAX_OVERLAP:
                 continue
             path = points(nodes_v)
-            chosen.append(Corridor(_path_cost(problem, path), path, float(length[chain[v]])))
+            chosen.append(Corridor(path_cost(problem, path, None), path, float(length[chain[v]])))
             taken |= dilated(nodes_v, nx, ny, SEPARATION)
     chosen.sort(key=lambda c: c.cost)
     expanded = int(np.isfinite(d_s).sum() + np.isfinite(d_t).sum())

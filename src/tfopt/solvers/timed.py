@@ -372,8 +372,7 @@ def solve_timed(problem, rng=None, options=None, below: float = math.inf) -> Sol
     from tfopt.solvers.corridor import (
         LATTICE_ERROR,
         describe_refinement,
-        edge_outcome,
-        edge_path,
+        edge_answer,
         extremal_outcome,
         is_edge_candidate,
         is_static,
@@ -406,18 +405,17 @@ def solve_timed(problem, rng=None, options=None, below: float = math.inf) -> Sol
         rows, ms, tr = refine(problem, f["path"], entry)
         if rows is None:
             if is_edge_candidate(problem, tr, edge):
-                edge = tr  # (see corridor.edge_path)
+                edge = tr  # (see corridor.edge_answer)
             continue
         entry["cost"] = float(rows[-1, ROW.J])
         if best is None or rows[-1, ROW.J] < best[0][-1, ROW.J]:
             best = (rows, ms, describe_refinement(entry))
-    cheapest = best[0][-1, ROW.J] if best is not None else math.inf
-    flown = edge_path(problem, edge, cheapest, info) if edge is not None else None
+    flown = edge_answer(problem, edge, best[0] if best is not None else None,
+                        "seeded by the global search in time: cheapest of "
+                        f"{len(info['candidates'])} lattice paths meeting the target", info,
+                        wall)
     if flown is not None:
-        head = (f"seeded by the global search in time: cheapest of "
-                f"{len(info['candidates'])} lattice paths meeting the target, transcribed on "
-                f"{edge.intervals} intervals (IPOPT)")
-        return edge_outcome(problem, flown, head, cheapest, info, wall)
+        return flown
     if best is None:
         info["wall_time_s"] = time.perf_counter() - wall
         return SolverOutcome(False, f"{KIND}: no candidate gave an extremal (transcriptions: "

@@ -203,10 +203,7 @@ def _point_numbers(problem) -> np.ndarray:
 
 def _physics_key(fld):
     """The compiled NLP's key of the fields: their hills and vortices (the constants)."""
-    key = b"".join(np.ascontiguousarray(a).tobytes() + bytes(str(a.shape), "ascii")
-                   for a in (fld.hills, fld.vortices))
-    _PHYSICS.setdefault(key, fld._replace(dem=None, threats=np.zeros((0, 6))))
-    return key
+    return _arrays_key(_PHYSICS, fld, (fld.hills, fld.vortices))
 
 
 _PHYSICS: dict = {}
@@ -332,10 +329,16 @@ _BUILT: set = set()  # the keys of the NLPs built
 
 
 def _fields_key(fld):
-    parts = (fld.base, fld.hills, fld.wind_affine, fld.vortices)
+    """CasADi's NLP's key of the fields: every array it writes in as a constant."""
+    return _arrays_key(_FIELDS, fld, (fld.base, fld.hills, fld.wind_affine, fld.vortices))
+
+
+def _arrays_key(table, fld, parts):
+    """A hashable key of the arrays ``parts`` of ``fld`` (FieldArrays holds unhashable
+    arrays), ``fld`` without its DEM and threats kept under it in ``table``."""
     key = b"".join(np.ascontiguousarray(a).tobytes() + bytes(str(a.shape), "ascii")
                    for a in parts)
-    _FIELDS.setdefault(key, fld._replace(dem=None, threats=np.zeros((0, 6))))
+    table.setdefault(key, fld._replace(dem=None, threats=np.zeros((0, 6))))
     return key
 
 

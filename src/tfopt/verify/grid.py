@@ -119,13 +119,14 @@ def segment(xa, ya, xb, yb, t, V, K, eom, fld):
     return ell / 6.0 * (ta + 4.0 * tm + tb), ell / 6.0 * (ca + 4.0 * cm + cb)
 
 
-def path_cost(problem, path, pieces_per_cell: float = 4.0) -> float:
+def path_cost(problem, path, pieces_per_cell: float | None = 4.0) -> float:
     """J of the polyline ``path`` ((n, 2) points) flown straight between its points, each
     edge cut into pieces of at most ``1 / pieces_per_cell`` DEM cell (half a feature
     length) and costed by Simpson's rule on each (:func:`segment`): a flyable path's cost,
     free of the lattice's own three-point rule over edges of several cells (which on the
-    fractal benchmark routes undercut the optimum by up to 0.8 %); inf if impassable."""
-    step = 0.5 * problem.feature_length / pieces_per_cell
+    fractal benchmark routes undercut the optimum by up to 0.8 %); with ``pieces_per_cell``
+    None each edge whole (the lattice's own rule); inf if impassable."""
+    step = math.inf if pieces_per_cell is None else 0.5 * problem.feature_length / pieces_per_cell
     path = np.asarray(path, float)
     cost = 0.0
     for a, b in zip(path[:-1], path[1:], strict=True):
