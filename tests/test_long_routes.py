@@ -61,11 +61,18 @@ def test_28_km_route_is_a_global_extremal(eom):
     grid = grid_search(p, cells=240)
     assert r.cost <= grid.cost * (1.0 + GRID_UNDERCUT)
     # within 0.1 % of a 401-knot collocation started from that lattice path (the better of
-    # two: directly, and after a 101-knot mesh; IPOPT is a local method, and on rough
-    # terrain either can settle in a neighbouring valley's local optimum)
+    # two: directly, and after a 101-knot mesh), or below it: IPOPT is a local method, and on
+    # rough terrain either can settle in a neighbouring valley's local optimum (with the
+    # tangent EOM both did, 0.19 % and 0.88 % dearer than the answer)
     refs = [sparse_refine(p, grid.path, nodes=n)[-1] for n in ((401,), (101, 401))]
     ref = min((d for d in refs if d.success), key=lambda d: d.cost)
-    assert abs(r.cost / ref.cost - 1.0) <= REFERENCE_RTOL
+    assert r.cost <= ref.cost * (1.0 + REFERENCE_RTOL)
+    # and the same collocation started from the answer's own track stays within 0.1 % of it:
+    # the answer is a local optimum of the independent NLP too, so a cost below the grid
+    # path's references is no artefact of the shooting
+    own = sparse_transcription(p, np.column_stack([r.trajectory["x"], r.trajectory["y"]]),
+                               nodes=401)
+    assert own.success and abs(own.cost / r.cost - 1.0) <= REFERENCE_RTOL
     # and it satisfies the necessary conditions
     nc = r.solver["plans"][0]["necessary_conditions"]
     assert nc["heading_rad"] <= HEADING_TOLERANCE_RAD

@@ -9,9 +9,16 @@ import numpy as np
 import scipy.optimize
 
 import tfopt
-from tfopt.core.layout import STATUS_ARRIVED, SUMMARY_COLUMNS
+from tfopt.core.layout import (
+    BRANCHES,
+    NROW,
+    ROW,
+    STATUS_ARRIVED,
+    STATUS_SINGULAR,
+    SUMMARY_COLUMNS,
+)
 from tfopt.core.roots import bracketed_headings, corrected_headings
-from tfopt.core.shooting import BATCH_THREADS, set_batch_threads
+from tfopt.core.shooting import BATCH_THREADS, MAX_TURN, set_batch_threads, shoot
 from tfopt.problem import COARSE_STEP, ShootingProblem
 from tfopt.solvers.auto import solve_auto
 from tfopt.solvers.levels import (
@@ -286,3 +293,29 @@ def test_newton_starts_dearer_than_the_bound_are_dropped_without_losing_the_opti
         levels.SEED_SLACK = saved
     assert (with_limit.cost, with_limit.h0, with_limit.psi0) == (without.cost, without.h0,
                                                                  without.psi0)
+
+
+def test_extremals_that_spin_near_h_equal_l_are_singular_not_arrivals():
+    # At the top of the range of H0, just below L0, the Legendre-Clebsch margin
+    # H_psi,psi = -V mu (n . a) vanishes with mu = (H - L) / n . F, and the heading spins: an
+    # RK4 step at the scan's step turns it by radians. The passes such an integration reports
+    # right after the start (a miss of about the whole distance, its sign at random from one
+    # heading to the next) are no extremals, and on the moving example they were a third of
+    # the search. They are singular; every extremal that arrives turned by at most MAX_TURN
+    # in a step
+    problem = _moving_problem()
+    top = hamiltonian_range(problem)[1]
+    assert top > 0.99 * problem.L0
+    steps = problem._stepping(COARSE_STEP)
+    rows = int((steps.t_max - problem.t0) / steps.dt) + 8
+    statuses = []
+    for psi0 in np.linspace(-math.pi, math.pi, 120, endpoint=False):
+        traj = np.empty((rows, NROW))
+        status, n, _ = shoot(np.array([problem.x0, problem.y0, top, psi0, 0.0]), problem.t0,
+                             steps, problem.dynamics, problem.fields, problem.goal, traj,
+                             np.empty((BRANCHES, NROW)), 0)
+        if status == STATUS_ARRIVED:
+            assert np.abs(np.diff(traj[:n, ROW.psi])).max() <= MAX_TURN
+        statuses.append(int(status))
+    assert statuses.count(STATUS_SINGULAR) >= 10
+    assert STATUS_ARRIVED in statuses

@@ -30,7 +30,7 @@ STATUS_MESSAGES = {
     STATUS_ARRIVED: "reached its closest approach to the target",
     STATUS_TIMEOUT: "found no closest approach to the target before the time limit",
     STATUS_SINGULAR: "left the domain of the reduced formulation (wind not slower than the "
-    "airspeed along the heading, or a singular costate)",
+    "airspeed along the heading, or a singular costate: a heading that spins)",
     STATUS_OUTSIDE: "left the terrain's domain",
 }
 

@@ -7,7 +7,8 @@ pass k of the target is arrival *branch* k, with the signed miss there as the sh
 residual. Extremals are followed up to a time and a cost beyond which none can be optimal.
 
 Status codes (``STATUS_*``): arrived, no closest approach before ``t_max``, left the domain of
-the reduced formulation (n . F <= 0 or a non-finite state), left the terrain's domain.
+the reduced formulation (n . F <= 0, a non-finite state, or a heading that turns by more than
+:data:`MAX_TURN` in one step, which the step does not resolve), left the terrain's domain.
 """
 
 from __future__ import annotations
@@ -40,6 +41,15 @@ from tfopt.core.layout import (  # noqa: F401 (re-exported)
     Stepping,
 )
 from tfopt.core.optimality import reduced_rhs, reduced_rhs_inline, terminal_hamiltonian
+
+# an RK4 step over which the heading turns by more than this (rad) does not resolve the
+# extremal: it is singular. Near H = L the Legendre-Clebsch margin H_psi,psi = -V mu (n . a),
+# mu = (H - L) / n . F, vanishes and the heading spins; at the top level of H0 on the moving
+# example such extremals "passed" the target right after the start, a distance away, the
+# sign of their miss at random from one heading to the next, and their scan, refinement and
+# brackets were a third of the search (benchmarks.reliability, moving, seeds 1-2: 40 % fewer
+# extremals, the same answers)
+MAX_TURN = 1.0
 
 
 class Work(NamedTuple):
@@ -206,7 +216,7 @@ def shoot(s0, t0, steps, dyn, fld, goal, traj, events, branch):
         for i in range(NSTATE):
             if not math.isfinite(new[i]):
                 finite = False
-        if not finite or m <= 0.0:
+        if not finite or m <= 0.0 or abs(new[STATE.psi] - st[STATE.psi]) > MAX_TURN:
             status = STATUS_SINGULAR
             break
         if not _inside(new, box):
