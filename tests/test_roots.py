@@ -151,6 +151,32 @@ def test_the_corrector_finds_a_root_near_its_prediction_and_no_other():
     assert math.isnan(found[2])
 
 
+def test_the_corrector_finds_a_root_beside_the_edge_of_the_arriving_headings():
+    # the moving example's curve near psi0 = -0.72 runs along the edge of the headings that
+    # arrive (beyond it the cost cut stops them): predicted a little off the root, the
+    # bracket [pred - w, pred + w] has an end that does not arrive however wide it grows, and
+    # the corrector lost the curve there (then a windowed scan of that level was needed).
+    # The half [pred, pred + w] brackets the root
+    from tfopt.solvers.auto import CUT_SLACK
+    from tfopt.solvers.levels import GRID_HAMILTONIANS, hamiltonian_grid
+
+    problem = _moving_problem()
+    hs = hamiltonian_grid(problem, GRID_HAMILTONIANS)[0]
+    width = math.radians(0.5)
+    with problem.cost_limit(problem.cost_bound * (1.0 + CUT_SLACK)):
+        (roots,), _ = level_roots(problem, hs[[12]])
+        root = min(roots[0][0], key=lambda r: abs(r + 0.72))
+        assert abs(root + 0.72) < 0.01
+        pred = root - 0.3 * width
+        miss = problem.evaluate_batch(hs[12], [pred - width, pred + width], COARSE_STEP,
+                                      0)[:, SUMMARY_COLUMNS.index("miss")]
+        assert math.isnan(miss[0]) and math.isfinite(miss[1])  # (the edge)
+        found, _, _ = corrected_headings(hs[[12]], np.array([pred]), np.zeros(1, np.int64),
+                                         width, math.radians(4.0), 1e-13, 0.0, 60,
+                                         *_kernel_args(problem))
+    assert abs(found[0] - root) < 1e-6
+
+
 def test_curves_followed_between_scanned_levels_are_roots_there():
     # the moving-target case: scan two levels of H0 and follow their curves to the levels
     # between: every root found there meets the target at that level, with the stated

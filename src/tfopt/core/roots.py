@@ -162,6 +162,9 @@ def _corrected_strided(first, stride, h0, pred, branch, width, reach, xtol, ftol
     for i in range(first, h0.shape[0], stride):
         w = width
         found = False
+        fmid = np.nan
+        mid = False  # whether fmid, the miss at the prediction, is known
+        a = b = fa = fb = 0.0
         while w <= reach:
             count[i] += 2
             flo = evaluate(h0[i], pred[i] - w, branch[i], origin, steps, dyn, fld, goal, ws,
@@ -169,14 +172,32 @@ def _corrected_strided(first, stride, h0, pred, branch, width, reach, xtol, ftol
             fhi = evaluate(h0[i], pred[i] + w, branch[i], origin, steps, dyn, fld, goal, ws,
                            rows[i])
             if math.isfinite(flo) and math.isfinite(fhi) and _sign(flo) != _sign(fhi):
+                a, b, fa, fb = pred[i] - w, pred[i] + w, flo, fhi
                 found = True
                 break
+            # no sign change across the whole bracket, or an end that does not arrive (a
+            # root beside the edge of the arriving headings): the half on either side of the
+            # prediction
+            if not mid:
+                count[i] += 1
+                fmid = evaluate(h0[i], pred[i], branch[i], origin, steps, dyn, fld, goal, ws,
+                                rows[i])
+                mid = True
+            if math.isfinite(fmid):
+                if math.isfinite(flo) and _sign(flo) != _sign(fmid):
+                    a, b, fa, fb = pred[i] - w, pred[i], flo, fmid
+                    found = True
+                    break
+                if math.isfinite(fhi) and _sign(fhi) != _sign(fmid):
+                    a, b, fa, fb = pred[i], pred[i] + w, fmid, fhi
+                    found = True
+                    break
             w *= 2.0
         if not found:
             root[i] = np.nan
             continue
-        root[i], k = illinois(h0[i], pred[i] - w, pred[i] + w, flo, fhi, branch[i], xtol,
-                              ftol, maxiter, True, origin, steps, dyn, fld, goal, ws, rows[i])
+        root[i], k = illinois(h0[i], a, b, fa, fb, branch[i], xtol, ftol, maxiter, True,
+                              origin, steps, dyn, fld, goal, ws, rows[i])
         count[i] += k
 
 
@@ -184,8 +205,11 @@ def corrected_headings(h0, pred, branch, width, reach, xtol, ftol, maxiter, orig
                        dyn, fld, goal):
     """The roots of the miss at ``h0[i]`` near ``pred[i]`` (pass ``branch[i]``): a bracket
     [pred - w, pred + w], w doubled from ``width`` up to ``reach`` until the miss changes
-    sign across it, refined by :func:`illinois` (given up on a jump of the miss). Returns
-    ``(roots, summaries there, extremals integrated)``, NaN where the corrector failed."""
+    sign across it, or across one of its halves [pred - w, pred], [pred, pred + w] (a root
+    beside the edge of the arriving headings, where the bracket's other end does not
+    arrive, or a second root on the other side), refined by :func:`illinois` (given up on a
+    jump of the miss). Returns ``(roots, summaries there, extremals integrated)``, NaN where
+    the corrector failed."""
     n = h0.shape[0]
     root = np.full(n, np.nan)
     rows = np.full((n, NSUMMARY), np.nan)
