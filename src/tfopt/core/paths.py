@@ -13,7 +13,7 @@ import math
 import numpy as np
 
 from tfopt.core.eom import direction, ground_speed, velocity
-from tfopt.core.fields import cost_rate, terrain, wind
+from tfopt.core.fields import cost_rate, terrain, threat_penalty, wind
 from tfopt.core.jit import kernel
 from tfopt.core.layout import FLOWN
 
@@ -30,11 +30,11 @@ def straight_leg(x0, y0, t0, seg0, seg1, n, dyn, fld):
     t = 0.0
     cost = 0.0
     for k in range(n):
-        dt, x, y = _piece(x0, y0, seg0, seg1, length, k, n, dyn, fld)
+        dt, x, y, f = _piece(x0, y0, seg0, seg1, length, k, n, dyn, fld)
         if dt < 0.0:
             return -1.0, -1.0
         t += dt
-        cost += dt * cost_rate(x, y, t0 + t - 0.5 * dt, dyn.K, fld)
+        cost += dt * _rate(f, x, y, t0 + t - 0.5 * dt, dyn.K, fld)
     return t, cost
 
 
@@ -42,19 +42,26 @@ def straight_leg(x0, y0, t0, seg0, seg1, n, dyn, fld):
 def _piece(x0, y0, seg0, seg1, length, k, n, dyn, fld):
     """Piece k of n of the straight leg (x0, y0) + s (seg0, seg1) by the midpoint rule:
     ``(dt, x, y)``, its duration and its midpoint; dt = -1 where the ground speed there is not
-    positive. (One body for :func:`straight_leg` and :func:`record_leg`, so that a recorded
-    leg takes the time the bound's does.)"""
+    positive; f, the terrain's height there. (One body for :func:`straight_leg` and
+    :func:`record_leg`, so that a recorded leg takes the time the bound's does.)"""
     d0 = seg0 / length
     d1 = seg1 / length
     s = (k + 0.5) / n
     x = x0 + s * seg0
     y = y0 + s * seg1
-    fx, fy = terrain(x, y, fld)[1:3]
+    f, fx, fy = terrain(x, y, fld)[:3]
     u, v = wind(x, y, fld)[:2]
     gs = ground_speed(dyn.eom, dyn.V, d0, d1, u, v, fx, fy)
     if gs <= 0.0:
-        return -1.0, x, y
-    return length / n / gs, x, y
+        return -1.0, x, y, f
+    return length / n / gs, x, y, f
+
+
+@kernel(inline="always")
+def _rate(f, x, y, t, K, fld):
+    """:func:`tfopt.core.fields.cost_rate` at (x, y, t) given the terrain's height f there
+    (the same arithmetic, the terrain not evaluated twice)."""
+    return 1.0 - K + K * (f + threat_penalty(x, y, t, fld)[0])
 
 
 @kernel()
@@ -95,11 +102,11 @@ def record_leg(x0, y0, t0, j0, seg0, seg1, n, dyn, fld, out):
         out[k, FLOWN.J] = j0 + cost
         if k == n:
             break
-        dt, xm, ym = _piece(x0, y0, seg0, seg1, length, k, n, dyn, fld)  # as straight_leg
+        dt, xm, ym, f = _piece(x0, y0, seg0, seg1, length, k, n, dyn, fld)  # as straight_leg
         if dt < 0.0:
             return False
         t += dt
-        cost += dt * cost_rate(xm, ym, t0 + t - 0.5 * dt, dyn.K, fld)
+        cost += dt * _rate(f, xm, ym, t0 + t - 0.5 * dt, dyn.K, fld)
     return True
 
 
@@ -126,9 +133,11 @@ def intercept_leg(x0, y0, t0, goal, n, dyn, fld):
     step). Returns ``(time, cost)``, or (-1, -1) if there is no such leg (no positive ground
     speed, no convergence, or the meeting point outside the goal's box).
     """
-    ta, _ = _leg_to(x0, y0, t0, 0.0, goal, n, dyn, fld)
+    ta, ca = _leg_to(x0, y0, t0, 0.0, goal, n, dyn, fld)
     if ta < 0.0:
         return -1.0, -1.0
+    if goal.target[2] == 0.0 and goal.target[3] == 0.0:
+        return ta, ca  # a fixed target: that leg (the secant's step would fly it again)
     Ta, ga = 0.0, ta
     Tb = ta
     for _ in range(30):
