@@ -102,12 +102,34 @@ def test_a_direct_path_from_the_lattice_method_stays_a_direct_path(monkeypatch):
     from tfopt.solvers import SolverOutcome, fallback
 
     p = ShootingProblem.from_scenario(tfopt.scenario_from_dict(SENSITIVE))
-    rows = fallback.two_leg_plan(p)  # (any flyable path cheaper than the scan's answer)
+    rows = fallback.two_leg_plan(p).copy()
+    rows[:, 5] *= 0.95  # a stand-in cheaper than the scan's answer and the bound
     monkeypatch.setattr(fallback, "solve_long", lambda problem: SolverOutcome(
         True, "direct path along the planning region's edge (a stand-in)", None, [], {},
         trajectory=rows, direct=True))
     out = solve_auto(p)
     assert out.trajectory is rows and out.direct and out.success
+
+
+def test_a_lattice_answer_the_bound_beats_does_not_end_the_fallback(monkeypatch):
+    # the lattice method's answer replaces the scan's only where it is cheaper; if the
+    # two-leg bound beats it too, the direct plan and the two-leg path are still tried (on
+    # random moving case 300140 the search in time once answered with an extremal 2.4 times
+    # the two-leg path, and that was returned)
+    from tfopt.solvers import SolverOutcome, fallback
+
+    p = ShootingProblem.from_scenario(tfopt.scenario_from_dict(SENSITIVE))
+    dear = fallback.two_leg_plan(p).copy()
+    dear[:, 5] *= 1.2  # a stand-in cheaper than the scan's answer, dearer than the bound
+    assert p.beaten_by_bound(dear[-1, 5])
+    assert dear[-1, 5] < global_search(p, None, None).best.cost
+    monkeypatch.setattr(fallback, "solve_long", lambda problem: SolverOutcome(
+        True, "an extremal of the lattice method (a stand-in)", None, [], {},
+        trajectory=dear))
+    out = solve_auto(p)
+    assert out.success and out.direct and out.trajectory is not dear
+    assert out.trajectory[-1, 5] <= p.cost_bound * (1.0 + 1e-3)
+    assert f"the lattice method's answer costs {dear[-1, 5]:.6g}" in out.message
 
 
 # random moving case 300140 of benchmarks/reliability.py: no extremal meets the target (the

@@ -56,7 +56,11 @@ def fall_back(problem, outcome) -> None:
             outcome.direct = alt.direct  # (a path along the region's edge is not an extremal)
             outcome.message = f"{alt.message}; {found}"
             outcome.info["corridor"] = alt.info
-            return  # the lattice method's path, recorded
+            cost = float(alt.trajectory[-1, ROW.J])
+            if not problem.beaten_by_bound(cost):
+                return  # the lattice method's path, recorded
+            # beaten by the bound too: the direct plan and the two-leg path are tried next
+            found = f"the lattice method's answer costs {cost:.6g} ({found})"
     direct, d = direct_plan(problem)
     miss = math.inf if direct is None else miss_of(problem, direct)
     if direct is not None:
