@@ -89,9 +89,14 @@ wind = kernel(inline="always")(arrays.wind)
 @kernel()
 def cost_rate(x, y, t, K, fld):
     """The running cost L = (1 - K) + K g(x, y, t), g = terrain + threat penalty."""
-    f = terrain(x, y, fld)[0]
-    p = threat_penalty(x, y, t, fld)[0]
-    return 1.0 - K + K * (f + p)
+    return cost_rate_over(terrain(x, y, fld)[0], x, y, t, K, fld)
+
+
+@kernel(inline="always")
+def cost_rate_over(f, x, y, t, K, fld):
+    """:func:`cost_rate` where the terrain's height f at (x, y) is known already (a caller
+    that read the terrain there for its slopes)."""
+    return 1.0 - K + K * (f + threat_penalty(x, y, t, fld)[0])
 
 
 @kernel()

@@ -13,7 +13,7 @@ import math
 import numpy as np
 
 from tfopt.core.eom import direction, ground_speed, velocity
-from tfopt.core.fields import cost_rate, terrain, threat_penalty, wind
+from tfopt.core.fields import cost_rate_over, terrain, wind
 from tfopt.core.jit import kernel
 from tfopt.core.layout import FLOWN
 
@@ -34,7 +34,7 @@ def straight_leg(x0, y0, t0, seg0, seg1, n, dyn, fld):
         if dt < 0.0:
             return -1.0, -1.0
         t += dt
-        cost += dt * _rate(f, x, y, t0 + t - 0.5 * dt, dyn.K, fld)
+        cost += dt * cost_rate_over(f, x, y, t0 + t - 0.5 * dt, dyn.K, fld)
     return t, cost
 
 
@@ -55,13 +55,6 @@ def _piece(x0, y0, seg0, seg1, length, k, n, dyn, fld):
     if gs <= 0.0:
         return -1.0, x, y, f
     return length / n / gs, x, y, f
-
-
-@kernel(inline="always")
-def _rate(f, x, y, t, K, fld):
-    """:func:`tfopt.core.fields.cost_rate` at (x, y, t) given the terrain's height f there
-    (the same arithmetic, the terrain not evaluated twice)."""
-    return 1.0 - K + K * (f + threat_penalty(x, y, t, fld)[0])
 
 
 @kernel()
@@ -106,7 +99,7 @@ def record_leg(x0, y0, t0, j0, seg0, seg1, n, dyn, fld, out):
         if dt < 0.0:
             return False
         t += dt
-        cost += dt * _rate(f, xm, ym, t0 + t - 0.5 * dt, dyn.K, fld)
+        cost += dt * cost_rate_over(f, xm, ym, t0 + t - 0.5 * dt, dyn.K, fld)
     return True
 
 
@@ -129,9 +122,9 @@ def intercept_leg(x0, y0, t0, goal, n, dyn, fld):
     """Fly a straight ground track from (x0, y0) at t0 to where it meets the target.
 
     The meeting time T solves g(T) = (time of the straight leg to the target's position at
-    t0 + T) - T = 0, found by the secant method from T = 0 (a fixed target needs one
-    step). Returns ``(time, cost)``, or (-1, -1) if there is no such leg (no positive ground
-    speed, no convergence, or the meeting point outside the goal's box).
+    t0 + T) - T = 0, found by the secant method from T = 0 (a fixed target needs none: the
+    leg to where it is at t0). Returns ``(time, cost)``, or (-1, -1) if there is no such leg
+    (no positive ground speed, no convergence, or the meeting point outside the goal's box).
     """
     ta, ca = _leg_to(x0, y0, t0, 0.0, goal, n, dyn, fld)
     if ta < 0.0:
@@ -207,10 +200,10 @@ def _heading_at(t, tk, psik):
 @kernel()
 def _flight_rate(t, x, y, tk, psik, dyn, fld):
     psi = _heading_at(t, tk, psik)
-    fx, fy = terrain(x, y, fld)[1:3]
+    f, fx, fy = terrain(x, y, fld)[:3]
     u, v = wind(x, y, fld)[:2]
     xdot, ydot = velocity(dyn.eom, dyn.V, psi, fx, fy, u, v)
-    return xdot, ydot, cost_rate(x, y, t, dyn.K, fld)
+    return xdot, ydot, cost_rate_over(f, x, y, t, dyn.K, fld)
 
 
 @kernel()
