@@ -132,6 +132,26 @@ def test_a_lattice_answer_the_bound_beats_does_not_end_the_fallback(monkeypatch)
     assert f"the lattice method's answer costs {dear[-1, 5]:.6g}" in out.message
 
 
+def test_a_lattice_answer_the_bound_beats_is_kept_with_a_warning_when_nothing_beats_it(
+        monkeypatch):
+    # as above, but neither the direct plan nor the two-leg path can be flown: the lattice
+    # method's answer stays (it is cheaper than the scan's), and its message says that a
+    # two-leg path costs less, as the scan's own outcome says of a beaten extremal
+    from tfopt.solvers import SolverOutcome, fallback
+
+    p = ShootingProblem.from_scenario(tfopt.scenario_from_dict(SENSITIVE))
+    dear = fallback.two_leg_plan(p).copy()
+    dear[:, 5] *= 1.2
+    monkeypatch.setattr(fallback, "solve_long", lambda problem: SolverOutcome(
+        True, "an extremal of the lattice method (a stand-in)", None, [], {},
+        trajectory=dear))
+    monkeypatch.setattr(fallback, "direct_plan", lambda problem: (None, None))
+    monkeypatch.setattr(fallback, "two_leg_plan", lambda problem: None)
+    out = solve_auto(p)
+    assert out.trajectory is dear and out.success
+    assert f"WARNING: a two-leg path costs {p.cost_bound:.6g}" in out.message
+
+
 # random moving case 300140 of benchmarks/reliability.py: no extremal meets the target (the
 # dense reference finds none either) and SLSQP's direct transcription from the two-leg path
 # stops at its iteration limit with headings that, flown, miss the target

@@ -59,8 +59,11 @@ def fall_back(problem, outcome) -> None:
             cost = float(alt.trajectory[-1, ROW.J])
             if not problem.beaten_by_bound(cost):
                 return  # the lattice method's path, recorded
-            # beaten by the bound too: the direct plan and the two-leg path are tried next
+            # beaten by the bound too: the direct plan and the two-leg path are tried next,
+            # and if neither replaces it the message says that a two-leg path costs less
             found = f"the lattice method's answer costs {cost:.6g} ({found})"
+            outcome.message += (f"; WARNING: a two-leg path costs {problem.cost_bound:.6g}, "
+                                "less than this answer")
     direct, d = direct_plan(problem)
     miss = math.inf if direct is None else miss_of(problem, direct)
     if direct is not None:
