@@ -50,6 +50,7 @@ TOLERANCE = 1e-3
 REFERENCE = {"auto": {"HEADING_SAMPLES": 1440},
              "scan": {"SCAN_ROUNDS": 6},
              "levels": {"GRID_HEADINGS": 960, "GRID_HAMILTONIANS": 63, "NEWTON_STARTS": 200,
+                        "FALLBACK_STARTS": 50, "FALLBACK_EVERY_ROOT": True,
                         "LEVEL_MISS": 1e-6}}
 # over a DEM the scan's step is set by the cells (tfopt.problem.COARSE_STEPS_PER_FEATURE):
 # the reference also scans at a step half as long

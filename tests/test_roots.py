@@ -6,6 +6,7 @@ import math
 from pathlib import Path
 
 import numpy as np
+import pytest
 import scipy.optimize
 
 import tfopt
@@ -23,6 +24,7 @@ from tfopt.problem import COARSE_STEP, ShootingProblem
 from tfopt.solvers.auto import solve_auto
 from tfopt.solvers.levels import (
     LEVEL_MISS,
+    _fallback_starts,
     _same_curves,
     _windows,
     hamiltonian_range,
@@ -221,6 +223,81 @@ def test_a_start_that_reaches_a_root_found_before_is_merged_into_it():
         set_batch_threads(BATCH_THREADS)
     assert found[0] is not None and abs(found[0].cost - best.cost) < 1e-3 * best.cost
     assert found[1] is None and found[2] is None
+
+
+def test_fallback_starts_are_where_the_error_heads_for_zero_unseen():
+    """Newton's fallback starts: curve ends approached by an error nearing zero, isolated
+    roots and dips of |error|, and nowhere the error moves away from zero or crosses it."""
+    empty = (np.zeros(0), np.zeros(0))
+    hs = np.arange(6.0)
+    curve = lambda errs: {k: (np.array([0.1 * k]), np.array([e])) for k, e in errs.items()}
+    # branch 0: a curve ending at level 3 with its error nearing zero (-0.4, -0.2, -0.1)
+    # and one at levels 0-5 crossing zero between 2 and 3, whose ends move away from zero
+    # branch 1: a dip of |error| at level 2, an isolated root at level 5
+    a = curve({1: -0.4, 2: -0.2, 3: -0.1})
+    b = {k: (np.array([2.0 + 0.1 * k]), np.array([e]))
+         for k, e in enumerate([-0.5, -0.3, -0.1, 0.1, 0.3, 0.5])}
+    c = {1: (np.array([-1.0]), np.array([0.3])), 2: (np.array([-1.0]), np.array([0.05])),
+         3: (np.array([-1.0]), np.array([0.2])), 5: (np.array([1.5]), np.array([-0.7]))}
+    levels = {}
+    for k in range(6):
+        pa = [a[k][0]] if k in a else []
+        ea = [a[k][1]] if k in a else []
+        levels[k] = {0: (np.concatenate(pa + [b[k][0]]), np.concatenate(ea + [b[k][1]])),
+                     1: c.get(k, empty)}
+    got = sorted((round(h), round(p, 6), br) for _, h, p, br in
+                 _fallback_starts(hs, levels, reach=0.3))
+    assert got == [(2, -1.0, 1), (3, 0.3, 0), (5, 1.5, 1)]
+
+
+# random moving case 100161 (benchmarks/reliability.py): the linked start of the optimum's
+# curve fails both of Newton's passes; the level root beside that sign change converges
+FAILED_LINK = {
+    "units": "ft", "vehicle": {"speed": 100.0, "eom": "simplified"}, "cost": {"K": 0.03},
+    "start": {"x": 500.0, "y": 1800.0},
+    "target": {"x": 342.3845130283888, "y": 157.75085963673354, "speed": 8.234653422088199,
+               "heading_deg": 4.005401562559943},
+    "terrain": {"hills": [
+        {"x": 576.6644220001988, "y": 817.2169246054675, "height": 345.5704084375044,
+         "area": 46676.96333606192},
+        {"x": 341.99533931389743, "y": 1045.4160725757279, "height": 300.38417897018144,
+         "area": 102840.57323690606},
+        {"x": 584.89559068841, "y": 908.2751848112412, "height": 297.5692006550325,
+         "area": 79558.66000499736}]},
+    "threats": [{"x": 643.9187148216542, "y": 317.80308647732085, "height": 319.34342445456195,
+                 "area": 37649.07639499295, "speed": 3.68717261726586,
+                 "heading_deg": 71.70317807124226}],
+    "wind": {"vortices": [{"x": 444.22304724695664, "y": 1202.9700932552405,
+                           "strength": 22.39530378985114, "area": 144305.04877611474,
+                           "direction": "counterclockwise"}]},
+}
+
+
+def test_a_linked_start_newton_gives_up_hands_over_to_the_roots_of_its_link(monkeypatch):
+    from benchmarks.reliability import reference_settings
+    from tfopt.solvers import levels
+
+    sc = tfopt.scenario_from_dict(FAILED_LINK)
+    rounds = []
+    newton = levels._newton
+
+    def recorded(problem, linked, fallback, *args):
+        out = newton(problem, linked, fallback, *args)
+        rounds.append((len(linked), [ev.cost for ev in out[0]], len(out[1])))
+        return out
+
+    monkeypatch.setattr(levels, "_newton", recorded)
+    r = tfopt.solve(sc)
+    monkeypatch.undo()
+    assert r.success
+    # the premise: a linked start failed, and the second round started from its link only
+    assert len(rounds) == 2 and rounds[0][2] > 0 and rounds[1][0] == 0
+    # the hand-over found a root cheaper than every root of the first round, and it is the
+    # answer: the dense reference search (a 960-heading scan at 63 levels of H0) agrees
+    assert min(rounds[1][1]) < 0.99 * min(rounds[0][1])
+    with reference_settings("moving"):
+        ref = tfopt.solve(sc)
+    assert r.cost == pytest.approx(ref.cost, rel=1e-6)
 
 
 def test_scan_windows_cover_the_neighbouring_roots_and_merge_across_pi():

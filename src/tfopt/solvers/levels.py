@@ -30,6 +30,10 @@ GRID_HAMILTONIANS = 21  # levels of H0 (over hamiltonian_range) the curves are s
 # extremals a curve and level, against hundreds for a scan)
 LEVEL_STRIDE = 4
 NEWTON_STARTS = 40
+FALLBACK_STARTS = 10  # Newton's fallback starts at most (grid_roots, _fallback_starts)
+# ... taken from every level root by increasing transversality error instead (a denser,
+# costlier search: benchmarks/reliability.py's reference)
+FALLBACK_EVERY_ROOT = False
 # a Newton start whose extremal (at the scan's step) costs more than the two-leg bound by this
 # fraction is not started (grid_roots' cost_limit): its root lies on the same miss = 0 curve
 # close by, and the optimum costs no more than the bound
@@ -230,7 +234,8 @@ def _curves(problem, hs):
 def _link_starts(hs, levels, reach):
     """Newton's starts where the transversality error changes sign between two neighbouring
     levels along a curve (roots linked by the nearest heading within ``reach``):
-    ``(|error| nearest zero, H0, psi0, branch)``, H0 and psi0 interpolated to the zero."""
+    ``(|error| nearest zero, H0, psi0, branch, ends)``, H0 and psi0 interpolated to the
+    zero, ``ends`` the two linked roots ``(|error|, H0, psi0, branch)``."""
     starts = []
     done = sorted(levels)
     for ka, kb in zip(done, done[1:]):
@@ -243,9 +248,45 @@ def _link_starts(hs, levels, reach):
                 n = int(np.argmin(gap))
                 if gap[n] <= reach and np.sign(err) != np.sign(eb[n]):
                     w = err / (err - eb[n])
+                    ends = ((abs(err), hs[ka], psi, b), (abs(eb[n]), hs[kb], pb[n], b))
                     starts.append((min(abs(err), abs(eb[n])), hs[ka] + w * (hs[kb] - hs[ka]),
-                                   psi + w * math.remainder(pb[n] - psi, 2 * math.pi), b))
+                                   psi + w * math.remainder(pb[n] - psi, 2 * math.pi), b,
+                                   ends))
     return starts
+
+
+def _fallback_starts(hs, levels, reach, every=False):
+    """Newton's starts where a root may hide that no sign change of the transversality error
+    along a curve shows: ``(|error|, H0, psi0, branch)`` of the level roots whose error heads
+    for zero without crossing it. A root is linked to the nearest root within ``reach`` on
+    each neighbouring level (as :func:`_link_starts` links them); it is a start if it is
+    linked on neither side, if it ends its curve (linked on one side only) with its error
+    nearer zero than the linked neighbour's, of the same sign (the curve is lost to the
+    scans, not the error's trend: the root may lie beyond), or if its error is nearer zero
+    than both neighbours', all of one sign (the error may cross zero and back in between).
+    A root whose error moves away from zero, or that lies beside a sign change, is none:
+    a start there goes the way of the linked starts, at the cost of many extremals (on the
+    moving example 310 of Newton's 360). With ``every``, every level root is one."""
+    def neighbour(k, b, psi):
+        if k not in levels:
+            return None
+        pb, eb = levels[k][b]
+        if pb.size == 0:
+            return None
+        gap = np.abs(wrap(pb - psi))
+        n = int(np.argmin(gap))
+        return eb[n] if gap[n] <= reach else None
+
+    out = []
+    for k, roots in levels.items():
+        for b, (pa, ea) in roots.items():
+            for psi, err in zip(pa, ea):
+                near = [e for e in (neighbour(k - 1, b, psi), neighbour(k + 1, b, psi))
+                        if e is not None]
+                if every or all(np.sign(e) == np.sign(err) and abs(err) < abs(e)
+                                for e in near):
+                    out.append((abs(err), hs[k], psi, b))
+    return out
 
 
 def grid_roots(problem, cost_limit=math.inf):
@@ -257,24 +298,46 @@ def grid_roots(problem, cost_limit=math.inf):
     levels in between (:mod:`tfopt.solvers.trace`); along each curve the
     transversality error changes sign where an extremal satisfies both conditions. Roots are
     linked level to level by the nearest heading, every sign change of the error along a link
-    (and the roots with the smallest error, with the cheap pass only) starts a damped Newton
-    iteration on both unknowns; a start whose extremal at the scan's step costs more than
-    ``cost_limit`` is not started.
+    starts a damped Newton iteration on both unknowns, and so, with the cheap pass only, do
+    the roots whose error heads for zero without a sign change showing
+    (:func:`_fallback_starts`) and the two roots of a link whose start Newton gave up; a
+    start whose extremal at the scan's step costs more than ``cost_limit`` is not started.
     """
     hs, (lo, hi) = hamiltonian_grid(problem, GRID_HAMILTONIANS)
     h_scale = max(abs(lo), abs(hi), 1e-12)
     reach = LINK_HEADINGS * 2 * math.pi / GRID_HEADINGS
     levels, info = _curves(problem, hs)
-    starts = _link_starts(hs, levels, reach)
-    flat = [(abs(err), hs[k], psi, b) for k, roots in levels.items()
-            for b, (pa, ea) in roots.items() for psi, err in zip(pa, ea)]
-    seeds = sorted(starts)[:NEWTON_STARTS]
-    linked = len(seeds)
-    seeds += sorted(flat)[:NEWTON_STARTS // 4]
-    # the fallback starts (the roots with the smallest transversality errors, not a sign
-    # change of it) get Newton's cheap pass only: on the moving example one of them failed
-    # both passes at the cost of 352 extremals; over 400 random moving cases the same J
-    careful = np.arange(len(seeds)) < linked
+    seeds = sorted(_link_starts(hs, levels, reach))[:NEWTON_STARTS]
+    # the fallback starts (where the error heads for zero unseen, :func:`_fallback_starts`)
+    # get Newton's cheap pass only: on the moving example one of them failed both passes at
+    # the cost of 352 extremals; over 400 random moving cases the same J
+    fallback = [s + ((),) for s in sorted(_fallback_starts(hs, levels, reach,
+                                                           FALLBACK_EVERY_ROOT))]
+    found, failed, dropped, started = _newton(problem, seeds, fallback[:FALLBACK_STARTS],
+                                              h_scale, cost_limit)
+    # a linked start that Newton gave up: the two roots of its link start the cheap pass
+    # (random moving case 100161: the optimum's linked start failed, the root beside it
+    # converged); those that are fallback starts already are not started again
+    tried = {s[1:4] for s in fallback[:FALLBACK_STARTS]}
+    rescue = sorted({e for s in failed for e in s[4] if e[1:4] not in tried})
+    if rescue:
+        more, _, n_dropped, n_started = _newton(problem, [], [e + ((),) for e in rescue],
+                                                h_scale, cost_limit)
+        found += more
+        dropped += n_dropped
+        started += n_started
+    info.update({"hamiltonian_levels": len(levels), "hamiltonian_range": [lo, hi],
+                 "newton_starts": started, "newton_starts_too_costly": dropped})
+    return found, info
+
+
+def _newton(problem, linked, fallback, h_scale, cost_limit):
+    """Newton from the ``linked`` starts (both passes) and the ``fallback`` ones (the cheap
+    pass), rows ``(|error|, H0, psi0, branch, ends)``, but those whose extremal at the scan's
+    step costs more than ``cost_limit``: ``(roots found, linked starts Newton gave up,
+    starts dropped, starts made)``."""
+    seeds = linked + fallback
+    careful = np.arange(len(seeds)) < len(linked)
     dropped = 0
     if seeds and math.isfinite(cost_limit):
         rows = problem.evaluate_batch(np.array([s[1] for s in seeds]),
@@ -286,12 +349,10 @@ def grid_roots(problem, cost_limit=math.inf):
         dropped = int(np.sum(~keep))
         seeds = [s for s, k in zip(seeds, keep) if k]
         careful = careful[keep]
-    found = []
-    if seeds:
-        evs = solve_pairs(problem, np.array([(h0, p0) for _, h0, p0, _ in seeds]), h_scale,
-                          branch=np.array([b for *_, b in seeds], np.int64),
-                          tol=COARSE_ROOT_TOLERANCE, careful=careful)
-        found = [ev for ev in evs if ev is not None]
-    info.update({"hamiltonian_levels": len(levels), "hamiltonian_range": [lo, hi],
-                 "newton_starts": len(seeds), "newton_starts_too_costly": dropped})
-    return found, info
+    if not seeds:
+        return [], [], dropped, 0
+    evs = solve_pairs(problem, np.array([s[1:3] for s in seeds], float), h_scale,
+                      branch=np.array([s[3] for s in seeds], np.int64),
+                      tol=COARSE_ROOT_TOLERANCE, careful=careful)
+    failed = [s for s, ev, c in zip(seeds, evs, careful) if c and ev is None]
+    return [ev for ev in evs if ev is not None], failed, dropped, len(seeds)
