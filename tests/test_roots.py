@@ -230,11 +230,10 @@ def test_fallback_starts_are_where_the_error_heads_for_zero_unseen():
     roots and dips of |error|, and nowhere the error moves away from zero or crosses it."""
     empty = (np.zeros(0), np.zeros(0))
     hs = np.arange(6.0)
-    curve = lambda errs: {k: (np.array([0.1 * k]), np.array([e])) for k, e in errs.items()}
     # branch 0: a curve ending at level 3 with its error nearing zero (-0.4, -0.2, -0.1)
     # and one at levels 0-5 crossing zero between 2 and 3, whose ends move away from zero
     # branch 1: a dip of |error| at level 2, an isolated root at level 5
-    a = curve({1: -0.4, 2: -0.2, 3: -0.1})
+    a = {k: (np.array([0.1 * k]), np.array([e])) for k, e in {1: -0.4, 2: -0.2, 3: -0.1}.items()}
     b = {k: (np.array([2.0 + 0.1 * k]), np.array([e]))
          for k, e in enumerate([-0.5, -0.3, -0.1, 0.1, 0.3, 0.5])}
     c = {1: (np.array([-1.0]), np.array([0.3])), 2: (np.array([-1.0]), np.array([0.05])),
@@ -275,6 +274,7 @@ FAILED_LINK = {
 
 def test_a_linked_start_newton_gives_up_hands_over_to_the_roots_of_its_link(monkeypatch):
     from benchmarks.reliability import reference_settings
+
     from tfopt.solvers import levels
 
     sc = tfopt.scenario_from_dict(FAILED_LINK)
