@@ -140,8 +140,16 @@ def reduced_rhs(t, st, V, K, eom, fld, out):
 
 @kernel(inline="always")
 def reduced_rhs_inline(t, st, V, K, eom, fld, out):
-    """:func:`reduced_rhs`, inlined into the integrator's step (one body, no call cost)."""
-    x, y, H, psi = st[0], st[1], st[2], st[3]
+    """:func:`reduced_rhs`, inlined where it is called (one body, no call cost)."""
+    out[0], out[1], out[2], out[3], out[4], nF = reduced_rates(t, st[0], st[1], st[2], st[3],
+                                                               V, K, eom, fld)
+    return nF
+
+
+@kernel(inline="always")
+def reduced_rates(t, x, y, H, psi, V, K, eom, fld):
+    """:func:`reduced_rhs` of the state (x, y, H, psi) held in scalars: ``(x', y', H', psi',
+    J', n . F)`` (the integrator's step keeps its stages in registers this way)."""
     loc = local_values(x, y, t, psi, V, K, eom, fld)
     mu = (H - loc.L) / loc.nF
     l1 = mu * loc.n1
@@ -155,12 +163,7 @@ def reduced_rhs_inline(t, st, V, K, eom, fld, out):
     h_psipsi = -V * (l1 * loc.a1 + l2 * loc.a2)
     num = (dl1 * G1 + dl2 * G2 + l1 * (G1x * loc.F1 + G1y * loc.F2)
            + l2 * (G2x * loc.F1 + G2y * loc.F2))
-    out[0] = loc.F1
-    out[1] = loc.F2
-    out[2] = loc.Lt
-    out[3] = -num / h_psipsi
-    out[4] = loc.L
-    return loc.nF
+    return loc.F1, loc.F2, loc.Lt, -num / h_psipsi, loc.L, loc.nF
 
 
 @kernel()

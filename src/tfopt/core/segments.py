@@ -14,7 +14,7 @@ import numpy as np
 from tfopt.core.jit import kernel
 from tfopt.core.layout import NSTATE
 from tfopt.core.optimality import reduced_rhs
-from tfopt.core.shooting import _work, rk4_step
+from tfopt.core.shooting import rk4_step
 
 
 @kernel()
@@ -28,8 +28,7 @@ def fly_arc(start, t_start, duration, n, dyn, fld, box, end, rows):
     """
     st = np.empty(NSTATE)
     new = np.empty(NSTATE)
-    work = _work()
-    k1 = work.k1
+    k1 = np.empty(NSTATE)
     dnew = np.empty(NSTATE)
     record = rows.shape[0] == n + 1
     for c in range(NSTATE):
@@ -44,7 +43,7 @@ def fly_arc(start, t_start, duration, n, dyn, fld, box, end, rows):
         if not ok and not record:
             break
         t = t_start + s * h
-        m = rk4_step(t, st, h, dyn, fld, work, new, dnew)
+        m = rk4_step(t, st, h, dyn, fld, k1, new, dnew)
         ok = ok and m > 0.0 and box[0] <= new[0] <= box[1] and box[2] <= new[1] <= box[3]
         for c in range(NSTATE):
             st[c] = new[c]

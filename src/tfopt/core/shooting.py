@@ -16,7 +16,6 @@ from __future__ import annotations
 import math
 import os
 from concurrent.futures import ThreadPoolExecutor
-from typing import NamedTuple
 
 import numpy as np
 
@@ -40,7 +39,7 @@ from tfopt.core.layout import (  # noqa: F401 (re-exported)
     Origin,
     Stepping,
 )
-from tfopt.core.optimality import reduced_rhs, reduced_rhs_inline, terminal_hamiltonian
+from tfopt.core.optimality import reduced_rates, reduced_rhs, terminal_hamiltonian
 
 # an RK4 step over which the heading turns by more than this (rad) does not resolve the
 # extremal: it is singular. Near H = L the Legendre-Clebsch margin H_psi,psi = -V mu (n . a),
@@ -52,50 +51,41 @@ from tfopt.core.optimality import reduced_rhs, reduced_rhs_inline, terminal_hami
 MAX_TURN = 1.0
 
 
-class Work(NamedTuple):
-    """Scratch states of one RK4 step: the four stages' derivatives and a stage state."""
-
-    k1: np.ndarray
-    k2: np.ndarray
-    k3: np.ndarray
-    k4: np.ndarray
-    tmp: np.ndarray
-
-
-@kernel(inline="always")
-def _work():
-    return Work(np.empty(NSTATE), np.empty(NSTATE), np.empty(NSTATE), np.empty(NSTATE),
-                np.empty(NSTATE))
-
-
 @kernel()
-def rk4_step(t, st, dt, dyn, fld, work, out, dout):
-    """One RK4 step from (t, st), with k1 = f(t, st) given in ``work.k1``.
+def rk4_step(t, st, dt, dyn, fld, k1, out, dout):
+    """One RK4 step from (t, st), with k1 = f(t, st) given.
 
     Writes the new state to ``out`` and f there to ``dout`` (the next step's k1); returns the
-    smallest n . F met. The four evaluations share one inlined right-hand side.
+    smallest n . F met. The four evaluations share one inlined right-hand side, in a loop
+    whose stages are carried in scalars (arrays would be stored and reloaded at every
+    stage: the compiler cannot tell that they do not overlap).
     """
-    k1, k2, k3, k4, tmp = work
+    x0, y0, h0, p0, j0 = st[0], st[1], st[2], st[3], st[4]
+    # the last stage's derivative, and the sum k1 + 2 k2 + 2 k3 (+ k4 at the end)
+    kx, ky, kh, kp, kj = k1[0], k1[1], k1[2], k1[3], k1[4]
+    sx, sy, sh, sp, sj = kx, ky, kh, kp, kj
     m = np.inf
+    x, y, H, psi = x0, y0, h0, p0
     for stage in range(4):
-        if stage == 0:
-            for i in range(NSTATE):
-                tmp[i] = st[i] + 0.5 * dt * k1[i]
-            ts, kout = t + 0.5 * dt, k2
-        elif stage == 1:
-            for i in range(NSTATE):
-                tmp[i] = st[i] + 0.5 * dt * k2[i]
-            ts, kout = t + 0.5 * dt, k3
-        elif stage == 2:
-            for i in range(NSTATE):
-                tmp[i] = st[i] + dt * k3[i]
-            ts, kout = t + dt, k4
+        if stage < 3:
+            c = 0.5 * dt if stage < 2 else dt
+            x, y, H, psi = x0 + c * kx, y0 + c * ky, h0 + c * kh, p0 + c * kp
+            ts = t + (0.5 * dt if stage < 2 else dt)
         else:
-            for i in range(NSTATE):
-                tmp[i] = st[i] + dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
-                out[i] = tmp[i]
-            ts, kout = t + dt, dout
-        m = min(m, reduced_rhs_inline(ts, tmp, dyn.V, dyn.K, dyn.eom, fld, kout))
+            # (the state is formed as the array version formed it: bit for bit the same)
+            x = x0 + dt / 6.0 * (sx + kx)
+            y = y0 + dt / 6.0 * (sy + ky)
+            H = h0 + dt / 6.0 * (sh + kh)
+            psi = p0 + dt / 6.0 * (sp + kp)
+            out[0], out[1], out[2], out[3] = x, y, H, psi
+            out[4] = j0 + dt / 6.0 * (sj + kj)
+            ts = t + dt
+        kx, ky, kh, kp, kj, nF = reduced_rates(ts, x, y, H, psi, dyn.V, dyn.K, dyn.eom, fld)
+        m = min(m, nF)
+        if stage < 2:  # k2 and k3 (k4 is added as the state is formed)
+            sx, sy, sh, sp, sj = (sx + 2.0 * kx, sy + 2.0 * ky, sh + 2.0 * kh, sp + 2.0 * kp,
+                                  sj + 2.0 * kj)
+    dout[0], dout[1], dout[2], dout[3], dout[4] = kx, ky, kh, kp, kj
     return m
 
 
@@ -128,7 +118,7 @@ def _inside(st, box):
 
 
 @kernel()
-def _locate_minimum(t, st, h, rr, rrnew, dyn, fld, target, work, out):
+def _locate_minimum(t, st, h, rr, rrnew, dyn, fld, target, k1, out):
     """Closest approach inside (t, t + h]: Illinois on partial RK4 steps from (t, st), whose
     range rates at both ends are ``rr`` < 0 <= ``rrnew``.
 
@@ -140,7 +130,7 @@ def _locate_minimum(t, st, h, rr, rrnew, dyn, fld, target, work, out):
     tau = h
     for _ in range(60):
         tau = (a * fb - b * fa) / (fb - fa)
-        rk4_step(t, st, tau, dyn, fld, work, out, dnew)
+        rk4_step(t, st, tau, dyn, fld, k1, out, dnew)
         ftau = _range_rate(t + tau, out, dnew, target)
         if ftau < 0.0:
             a, fa = tau, ftau
@@ -193,15 +183,15 @@ def shoot(s0, t0, steps, dyn, fld, goal, traj, events, branch):
     new = np.empty(NSTATE)
     dnew = np.empty(NSTATE)
     here = np.empty(NSTATE)
-    work = _work()
+    k1 = np.empty(NSTATE)  # f at (t, st)
     t = t0
     nrow = 0
     passes = 0
     if record:
         _record(traj, 0, t, st)
         nrow = 1
-    m = reduced_rhs(t, st, dyn.V, dyn.K, dyn.eom, fld, work.k1)
-    rr = _range_rate(t, st, work.k1, target)
+    m = reduced_rhs(t, st, dyn.V, dyn.K, dyn.eom, fld, k1)
+    rr = _range_rate(t, st, k1, target)
     status = STATUS_TIMEOUT
     # (inline helpers for these checks made the loop 20 % slower: measured)
     t_max, j_max, c_go, dt = steps.t_max, steps.j_max, steps.cost_to_go_rate, steps.dt
@@ -211,7 +201,7 @@ def shoot(s0, t0, steps, dyn, fld, goal, traj, events, branch):
             status = STATUS_SINGULAR
             break
         h = min(dt, t_max - t)
-        m = rk4_step(t, st, h, dyn, fld, work, new, dnew)
+        m = rk4_step(t, st, h, dyn, fld, k1, new, dnew)
         finite = True
         for i in range(NSTATE):
             if not math.isfinite(new[i]):
@@ -224,7 +214,7 @@ def shoot(s0, t0, steps, dyn, fld, goal, traj, events, branch):
             break
         rrnew = _range_rate(t + h, new, dnew, target)
         if rr < 0.0 and rrnew >= 0.0:  # a pass of the target inside this step
-            tau = _locate_minimum(t, st, h, rr, rrnew, dyn, fld, target, work, here)
+            tau = _locate_minimum(t, st, h, rr, rrnew, dyn, fld, target, k1, here)
             if passes < nev:
                 _record(events, passes, t + tau, here)
             if passes == branch:
@@ -236,7 +226,7 @@ def shoot(s0, t0, steps, dyn, fld, goal, traj, events, branch):
             if branch < 0 and passes >= nev:
                 break  # every pass that is followed has been recorded
         _copy(st, new)
-        _copy(work.k1, dnew)
+        _copy(k1, dnew)
         t += h
         rr = rrnew
         if record:
