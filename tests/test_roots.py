@@ -244,7 +244,7 @@ def test_fallback_starts_are_where_the_error_heads_for_zero_unseen():
         ea = [a[k][1]] if k in a else []
         levels[k] = {0: (np.concatenate(pa + [b[k][0]]), np.concatenate(ea + [b[k][1]])),
                      1: c.get(k, empty)}
-    got = sorted((round(h), round(p, 6), br) for _, h, p, br in
+    got = sorted((round(h), round(p, 6), br) for _, h, p, br, _ends in
                  _fallback_starts(hs, levels, reach=0.3))
     assert got == [(2, -1.0, 1), (3, 0.3, 0), (5, 1.5, 1)]
 

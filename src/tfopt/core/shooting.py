@@ -65,7 +65,6 @@ def rk4_step(t, st, dt, dyn, fld, k1, out, dout):
     kx, ky, kh, kp, kj = k1[0], k1[1], k1[2], k1[3], k1[4]
     sx, sy, sh, sp, sj = kx, ky, kh, kp, kj
     m = np.inf
-    x, y, H, psi = x0, y0, h0, p0
     for stage in range(4):
         if stage < 3:
             c = 0.5 * dt if stage < 2 else dt

@@ -231,6 +231,19 @@ def _curves(problem, hs):
             for k in range(hs.size)}, info
 
 
+def _linked(levels, k, b, psi, reach):
+    """The index of the root of branch ``b`` at level ``k`` that a root at heading ``psi``
+    on a neighbouring level links to (the nearest within ``reach``), or None."""
+    if k not in levels:
+        return None
+    pb = levels[k][b][0]
+    if pb.size == 0:
+        return None
+    gap = np.abs(wrap(pb - psi))
+    n = int(np.argmin(gap))
+    return n if gap[n] <= reach else None
+
+
 def _link_starts(hs, levels, reach):
     """Newton's starts where the transversality error changes sign between two neighbouring
     levels along a curve (roots linked by the nearest heading within ``reach``):
@@ -241,12 +254,9 @@ def _link_starts(hs, levels, reach):
     for ka, kb in zip(done, done[1:]):
         for b in range(BRANCHES):
             (pa, ea), (pb, eb) = levels[ka][b], levels[kb][b]
-            if pb.size == 0:
-                continue
             for psi, err in zip(pa, ea):
-                gap = np.abs(wrap(pb - psi))
-                n = int(np.argmin(gap))
-                if gap[n] <= reach and np.sign(err) != np.sign(eb[n]):
+                n = _linked(levels, kb, b, psi, reach)
+                if n is not None and np.sign(err) != np.sign(eb[n]):
                     w = err / (err - eb[n])
                     ends = ((abs(err), hs[ka], psi, b), (abs(eb[n]), hs[kb], pb[n], b))
                     starts.append((min(abs(err), abs(eb[n])), hs[ka] + w * (hs[kb] - hs[ka]),
@@ -257,7 +267,8 @@ def _link_starts(hs, levels, reach):
 
 def _fallback_starts(hs, levels, reach, every=False):
     """Newton's starts where a root may hide that no sign change of the transversality error
-    along a curve shows: ``(|error|, H0, psi0, branch)`` of the level roots whose error heads
+    along a curve shows: ``(|error|, H0, psi0, branch, ())`` of the level roots (no link's
+    ends, unlike :func:`_link_starts`' rows) whose error heads
     for zero without crossing it. A root is linked to the nearest root within ``reach`` on
     each neighbouring level (as :func:`_link_starts` links them); it is a start if it is
     linked on neither side, if it ends its curve (linked on one side only) with its error
@@ -267,25 +278,15 @@ def _fallback_starts(hs, levels, reach, every=False):
     A root whose error moves away from zero, or that lies beside a sign change, is none:
     a start there goes the way of the linked starts, at the cost of many extremals (on the
     moving example 310 of Newton's 360). With ``every``, every level root is one."""
-    def neighbour(k, b, psi):
-        if k not in levels:
-            return None
-        pb, eb = levels[k][b]
-        if pb.size == 0:
-            return None
-        gap = np.abs(wrap(pb - psi))
-        n = int(np.argmin(gap))
-        return eb[n] if gap[n] <= reach else None
-
     out = []
     for k, roots in levels.items():
         for b, (pa, ea) in roots.items():
             for psi, err in zip(pa, ea):
-                near = [e for e in (neighbour(k - 1, b, psi), neighbour(k + 1, b, psi))
-                        if e is not None]
+                near = [levels[j][b][1][n] for j in (k - 1, k + 1)
+                        if (n := _linked(levels, j, b, psi, reach)) is not None]
                 if every or all(np.sign(e) == np.sign(err) and abs(err) < abs(e)
                                 for e in near):
-                    out.append((abs(err), hs[k], psi, b))
+                    out.append((abs(err), hs[k], psi, b, ()))
     return out
 
 
@@ -311,18 +312,16 @@ def grid_roots(problem, cost_limit=math.inf):
     # the fallback starts (where the error heads for zero unseen, :func:`_fallback_starts`)
     # get Newton's cheap pass only: on the moving example one of them failed both passes at
     # the cost of 352 extremals; over 400 random moving cases the same J
-    fallback = [s + ((),) for s in sorted(_fallback_starts(hs, levels, reach,
-                                                           FALLBACK_EVERY_ROOT))]
+    fallback = sorted(_fallback_starts(hs, levels, reach, FALLBACK_EVERY_ROOT))
     found, failed, dropped, started = _newton(problem, seeds, fallback[:FALLBACK_STARTS],
                                               h_scale, cost_limit)
     # a linked start that Newton gave up: the two roots of its link start the cheap pass
     # (random moving case 100161: the optimum's linked start failed, the root beside it
     # converged); those that are fallback starts already are not started again
     tried = {s[1:4] for s in fallback[:FALLBACK_STARTS]}
-    rescue = sorted({e for s in failed for e in s[4] if e[1:4] not in tried})
+    rescue = sorted({e + ((),) for s in failed for e in s[4] if e[1:4] not in tried})
     if rescue:
-        more, _, n_dropped, n_started = _newton(problem, [], [e + ((),) for e in rescue],
-                                                h_scale, cost_limit)
+        more, _, n_dropped, n_started = _newton(problem, [], rescue, h_scale, cost_limit)
         found += more
         dropped += n_dropped
         started += n_started
