@@ -57,7 +57,15 @@ BOUND_SLACK = 1e-3
 # power: ample for finding roots (not for ranking them, hence the re-solve).
 COARSE_STEP = 16
 # ... but a coarser step still resolves the narrowest field feature with this many steps
-COARSE_STEPS_PER_FEATURE = 2
+# (over a DEM, a feature is two cells: one RK4 step of the scan a feature. At 2 the Jacksboro
+# example's scan took twice the time for the same roots, and over 400 random DEM cases of
+# benchmarks.reliability both find every optimum, with roots re-solved at the middle step)
+COARSE_STEPS_PER_FEATURE = 1
+# the scan's roots are first re-solved at a step this fine (as COARSE_STEPS_PER_FEATURE,
+# when the feature sets the step): from there the full step's roots are a short secant away
+# (from the scan's step they moved up to 0.55 deg, and the full-step secant took up to 15
+# extremals, one after another, on the Jacksboro example)
+MIDDLE_STEPS_PER_FEATURE = 2
 
 
 @dataclass
@@ -226,17 +234,20 @@ class ShootingProblem:
         """The target and the terrain's domain as the kernels take them."""
         return Goal(self.target, self.box)
 
-    def _stepping(self, step=1, t_max=None) -> Stepping:
-        """Integration at ``step`` times the full step, followed up to ``t_max``."""
+    def _stepping(self, step=1, t_max=None, per_feature=None) -> Stepping:
+        """Integration at ``step`` times the full step, followed up to ``t_max``; a coarser
+        step than the full one still takes ``per_feature`` steps (default
+        :data:`COARSE_STEPS_PER_FEATURE`) over the narrowest field feature."""
         dt = self.dt * step
         if step > 1:
-            dt = min(dt, max(self.dt, self.feature_length / (self.V * COARSE_STEPS_PER_FEATURE)))
+            per = COARSE_STEPS_PER_FEATURE if per_feature is None else per_feature
+            dt = min(dt, max(self.dt, self.feature_length / (self.V * per)))
         return Stepping(dt=float(dt), t_max=float(self.t_max if t_max is None else t_max),
                         j_max=float(self.j_max), cost_to_go_rate=float(self.cost_to_go_rate))
 
-    def evaluate_batch(self, h0, psi0, step=1, branch=None) -> np.ndarray:
+    def evaluate_batch(self, h0, psi0, step=1, branch=None, per_feature=None) -> np.ndarray:
         """Summaries (columns :data:`tfopt.core.layout.SUMMARY_COLUMNS`) of many extremals,
-        integrated at ``step`` times the full step.
+        integrated at ``step`` times the full step (``per_feature``: see :meth:`_stepping`).
 
         With ``branch=None`` every extremal is followed to its end and the result has shape
         (n, BRANCHES, NSUMMARY): one summary per pass of the target. With ``branch`` an integer or
@@ -250,11 +261,18 @@ class ShootingProblem:
             np.broadcast_to(np.asarray(branch, np.int64), psi0.shape))
         out = np.empty((psi0.size, BRANCHES, NSUMMARY))
         shoot_batch(h0, psi0, br, self.origin,
-                    self._stepping(step), self.dynamics, self.fields, self.goal, out)
+                    self._stepping(step, per_feature=per_feature), self.dynamics, self.fields,
+                    self.goal, out)
         self.evaluations += psi0.size
         if branch is None:
             return out
         return out[np.arange(psi0.size), np.minimum(br, BRANCHES - 1)]
+
+    def has_middle_step(self) -> bool:
+        """Whether the scan's step is coarser than the middle step
+        (:data:`MIDDLE_STEPS_PER_FEATURE`), at which its roots are re-solved first."""
+        return (self._stepping(COARSE_STEP, per_feature=MIDDLE_STEPS_PER_FEATURE).dt
+                < self._stepping(COARSE_STEP).dt)
 
     def evaluate(self, h0: float, psi0: float, step=1, branch=0) -> Evaluation:
         """One extremal, arriving at its pass ``branch`` of the target."""

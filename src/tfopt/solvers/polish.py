@@ -2,13 +2,17 @@
 
 The scan works at a coarser step, which ranks sensitive extremals poorly: every root it
 finds is re-solved at the full step, and only then ranked. A root that has no counterpart
-nearby at the full step is dropped.
+nearby at the full step is dropped. Where the scan's step is set by the narrowest field
+feature (one step a feature, :data:`tfopt.problem.COARSE_STEPS_PER_FEATURE`), the roots are
+first re-solved at the middle step (:data:`tfopt.problem.MIDDLE_STEPS_PER_FEATURE`), at a
+fraction of a full-step extremal's cost: from there the full step's secant is short.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from tfopt import problem as _problem
 from tfopt.core.layout import SUMMARY_COLUMNS
 from tfopt.problem import COARSE_STEP, Evaluation
 from tfopt.solvers import MISS_TOLERANCE, converged
@@ -24,6 +28,12 @@ SECANT_REACH = 1e-3
 SECANT_STEPS = 8
 SLOPE_STEP = 1e-7  # (rad) the offset of the first slope's difference
 POLISH_MISS = 1e-3 * MISS_TOLERANCE  # the full-step roots' miss, relative to the distance
+# two roots of one pass closer than this (rad) are one
+DUPLICATE = 1e-6
+# the middle step's roots need only start the full step's secant: they are this exact (the
+# miss relative to the distance; between the middle and the full step a root's miss changes
+# by 1e-3 of the distance on the Jacksboro example, 1e-9 took 16 batches there, this 7)
+MIDDLE_MISS = 1e-5
 BRACKET_DOUBLINGS = 64  # the first secant step is doubled at most this often (to the reach)
 # ... which is first tried this much longer, to bracket the root despite the slope's error
 BRACKET_OVERSHOOT = 1.5
@@ -36,17 +46,21 @@ PREDICTION_FLOOR = 1e-6
 
 
 class _FullStep:
-    """The full-step miss of the roots being polished, remembering each root's last
-    evaluation (the root's summary, if its iteration stopped there)."""
+    """The full-step miss of the roots being polished (or, with ``middle``, the miss at the
+    middle step), remembering each root's last evaluation (the root's summary, if its
+    iteration stopped there)."""
 
-    def __init__(self, problem, branch):
+    def __init__(self, problem, branch, middle=False):
         self.problem, self.branch = problem, branch
+        self.step = ((COARSE_STEP, _problem.MIDDLE_STEPS_PER_FEATURE) if middle
+                     else (1, None))
         self.last_psi = np.full(branch.size, np.nan)
         self.last_rows = np.full((branch.size, len(SUMMARY_COLUMNS)), np.nan)
 
     def rows(self, psi, idx):
         psi = np.asarray(psi, float)
-        out = self.problem.evaluate_batch(0.0, psi, 1, self.branch[idx])
+        step, per_feature = self.step
+        out = self.problem.evaluate_batch(0.0, psi, step, self.branch[idx], per_feature)
         self.last_psi[idx], self.last_rows[idx] = psi, out
         return out
 
@@ -107,10 +121,10 @@ def _secant(fs, a, fa, slope, tol):
     return root
 
 
-def _bracketed(fs, a, fa, step, todo):
+def _bracketed(fs, a, fa, step, todo, tol):
     """For the roots ``todo`` the secant did not find: a bracket from the first step
-    ``step`` (a secant step, :data:`BRACKET_OVERSHOOT` longer), doubled (up to
-    :data:`POLISH_REACH`) until the miss changes sign, refined by Illinois. Returns the
+    ``step`` (a secant step, :data:`BRACKET_OVERSHOOT` longer), doubled until the miss
+    changes sign (the last try at :data:`POLISH_REACH` itself), refined by Illinois. Returns the
     roots of ``todo`` (NaN where no bracket was found)."""
     search = np.isfinite(step) & (step != 0.0)
     hi = np.full(todo.size, np.nan)
@@ -123,13 +137,16 @@ def _bracketed(fs, a, fa, step, todo):
         ok = np.isfinite(f) & (np.sign(f) != np.sign(fa[i]))
         hi[i[ok]], fb[i[ok]] = a[i[ok]] + step[i[ok]], f[ok]
         search[i[ok]] = False
+        last = np.abs(step) >= POLISH_REACH  # the reach itself was tried
         step[i[~ok]] *= 2.0
-        search &= np.abs(step) <= POLISH_REACH
+        # a doubling past the reach tries the reach itself, once
+        step = np.where(np.abs(step) > POLISH_REACH, np.sign(step) * POLISH_REACH, step)
+        search &= ~last
     root = np.full(todo.size, np.nan)
     br = np.flatnonzero(np.isfinite(hi))
     if br.size:
         root[br] = illinois_batch(lambda idx, x: fs.miss(x, todo[br[idx]]), a[br], hi[br],
-                                  fa[br], fb[br])
+                                  fa[br], fb[br], ftol=tol)
     return root
 
 
@@ -142,8 +159,21 @@ def _solve(fs, a, fa, slope, idx, tol):
     todo = idx[np.isnan(root[idx])]
     if todo.size:
         step = -BRACKET_OVERSHOOT * fa[todo] / slope[todo]
-        root[todo] = _bracketed(fs, a[todo], fa[todo], step, todo)
+        root[todo] = _bracketed(fs, a[todo], fa[todo], step, todo, tol)
     return root
+
+
+def _middle(problem, a, branch):
+    """The scan's roots ``a`` re-solved at the middle step, where the scan's step is coarser
+    (:meth:`tfopt.problem.ShootingProblem.has_middle_step`), as :func:`polish_headings`
+    re-solves them at the full step; a root not found there stays as it was."""
+    if not problem.has_middle_step():
+        return a
+    fs = _FullStep(problem, branch, middle=True)
+    fa = fs.miss(a, np.arange(a.size))
+    slope, _ = _coarse_slopes(problem, a, branch)
+    root = _solve(fs, a, fa, slope, np.arange(a.size), MIDDLE_MISS * problem.distance)
+    return np.where(np.isfinite(root), root, a)
 
 
 def polish_headings(problem, evs):
@@ -166,9 +196,24 @@ def polish_headings(problem, evs):
     secant's reach (the prediction does not hold) are always re-solved.
     """
     branch = np.array([ev.branch for ev in evs], np.int64)
+    scan_roots = np.array([ev.psi0 for ev in evs])
+    a = _middle(problem, scan_roots, branch)
+    out, failed = _polish(problem, a, branch)
+    # a root the middle step moved but the full step did not find, or found where another
+    # root's iteration ended: again from the scan's root, as without the middle step (where
+    # the miss is steep, the scan step's slope may point the full step's secant the wrong
+    # way from the middle step's root: random DEM cases 100051 and 100162)
+    again = failed[a[failed] != scan_roots[failed]]
+    if again.size:
+        out += _polish(problem, scan_roots[again], branch[again])[0]
+    return out
+
+
+def _polish(problem, a, branch):
+    """:func:`polish_headings` from the headings ``a`` (of passes ``branch``): ``(the
+    evaluations that meet the target, the indices of the roots tried and not found)``."""
     tol = POLISH_MISS * problem.distance
     fs = _FullStep(problem, branch)
-    a = np.array([ev.psi0 for ev in evs])
     rows = fs.rows(a, np.arange(a.size))
     fa = rows[:, MISS]
     slope, cost_slope = _coarse_slopes(problem, a, branch)
@@ -195,13 +240,17 @@ def polish_headings(problem, evs):
     rest = np.setdiff1d(np.flatnonzero(low <= best), first)
     if rest.size:
         root[rest] = _solve(fs, a, fa, slope, rest, tol)[rest]
+    tried = np.union1d(first, rest)
+    failed = [i for i in tried if np.isnan(root[i]) or any(  # ... or found another's root
+        branch[j] == branch[i] and abs(root[j] - root[i]) <= DUPLICATE for j in tried if j < i)]
+    failed = np.array(failed, np.int64)
     k = np.flatnonzero(np.isfinite(root))
     if k.size == 0:
-        return []
+        return [], failed
     again = k[root[k] != fs.last_psi[k]]
     if again.size:
         fs.rows(root[again], again)
     psi = wrap(root[k])  # the same extremal as at root[k]: the heading enters by cos, sin
     out = [Evaluation.from_summary(0.0, p, row, b)
            for p, row, b in zip(psi, fs.last_rows[k], branch[k])]
-    return [ev for ev in out if converged(problem, ev)]
+    return [ev for ev in out if converged(problem, ev)], failed
