@@ -106,3 +106,31 @@ def test_bicubic_spline_matches_scipy():
         want = [spl(px, py, dx=a, dy=b)[0, 0] for a, b in
                 [(0, 0), (1, 0), (0, 1), (2, 0), (1, 1), (0, 2)]]
         np.testing.assert_allclose(got, want, rtol=1e-10, atol=1e-9)
+
+
+def test_sincos_is_the_library_s_sin_and_cos_to_about_an_ulp():
+    from numba import njit
+
+    from tfopt.core.trig import REDUCED_RANGE, sincos
+
+    @njit
+    def both(x):
+        s, c = np.empty(x.size), np.empty(x.size)
+        for i in range(x.size):
+            s[i], c[i] = sincos(x[i])
+        return s, c
+
+    rng = np.random.default_rng(3)
+    x = np.concatenate([rng.uniform(-4, 4, 200_000), rng.uniform(-200, 200, 200_000),
+                        np.arange(-64, 65) * (math.pi / 4),  # the reduction's boundaries
+                        [0.0, 1e-300, 5e-9, REDUCED_RANGE * 0.999, REDUCED_RANGE * 3]])
+    s, c = both(x)
+    # within an ulp of 1 (2.2e-16) everywhere ...
+    assert np.max(np.abs(s - np.sin(x))) <= 2.0 ** -52
+    assert np.max(np.abs(c - np.cos(x))) <= 2.0 ** -52
+    # ... and within an ulp of the result where no reduction is needed
+    r = rng.uniform(-math.pi / 4, math.pi / 4, 200_000)
+    s, c = both(r)
+    assert np.max(np.abs(s - np.sin(r)) / np.spacing(np.abs(np.sin(r)))) <= 1
+    assert np.max(np.abs(c - np.cos(r)) / np.spacing(np.cos(r))) <= 1
+    assert all(math.isnan(v) for v in both(np.array([math.nan, math.inf]))[0])

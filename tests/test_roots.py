@@ -422,3 +422,50 @@ def test_extremals_that_spin_near_h_equal_l_are_singular_not_arrivals():
         statuses.append(int(status))
     assert statuses.count(STATUS_SINGULAR) >= 10
     assert STATUS_ARRIVED in statuses
+
+
+@pytest.mark.parametrize("name", ["hill", "moving_target_simplified", "jacksboro"])
+def test_a_pass_is_the_root_of_the_range_rate_on_partial_rk4_steps(name):
+    # the pass located from the step's Hermite (then Newton and secant steps) against
+    # brentq on the same partial steps, from the step's start; and it is a closest approach
+    from tfopt.core.optimality import reduced_rhs
+
+    problem = ShootingProblem.from_scenario(tfopt.load_scenario(EXAMPLES / f"{name}.toml"))
+    best = solve_auto(problem).best
+    steps = problem._stepping(COARSE_STEP)
+    rows = int((steps.t_max - problem.t0) / steps.dt) + 8
+    target = problem.goal.target
+    dyn, fld = problem.dynamics, problem.fields
+    for dpsi in (0.0, 0.01, -0.02):
+        traj = np.empty((rows, NROW))
+        status, n, _ = shoot(np.array([problem.x0, problem.y0, best.h0, best.psi0 + dpsi, 0.0]),
+                             problem.t0, steps, dyn, fld, problem.goal, traj,
+                             np.empty((BRANCHES, NROW)), 0)
+        assert status == STATUS_ARRIVED
+        t, st, tp = traj[n - 2, ROW.t], traj[n - 2, ROW.x:].copy(), traj[n - 1, ROW.t]
+        k1 = np.empty(st.size)
+        reduced_rhs(t, st, dyn.V, dyn.K, dyn.eom, fld, k1)
+        step = (t, st, k1, dyn, fld, target)
+        root = scipy.optimize.brentq(lambda tau, s=step: _partial_step(tau, *s)[2], 0.0,
+                                     steps.dt, xtol=1e-14)
+        assert tp - t == pytest.approx(root, abs=1e-11 * steps.dt)
+        rx, ry, _ = _partial_step(tp - t, *step)
+        np.testing.assert_allclose(traj[n - 1, ROW.x:ROW.y + 1],
+                                   [rx + target[0] + target[2] * tp,
+                                    ry + target[1] + target[3] * tp],
+                                   rtol=0, atol=1e-9 * problem.distance)
+        dist = [math.hypot(*_partial_step(tau, *step)[:2])
+                for tau in np.linspace(0, steps.dt, 41)]
+        assert math.hypot(rx, ry) <= min(dist) + 1e-9 * problem.distance
+
+
+def _partial_step(tau, t, st, k1, dyn, fld, target):
+    """The position relative to the target after an RK4 step of tau from (t, st), and the
+    range rate there: ``(rx, ry, range rate)``."""
+    from tfopt.core.shooting import rk4_step
+
+    out, dout = np.empty(st.size), np.empty(st.size)
+    rk4_step(t, st, tau, dyn, fld, k1, out, dout)
+    rx = out[0] - (target[0] + target[2] * (t + tau))
+    ry = out[1] - (target[1] + target[3] * (t + tau))
+    return rx, ry, rx * (dout[0] - target[2]) + ry * (dout[1] - target[3])

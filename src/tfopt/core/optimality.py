@@ -32,6 +32,7 @@ from typing import NamedTuple
 from tfopt.core.eom import direction, ground_velocity
 from tfopt.core.fields import terrain, threat_penalty, wind
 from tfopt.core.jit import kernel
+from tfopt.core.trig import sincos
 
 
 class Local(NamedTuple):
@@ -80,8 +81,7 @@ def local_values(x, y, t, psi, V, K, eom, fld):
     f, fx, fy, fxx, fxy, fyy = terrain(x, y, fld)
     p, px, py, pt = threat_penalty(x, y, t, fld)
     u, v, ux, uy, vx, vy = wind(x, y, fld)
-    c = math.cos(psi)
-    s = math.sin(psi)
+    s, c = sincos(psi)
     a1, a2, a1p, a1q, a2p, a2q = direction(eom, c, s, fx, fy)
     b1, b2, b1p, b1q, b2p, b2q = direction(eom, -s, c, fx, fy)
     F1, F2 = ground_velocity(V, a1, a2, u, v)

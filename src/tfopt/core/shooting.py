@@ -49,6 +49,8 @@ from tfopt.core.optimality import reduced_rates, reduced_rhs, terminal_hamiltoni
 # brackets were a third of the search (benchmarks.reliability, moving, seeds 1-2: 40 % fewer
 # extremals, the same answers)
 MAX_TURN = 1.0
+# Newton iterations on the step's cubic Hermite that give a pass's first iterate
+HERMITE_NEWTON = 4
 
 
 @kernel()
@@ -116,21 +118,61 @@ def _inside(st, box):
     return box[0] <= st[STATE.x] <= box[1] and box[2] <= st[STATE.y] <= box[3]
 
 
-@kernel()
-def _locate_minimum(t, st, h, rr, rrnew, dyn, fld, target, k1, out):
-    """Closest approach inside (t, t + h]: Illinois on partial RK4 steps from (t, st), whose
-    range rates at both ends are ``rr`` < 0 <= ``rrnew``.
+@kernel(inline="always")
+def _hermite(s, h, r0, w0, r1, w1):
+    """The cubic Hermite of one relative coordinate over a step of length h (positions r0,
+    r1 and velocities w0, w1 at its ends), at the fraction s of it: ``(r, r', r'')``."""
+    s2 = s * s
+    s3 = s2 * s
+    r = ((2.0 * s3 - 3.0 * s2 + 1.0) * r0 + (s3 - 2.0 * s2 + s) * h * w0
+         + (3.0 * s2 - 2.0 * s3) * r1 + (s3 - s2) * h * w1)
+    dr = ((6.0 * s2 - 6.0 * s) * (r0 - r1) / h + (3.0 * s2 - 4.0 * s + 1.0) * w0
+          + (3.0 * s2 - 2.0 * s) * w1)
+    ddr = ((12.0 * s - 6.0) * (r0 - r1) / h + (6.0 * s - 4.0) * w0 + (6.0 * s - 2.0) * w1) / h
+    return r, dr, ddr
 
-    Writes the state there to ``out`` and returns its time offset from t.
+
+@kernel()
+def _locate_minimum(t, st, h, rr, rrnew, new, dnew, dyn, fld, target, k1, out):
+    """Closest approach inside (t, t + h]: the root of the range rate on partial RK4 steps
+    from (t, st), whose range rates at both ends are ``rr`` < 0 <= ``rrnew`` (``new``,
+    ``dnew``: the state and its derivative at t + h).
+
+    The first iterate is the root on the step's cubic Hermite of the relative position
+    (Newton from the chord's root), the next a Newton step with the Hermite's slope, then
+    secant steps; an iterate outside the bracket kept is replaced by the Illinois one. Writes
+    the state at the root to ``out`` and returns its time offset from t.
     """
-    dnew = np.empty(NSTATE)
+    dout = np.empty(NSTATE)
+    vx, vy = target[2], target[3]
+    r0x = st[STATE.x] - (target[0] + vx * t)
+    r0y = st[STATE.y] - (target[1] + vy * t)
+    r1x = new[STATE.x] - (target[0] + vx * (t + h))
+    r1y = new[STATE.y] - (target[1] + vy * (t + h))
+    w0x, w0y = k1[STATE.x] - vx, k1[STATE.y] - vy
+    w1x, w1y = dnew[STATE.x] - vx, dnew[STATE.y] - vy
+    # the Hermite's range rate q = r . r' and its slope q' = r' . r' + r . r''
+    s = rr / (rr - rrnew)
+    slope = 0.0
+    for _ in range(HERMITE_NEWTON):
+        x, dx, ddx = _hermite(s, h, r0x, w0x, r1x, w1x)
+        y, dy, ddy = _hermite(s, h, r0y, w0y, r1y, w1y)
+        slope = dx * dx + dy * dy + x * ddx + y * ddy
+        if not slope > 0.0:
+            break
+        s_new = s - (x * dx + y * dy) / slope / h
+        if not 0.0 < s_new < 1.0:
+            break
+        s = s_new
     a, fa, b, fb = 0.0, rr, h, rrnew
     side = 0
-    tau = h
-    for _ in range(60):
-        tau = (a * fb - b * fa) / (fb - fa)
-        rk4_step(t, st, tau, dyn, fld, k1, out, dnew)
-        ftau = _range_rate(t + tau, out, dnew, target)
+    tau = s * h
+    prev, fprev = np.nan, np.nan
+    for it in range(60):
+        rk4_step(t, st, tau, dyn, fld, k1, out, dout)
+        ftau = _range_rate(t + tau, out, dout, target)
+        if ftau == 0.0:
+            break
         if ftau < 0.0:
             a, fa = tau, ftau
             if side == -1:
@@ -141,8 +183,19 @@ def _locate_minimum(t, st, h, rr, rrnew, dyn, fld, target, k1, out):
             if side == 1:
                 fa *= 0.5
             side = 1
-        if b - a <= 1e-13 * h or ftau == 0.0:
+        if b - a <= 1e-13 * h:
             break
+        if it == 0:
+            step = -ftau / slope if slope > 0.0 else np.nan
+        else:
+            step = -ftau * (tau - prev) / (ftau - fprev)
+        if abs(step) <= 1e-13 * h:
+            break
+        nxt = tau + step
+        if not a < nxt < b:  # (and NaN) the Illinois iterate instead
+            nxt = (a * fb - b * fa) / (fb - fa)
+        prev, fprev = tau, ftau
+        tau = nxt
     return tau
 
 
@@ -213,7 +266,8 @@ def shoot(s0, t0, steps, dyn, fld, goal, traj, events, branch):
             break
         rrnew = _range_rate(t + h, new, dnew, target)
         if rr < 0.0 and rrnew >= 0.0:  # a pass of the target inside this step
-            tau = _locate_minimum(t, st, h, rr, rrnew, dyn, fld, target, k1, here)
+            tau = _locate_minimum(t, st, h, rr, rrnew, new, dnew, dyn, fld, target, k1,
+                                      here)
             if passes < nev:
                 _record(events, passes, t + tau, here)
             if passes == branch:
