@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from tfopt import problem as _problem
+import tfopt.problem as _problem
 from tfopt.core.layout import SUMMARY_COLUMNS
 from tfopt.problem import COARSE_STEP, Evaluation
 from tfopt.solvers import MISS_TOLERANCE, converged
