@@ -94,6 +94,19 @@ class Evaluation:
                    branch=int(branch))
 
 
+def _column(v, n, dtype):
+    """``v`` (one value, or n) as a new writable array of n: a read-only array
+    (np.broadcast_to) is another numba type, and each type compiles the batch kernel once
+    more (seconds). (np.broadcast_to alone costs 10 us, a quarter of a small batch's
+    overhead.)"""
+    a = np.asarray(v, dtype)
+    if a.ndim == 0:
+        return np.full(n, a, dtype)
+    if a.shape == (n,):
+        return a.copy()
+    return np.array(np.broadcast_to(a, (n,)))
+
+
 @dataclass
 class ShootingProblem:
     """Shooting formulation of one planning problem (see the module docstring)."""
@@ -253,12 +266,10 @@ class ShootingProblem:
         (n, BRANCHES, NSUMMARY): one summary per pass of the target. With ``branch`` an integer or
         an array of them, extremal i stops at its pass ``branch[i]``: shape (n, NSUMMARY).
         """
-        # writable copies: a read-only array (np.broadcast_to) is another numba type, and
-        # each type compiles the batch kernel once more (seconds)
         psi0 = np.array(psi0, dtype=float).ravel()
-        h0 = np.array(np.broadcast_to(np.asarray(h0, float), psi0.shape))
-        br = np.full(psi0.size, -1, np.int64) if branch is None else np.array(
-            np.broadcast_to(np.asarray(branch, np.int64), psi0.shape))
+        h0 = _column(h0, psi0.size, float)
+        br = np.full(psi0.size, -1, np.int64) if branch is None else _column(
+            branch, psi0.size, np.int64)
         out = np.empty((psi0.size, BRANCHES, NSUMMARY))
         shoot_batch(h0, psi0, br, self.origin,
                     self._stepping(step, per_feature=per_feature), self.dynamics, self.fields,
