@@ -1,6 +1,6 @@
-"""The full-step re-solve of the scan's roots (tfopt.solvers.polish): the middle step in
-between over a DEM, the bracket search's last try at the reach, and the roots the middle
-step leads astray."""
+"""The full-step re-solve of the scan's roots (tfopt.solvers.polish, compiled in
+tfopt.core.roots.polished_headings): the bracket search's last try at the reach, the middle
+step in between over a DEM, and the roots the middle step leads astray."""
 
 import math
 
@@ -16,31 +16,23 @@ from tfopt.solvers.auto import solve_auto
 from .helpers import EXAMPLES
 
 
-class _Line:
-    """A fake step's miss: psi - root, for roots numbered by index."""
-
-    def __init__(self, roots):
-        self.roots = np.asarray(roots, float)
-        self.calls = []
-
-    def miss(self, psi, idx):
-        self.calls.append(np.array(psi))
-        return np.asarray(psi) - self.roots[idx]
-
-
-def test_the_bracket_search_tries_the_reach_itself_before_giving_up():
+def test_the_bracket_search_tries_the_reach_itself_before_giving_up(monkeypatch):
+    problem = ShootingProblem.from_scenario(tfopt.load_scenario(EXAMPLES / "hill.toml"))
+    best = solve_auto(problem).best
     reach = polish.POLISH_REACH
-    # the first step and its doubling (0.3, 0.6, 1.2 of the reach) step over a root at 0.95
-    line = _Line([0.95 * reach])
-    root = polish._bracketed(line, np.zeros(1), np.array([-0.95 * reach]),
-                             np.array([0.3 * reach]), np.arange(1), 1e-12 * reach)
-    assert root[0] == pytest.approx(0.95 * reach, abs=1e-12 * reach)
-    tried = np.concatenate(line.calls[:3])
-    assert tried == pytest.approx([0.3 * reach, 0.6 * reach, reach])
-    # a root beyond the reach is still not looked for
-    beyond = polish._bracketed(_Line([1.05 * reach]), np.zeros(1), np.array([-1.05 * reach]),
-                               np.array([0.3 * reach]), np.arange(1), 1e-12 * reach)
-    assert np.isnan(beyond[0])
+    tol = polish.POLISH_MISS * problem.distance
+    branch = np.zeros(1, np.int64)
+    monkeypatch.setattr(polish, "SECANT_REACH", 0.0)  # no secant step: the bracket search
+    found = []
+    for offset in (0.95, 1.05):  # the full-step root this far (of the reach) from the start
+        a = np.array([best.psi0 - offset * reach])
+        rows = polish._rows(problem, a, branch)
+        # a slope that makes the first try 0.3 of the reach: doubled, 0.6 and then the
+        # reach itself, beyond the root at 0.95 (a second doubling, 1.2, would be cut)
+        slope = np.array([-polish.BRACKET_OVERSHOOT * rows[0, polish.MISS] / (0.3 * reach)])
+        found.append(polish._solve(problem, a, rows, slope, branch, np.arange(1), tol)[0][0])
+    assert found[0] == pytest.approx(best.psi0, abs=1e-9)
+    assert np.isnan(found[1])  # a root beyond the reach is not looked for
 
 
 def _jacksboro():

@@ -7,6 +7,9 @@ loop (threads share the items), no Python between the extremals of one item.
 * :func:`corrected_headings`: the corrector of the curves psi0(H0): a bracket about a
   predicted root, widened until the miss changes sign across it, then Illinois.
 * :func:`solve_starts`: damped Newton on both residuals of an unknown Hamiltonian.
+* :func:`polished_headings`: the scan's roots re-solved at a finer step, by secant steps from
+  each, or a bracket from the first secant step refined by Illinois
+  (:mod:`tfopt.solvers.polish`).
 
 With a moving target or moving threats both initial values are unknown, z = (H0 / h_scale,
 psi0), and an extremal meets the target where both dimensionless residuals vanish:
@@ -152,6 +155,97 @@ def bracketed_headings(h0, lo, hi, mlo, mhi, branch, xtol, ftol, maxiter, jumps,
 @kernel(inline="always")
 def _sign(v):
     return (v > 0.0) - (v < 0.0)
+
+
+@kernel(inline="always")
+def _secant(h0, a, fa, slope, branch, tol, reach, nsteps, origin, steps, dyn, fld, goal, ws,
+            row):
+    """Secant iterations from ``a`` (miss ``fa``), the first step along ``slope``: the root
+    (NaN where an iterate stepped beyond ``reach`` of ``a``, lost the arrival, or stalled)
+    and the extremals integrated; ``row`` holds the summary at the last iterate."""
+    if abs(fa) <= tol:
+        return a, 0
+    x0, f0 = a, fa
+    x1 = a - fa / slope
+    if not (math.isfinite(fa) and math.isfinite(x1) and abs(x1 - a) <= reach):
+        return np.nan, 0
+    f1 = evaluate(h0, x1, branch, origin, steps, dyn, fld, goal, ws, row)
+    if math.isfinite(f1) and abs(f1) <= tol:
+        return x1, 1
+    if not (math.isfinite(f1) and f1 != fa):
+        return np.nan, 1
+    for it in range(nsteps):
+        x2 = x1 - f1 * (x1 - x0) / (f1 - f0)
+        if not (math.isfinite(x2) and abs(x2 - a) <= reach):
+            return np.nan, it + 1
+        f2 = evaluate(h0, x2, branch, origin, steps, dyn, fld, goal, ws, row)
+        if math.isfinite(f2) and abs(f2) <= tol:
+            return x2, it + 2
+        if not (math.isfinite(f2) and f2 != f1):
+            return np.nan, it + 2
+        x0, f0, x1, f1 = x1, f1, x2, f2
+    return np.nan, nsteps + 1
+
+
+@kernel(nogil=True)
+def _polished_strided(first, stride, idx, h0, a, rows_a, slope, branch, tol, limits, origin,
+                      steps, dyn, fld, goal, root, rows, count):
+    reach, polish_reach, nsteps, overshoot, doublings = limits
+    ws = workspace()
+    for j in range(first, idx.shape[0], stride):
+        i = idx[j]
+        fa = rows_a[i, SUMMARY.miss]
+        for c in range(NSUMMARY):
+            rows[i, c] = rows_a[i, c]
+        r, k = _secant(h0[i], a[i], fa, slope[i], branch[i], tol, reach, nsteps, origin,
+                       steps, dyn, fld, goal, ws, rows[i])
+        count[i] += k
+        if math.isfinite(r):
+            root[i] = r
+            continue
+        # a bracket from the first secant step, made longer by ``overshoot`` and doubled
+        # until the miss changes sign (the last try at ``polish_reach`` itself), then Illinois
+        step = -overshoot * fa / slope[i]
+        found = False
+        hi = fb = 0.0
+        if math.isfinite(step) and step != 0.0:
+            for _ in range(doublings):
+                count[i] += 1
+                f = evaluate(h0[i], a[i] + step, branch[i], origin, steps, dyn, fld, goal, ws,
+                             rows[i])
+                if math.isfinite(f) and _sign(f) != _sign(fa):
+                    hi, fb, found = a[i] + step, f, True
+                    break
+                if abs(step) >= polish_reach:
+                    break
+                step = max(-polish_reach, min(polish_reach, 2.0 * step))
+        if found:
+            root[i], k = illinois(h0[i], a[i], hi, fa, fb, branch[i], 1e-12, tol, 60, False,
+                                  origin, steps, dyn, fld, goal, ws, rows[i])
+            count[i] += k
+
+
+def polished_headings(h0, a, rows_a, slope, branch, idx, tol, limits, origin, steps, dyn, fld,
+                      goal):
+    """The roots of the miss near ``a[i]`` for i in ``idx`` (at H0 ``h0[i]``, pass
+    ``branch[i]``; ``rows_a``: the summaries at ``a``, ``slope``: an estimate of the miss's
+    slope there): secant iterations (:func:`_secant`), and where they fail a bracket from
+    the first secant step, refined by :func:`illinois` to the miss ``tol``. ``limits`` are
+    ``(secant reach, bracket reach, secant steps, overshoot, doublings)`` (see
+    :mod:`tfopt.solvers.polish`). Returns ``(roots, summaries there, extremals
+    integrated)``, NaN where none was found (and for the items not in ``idx``)."""
+    n = a.shape[0]
+    root = np.full(n, np.nan)
+    rows = np.full((n, NSUMMARY), np.nan)
+    count = np.zeros(n, np.int64)
+    lim = (float(limits[0]), float(limits[1]), int(limits[2]), float(limits[3]),
+           int(limits[4]))
+    args = (np.ascontiguousarray(idx, np.int64), np.ascontiguousarray(h0, float),
+            np.ascontiguousarray(a, float), np.ascontiguousarray(rows_a, float),
+            np.ascontiguousarray(slope, float), np.ascontiguousarray(branch, np.int64),
+            float(tol), lim, origin, steps, dyn, fld, goal, root, rows, count)
+    parallel_strided(_polished_strided, len(idx), args, per_thread=1)
+    return root, rows, int(count.sum())
 
 
 @kernel(nogil=True)

@@ -14,9 +14,10 @@ import numpy as np
 
 import tfopt.problem as _problem
 from tfopt.core.layout import SUMMARY_COLUMNS
+from tfopt.core.roots import polished_headings
 from tfopt.problem import COARSE_STEP, Evaluation
 from tfopt.solvers import MISS_TOLERANCE, converged
-from tfopt.solvers.roots import illinois_batch, wrap
+from tfopt.solvers.roots import wrap
 
 MISS = SUMMARY_COLUMNS.index("miss")
 COST = SUMMARY_COLUMNS.index("J")
@@ -45,37 +46,16 @@ PREDICTION_SAFETY = 4.0
 PREDICTION_FLOOR = 1e-6
 
 
-class _FullStep:
-    """The full-step miss of the roots being polished (or, with ``middle``, the miss at the
-    middle step), remembering each root's last evaluation (the root's summary, if its
-    iteration stopped there)."""
-
-    def __init__(self, problem, branch, middle=False):
-        self.problem, self.branch = problem, branch
-        self.step = ((COARSE_STEP, _problem.MIDDLE_STEPS_PER_FEATURE) if middle
-                     else (1, None))
-        self.last_psi = np.full(branch.size, np.nan)
-        self.last_rows = np.full((branch.size, len(SUMMARY_COLUMNS)), np.nan)
-
-    def rows(self, psi, idx):
-        psi = np.asarray(psi, float)
-        step, per_feature = self.step
-        out = self.problem.evaluate_batch(0.0, psi, step, self.branch[idx], per_feature)
-        self.last_psi[idx], self.last_rows[idx] = psi, out
-        return out
-
-    def miss(self, psi, idx):
-        return self.rows(psi, idx)[:, MISS]
+def _at_step(problem, middle):
+    """``(step, per_feature)`` of the full step, or of the middle one."""
+    return (COARSE_STEP, _problem.MIDDLE_STEPS_PER_FEATURE) if middle else (1, None)
 
 
-class _Subset:
-    """The full-step miss of the roots ``idx`` of a :class:`_FullStep`, numbered from 0."""
-
-    def __init__(self, fs, idx):
-        self.fs, self.idx = fs, idx
-
-    def miss(self, psi, i):
-        return self.fs.miss(psi, self.idx[i])
+def _rows(problem, a, branch, middle=False):
+    """The summaries of the extremals ``a`` (passes ``branch``) at the full step, or at the
+    middle one."""
+    step, per_feature = _at_step(problem, middle)
+    return problem.evaluate_batch(0.0, a, step, branch, per_feature)
 
 
 def _coarse_slopes(problem, a, branch):
@@ -88,79 +68,21 @@ def _coarse_slopes(problem, a, branch):
     return d[:, MISS], d[:, COST]
 
 
-def _secant(fs, a, fa, slope, tol):
-    """Secant iterations from the roots ``a`` (misses ``fa``), the first step along
-    ``slope``; returns the roots, NaN where the iteration stepped beyond
-    :data:`SECANT_REACH` or lost the arrival."""
-    root = np.where(np.abs(fa) <= tol, a, np.nan)  # already a root here
-    x0, f0 = a.copy(), fa.copy()
-    x1 = a - fa / slope
-    f1 = np.full(a.size, np.nan)
-    act = np.isnan(root) & np.isfinite(fa) & np.isfinite(x1) & (np.abs(x1 - a) <= SECANT_REACH)
-    i = np.flatnonzero(act)
-    if i.size:
-        f1[i] = fs.miss(x1[i], i)
-        conv = np.isfinite(f1[i]) & (np.abs(f1[i]) <= tol)
-        root[i[conv]] = x1[i[conv]]
-    act &= np.isnan(root) & np.isfinite(f1) & (f1 != fa)
-    for _ in range(SECANT_STEPS):
-        i = np.flatnonzero(act)
-        if i.size == 0:
-            break
-        x2 = x1[i] - f1[i] * (x1[i] - x0[i]) / (f1[i] - f0[i])
-        ok = np.isfinite(x2) & (np.abs(x2 - a[i]) <= SECANT_REACH)
-        act[i[~ok]] = False
-        i, x2 = i[ok], x2[ok]
-        f2 = fs.miss(x2, i)
-        good = np.isfinite(f2) & (f2 != f1[i])
-        act[i[~good]] = False
-        x0[i], f0[i], x1[i], f1[i] = x1[i], f1[i], x2, f2
-        conv = np.isfinite(f2) & (np.abs(f2) <= tol)
-        root[i[conv]] = x2[conv]
-        act[i[conv]] = False
-    return root
-
-
-def _bracketed(fs, a, fa, step, todo, tol):
-    """For the roots ``todo`` the secant did not find: a bracket from the first step
-    ``step`` (a secant step, :data:`BRACKET_OVERSHOOT` longer), doubled until the miss
-    changes sign (the last try at :data:`POLISH_REACH` itself), refined by Illinois. Returns the
-    roots of ``todo`` (NaN where no bracket was found)."""
-    search = np.isfinite(step) & (step != 0.0)
-    hi = np.full(todo.size, np.nan)
-    fb = np.full(todo.size, np.nan)
-    for _ in range(BRACKET_DOUBLINGS):
-        if not search.any():
-            break
-        i = np.flatnonzero(search)
-        f = fs.miss(a[i] + step[i], todo[i])
-        ok = np.isfinite(f) & (np.sign(f) != np.sign(fa[i]))
-        hi[i[ok]], fb[i[ok]] = a[i[ok]] + step[i[ok]], f[ok]
-        search[i[ok]] = False
-        last = np.abs(step) >= POLISH_REACH  # the reach itself was tried
-        step[i[~ok]] *= 2.0
-        # a doubling past the reach tries the reach itself, once
-        step = np.where(np.abs(step) > POLISH_REACH, np.sign(step) * POLISH_REACH, step)
-        search &= ~last
-    root = np.full(todo.size, np.nan)
-    br = np.flatnonzero(np.isfinite(hi))
-    if br.size:
-        root[br] = illinois_batch(lambda idx, x: fs.miss(x, todo[br[idx]]), a[br], hi[br],
-                                  fa[br], fb[br], ftol=tol)
-    return root
-
-
-def _solve(fs, a, fa, slope, idx, tol):
-    """The full-step roots near ``a[idx]`` (NaN where none is found), see
-    :func:`polish_headings`."""
-    root = np.full(a.size, np.nan)
-    if idx.size:
-        root[idx] = _secant(_Subset(fs, idx), a[idx], fa[idx], slope[idx], tol)
-    todo = idx[np.isnan(root[idx])]
-    if todo.size:
-        step = -BRACKET_OVERSHOOT * fa[todo] / slope[todo]
-        root[todo] = _bracketed(fs, a[todo], fa[todo], step, todo, tol)
-    return root
+def _solve(problem, a, rows, slope, branch, idx, tol, middle=False):
+    """The roots near ``a[idx]`` at the full step (or the middle one) and the summaries there
+    (NaN where none is found), from the summaries ``rows`` at ``a`` and the slopes ``slope``
+    (:func:`tfopt.core.roots.polished_headings`: secant iterations trusted within
+    :data:`SECANT_REACH`, else a bracket from the first secant step, made
+    :data:`BRACKET_OVERSHOOT` longer and doubled up to :data:`POLISH_REACH`, refined by
+    Illinois; each root on its own in one compiled loop)."""
+    step, per_feature = _at_step(problem, middle)
+    limits = (SECANT_REACH, POLISH_REACH, SECANT_STEPS, BRACKET_OVERSHOOT, BRACKET_DOUBLINGS)
+    root, at, n = polished_headings(np.zeros(a.size), a, rows, slope, branch, idx, tol,
+                                    limits, problem.origin,
+                                    problem._stepping(step, per_feature=per_feature),
+                                    problem.dynamics, problem.fields, problem.goal)
+    problem.evaluations += n
+    return root, at
 
 
 def _middle(problem, a, branch):
@@ -169,10 +91,10 @@ def _middle(problem, a, branch):
     re-solves them at the full step; a root not found there stays as it was."""
     if not problem.has_middle_step():
         return a
-    fs = _FullStep(problem, branch, middle=True)
-    fa = fs.miss(a, np.arange(a.size))
+    rows = _rows(problem, a, branch, middle=True)
     slope, _ = _coarse_slopes(problem, a, branch)
-    root = _solve(fs, a, fa, slope, np.arange(a.size), MIDDLE_MISS * problem.distance)
+    root, _ = _solve(problem, a, rows, slope, branch, np.arange(a.size),
+                     MIDDLE_MISS * problem.distance, middle=True)
     return np.where(np.isfinite(root), root, a)
 
 
@@ -213,8 +135,7 @@ def _polish(problem, a, branch):
     """:func:`polish_headings` from the headings ``a`` (of passes ``branch``): ``(the
     evaluations that meet the target, the indices of the roots tried and not found)``."""
     tol = POLISH_MISS * problem.distance
-    fs = _FullStep(problem, branch)
-    rows = fs.rows(a, np.arange(a.size))
+    rows = _rows(problem, a, branch)
     fa = rows[:, MISS]
     slope, cost_slope = _coarse_slopes(problem, a, branch)
     # the predicted cost of each full-step root and the uncertainty of that prediction
@@ -227,30 +148,20 @@ def _polish(problem, a, branch):
     sure = np.isfinite(low) & np.isfinite(high) & (np.abs(move) <= SECANT_REACH)
     low[~sure], high[~sure] = -np.inf, np.inf
     first = np.flatnonzero(low <= high.min())
-    root = _solve(fs, a, fa, slope, first, tol)
-    best = np.inf
-    ok = first[np.isfinite(root[first])]
-    if ok.size:
-        again = ok[root[ok] != fs.last_psi[ok]]
-        if again.size:
-            fs.rows(root[again], again)
-        met = [i for i in ok if converged(problem, Evaluation.from_summary(
-            0.0, root[i], fs.last_rows[i], branch[i]))]
-        best = min((fs.last_rows[i, COST] for i in met), default=np.inf)
+    root, at = _solve(problem, a, rows, slope, branch, first, tol)
+    met = [i for i in first if np.isfinite(root[i]) and converged(
+        problem, Evaluation.from_summary(0.0, root[i], at[i], branch[i]))]
+    best = min((at[i, COST] for i in met), default=np.inf)
     rest = np.setdiff1d(np.flatnonzero(low <= best), first)
     if rest.size:
-        root[rest] = _solve(fs, a, fa, slope, rest, tol)[rest]
+        more, more_at = _solve(problem, a, rows, slope, branch, rest, tol)
+        root[rest], at[rest] = more[rest], more_at[rest]
     tried = np.union1d(first, rest)
     failed = [i for i in tried if np.isnan(root[i]) or any(  # ... or found another's root
         branch[j] == branch[i] and abs(root[j] - root[i]) <= DUPLICATE for j in tried if j < i)]
     failed = np.array(failed, np.int64)
     k = np.flatnonzero(np.isfinite(root))
-    if k.size == 0:
-        return [], failed
-    again = k[root[k] != fs.last_psi[k]]
-    if again.size:
-        fs.rows(root[again], again)
-    psi = wrap(root[k])  # the same extremal as at root[k]: the heading enters by cos, sin
+    # (the same extremal as at root[k]: the heading enters by cos, sin)
     out = [Evaluation.from_summary(0.0, p, row, b)
-           for p, row, b in zip(psi, fs.last_rows[k], branch[k])]
+           for p, row, b in zip(wrap(root[k]), at[k], branch[k])]
     return [ev for ev in out if converged(problem, ev)], failed
