@@ -4,10 +4,11 @@ tfopt's kernels are compiled by numba on first use and cached on disk
 (:mod:`tfopt.core.jit`), and so are the long routes' collocation NLPs (by the C compiler,
 :mod:`tfopt.solvers.compiled_nlp`). Each kind of terrain is a separate compilation of the whole
 integrator: analytic fields (hills, threats, wind) and a gridded DEM's spline, tens of
-seconds in all. :func:`warmup` solves two small scenarios in memory, one of each kind, with a
-moving target, moving threats and a pop-up threat, so that both the one-unknown and the
-two-unknown searches, the re-plan, the direct fallback and the maps' field evaluations are
-compiled; afterwards the first solve of any scenario only loads the cache.
+seconds in all. :func:`warmup` solves small scenarios in memory, of each kind, with a
+moving target, moving threats and a pop-up threat, and the analytic one once more standing
+still, so that both the one-unknown and the two-unknown searches, the re-plan, the direct
+fallback and the maps' field evaluations are compiled; afterwards the first solve of any
+scenario only loads the cache.
 
 It also byte-compiles tfopt's Python modules (``compileall``, as pip does when it installs a
 package, but not for an editable install), so that no command compiles them from source; with
@@ -52,6 +53,14 @@ def _analytic_scenario() -> dict:
             "threats": [{"x": 600.0, "y": 400.0, "height": 400.0, "area": 2.0e4,
                          "speed": 10.0, "heading_deg": 135.0}],
             "wind": {"uniform": [3.0, -2.0]}}
+
+
+def _static(data: dict) -> dict:
+    """``data`` with its target and threats standing still."""
+    still = {"speed", "heading_deg"}
+    return {**data, "target": {k: v for k, v in data["target"].items() if k not in still},
+            "threats": [{k: v for k, v in th.items() if k not in still}
+                        for th in data.get("threats", [])]}
 
 
 def _dem_scenario(path: Path) -> dict:
@@ -125,6 +134,8 @@ def run_part(name: str) -> float:
         sc = tfopt.scenario_from_dict(data, f"<{data['name']}>")
         if name in ("analytic", "dem"):
             tfopt.solve(sc)
+        if name == "analytic":  # ... and its static twin: the one-unknown search's polish
+            tfopt.solve(tfopt.scenario_from_dict(_static(data), f"<{data['name']}, static>"))
         if name in ("analytic", "dem extras"):
             _fallback_and_maps(sc)
         if name == "dem extras":
