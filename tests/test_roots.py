@@ -31,48 +31,11 @@ from tfopt.solvers.levels import (
     level_roots,
     solve_pairs,
 )
-from tfopt.solvers.roots import illinois_batch
 from tfopt.solvers.trace import trace_curves
 
 from .conftest import scenario
 
 ROOT_TOL = 1e-10
-
-
-def test_illinois_finds_bracketed_roots_of_several_functions_at_once():
-    # cos(x) = x (the Dottie number 0.7390851332151607), x^3 = 2, exp(x) = 3
-    funs = [lambda x: np.cos(x) - x, lambda x: x ** 3 - 2.0, lambda x: np.exp(x) - 3.0]
-    a, b = np.array([0.0, 1.0, 0.0]), np.array([1.0, 2.0, 2.0])
-
-    def fun(idx, x):
-        return np.array([funs[i](xi) for i, xi in zip(idx, x)])
-
-    roots = illinois_batch(fun, a, b, fun(range(3), a), fun(range(3), b), xtol=1e-14)
-    np.testing.assert_allclose(roots, [0.7390851332151607, 2 ** (1 / 3), math.log(3.0)],
-                               rtol=0, atol=ROOT_TOL)
-
-
-def test_illinois_gives_up_on_a_jump_only_when_asked():
-    # a sign change across a jump (no root) and a steep but continuous root (tanh)
-    def fun(idx, x):
-        return np.where(np.asarray(idx) == 0, np.where(x < 0.3, 1.0, -1.0) + 0.1 * x,
-                        np.tanh(200.0 * (x - 0.3)))
-
-    a, b = np.zeros(2), np.ones(2)
-    fa, fb = fun([0, 1], a), fun([0, 1], b)
-    calls = []
-
-    def counted(idx, x):
-        calls.append(len(idx))
-        return fun(idx, x)
-
-    with_jumps = illinois_batch(counted, a, b, fa, fb, xtol=1e-9, maxiter=40, ftol=1e-9,
-                                jumps=True)
-    assert math.isnan(with_jumps[0])  # the jump is given up
-    assert abs(with_jumps[1] - 0.3) < 1e-9  # the steep root is kept
-    plain = illinois_batch(fun, a, b, fa, fb, xtol=1e-9, maxiter=40, ftol=1e-9)
-    assert abs(plain[0] - 0.3) < 1e-6  # converges onto the jump, as before (no root)
-    assert len(calls) < 40  # the jump stopped early
 
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
@@ -469,3 +432,17 @@ def _partial_step(tau, t, st, k1, dyn, fld, target):
     rx = out[0] - (target[0] + target[2] * (t + tau))
     ry = out[1] - (target[1] + target[3] * (t + tau))
     return rx, ry, rx * (dout[0] - target[2]) + ry * (dout[1] - target[3])
+
+
+def test_illinois_gives_up_on_a_jump_of_the_miss_only_when_asked():
+    # a bracket of the moving example's scan (120 headings at 9 levels of H0, level 7) over
+    # which the miss changes sign across a jump (a pass of the target vanishing): no root
+    problem = _moving_problem()
+    h0, lo, hi, mlo, mhi = (-0.29361733504139664, -0.7395832705325969, -0.7379470243588524,
+                            -81.5470246606437, 302.2445569660416)
+    args = (np.array([h0]), [lo], [hi], [mlo], [mhi], [0], 1e-12, 1e-9 * problem.distance, 60)
+    plain, rows, n_plain = bracketed_headings(*args, False, *_kernel_args(problem)[:5])
+    given_up, _, n_jumps = bracketed_headings(*args, True, *_kernel_args(problem)[:5])
+    assert lo <= plain[0] <= hi  # converged onto the jump ...
+    assert abs(rows[0, SUMMARY_COLUMNS.index("miss")]) > 0.01 * problem.distance  # no root
+    assert np.isnan(given_up[0]) and n_jumps < n_plain  # ... given up early when asked
