@@ -196,6 +196,8 @@ def _locate_minimum(t, st, h, rr, rrnew, new, dnew, dyn, fld, target, k1, out):
             nxt = (a * fb - b * fa) / (fb - fa)
         prev, fprev = tau, ftau
         tau = nxt
+    else:  # out of iterations: the state at the last iterate
+        rk4_step(t, st, tau, dyn, fld, k1, out, dout)
     return tau
 
 
