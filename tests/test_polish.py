@@ -1,6 +1,7 @@
 """The full-step re-solve of the scan's roots (tfopt.solvers.polish, compiled in
 tfopt.core.roots.polished_headings): the bracket search's last try at the reach, the middle
-step in between over a DEM, and the roots the middle step leads astray."""
+step in between after a coarser DEM scan than the default, and the roots the middle step
+leads astray."""
 
 import math
 
@@ -39,7 +40,9 @@ def _jacksboro():
     return ShootingProblem.from_scenario(tfopt.load_scenario(EXAMPLES / "jacksboro.toml"))
 
 
-def test_over_a_dem_the_scan_s_roots_are_re_solved_at_the_middle_step_first(monkeypatch):
+def test_a_coarser_dem_scan_s_roots_are_re_solved_at_the_middle_step_first(monkeypatch):
+    assert not _jacksboro().has_middle_step()  # not at the default scan step
+    monkeypatch.setattr(problem_module, "COARSE_STEPS_PER_FEATURE", 1)  # a coarser scan
     problem = _jacksboro()
     assert problem.has_middle_step()
     hill = ShootingProblem.from_scenario(tfopt.load_scenario(EXAMPLES / "hill.toml"))
@@ -65,20 +68,21 @@ def test_over_a_dem_the_scan_s_roots_are_re_solved_at_the_middle_step_first(monk
             assert abs(f - m) < abs(f - s)
     assert near >= 1 and abs(out.best.psi0 - mid_roots).min() < 1e-3
     # and the answer is the one without the middle step
-    monkeypatch.undo()
-    monkeypatch.setattr(problem_module, "MIDDLE_STEPS_PER_FEATURE",
-                        problem_module.COARSE_STEPS_PER_FEATURE)
+    monkeypatch.setattr(polish, "_middle", middle)
+    monkeypatch.setattr(problem_module, "MIDDLE_STEPS_PER_FEATURE", 1)
     direct = _jacksboro()
     assert not direct.has_middle_step()
     assert solve_auto(direct).best.cost == pytest.approx(out.best.cost, rel=1e-9)
 
 
 def test_a_root_the_middle_step_leads_astray_is_re_solved_from_the_scan_s_root(monkeypatch):
-    # random DEM case 100162 of benchmarks.reliability: the optimum's scan root and
-    # another's both reach one full-step root from the middle step (the miss is so steep
-    # there, 4e7 m a radian, that the scan step's slope points the secant the wrong way)
+    # random DEM case 100162 of benchmarks.reliability, scanned at one step a feature: the
+    # optimum's scan root and another's both reach one full-step root from the middle step
+    # (the miss is so steep there, 4e7 m a radian, that the scan step's slope points the
+    # secant the wrong way)
     from benchmarks.reliability import random_dem_case, reference_settings
 
+    monkeypatch.setattr(problem_module, "COARSE_STEPS_PER_FEATURE", 1)
     sc = tfopt.scenario_from_dict(random_dem_case(np.random.default_rng(100162)))
     runs = []
     once = polish._polish

@@ -57,13 +57,14 @@ BOUND_SLACK = 1e-3
 # power: ample for finding roots (not for ranking them, hence the re-solve).
 COARSE_STEP = 16
 # ... but a coarser step still resolves the narrowest field feature with this many steps
-# (over a DEM, a feature is two cells: one RK4 step of the scan a feature. At 2 the Jacksboro
-# example's scan took twice the time for the same roots, and over 400 random DEM cases of
-# benchmarks.reliability both find every optimum, with roots re-solved at the middle step)
-COARSE_STEPS_PER_FEATURE = 1
-# the scan's roots are first re-solved at a step this fine (as COARSE_STEPS_PER_FEATURE,
-# when the feature sets the step): from there the full step's roots are a short secant away
-# (from the scan's step they moved up to 0.55 deg, and the full-step secant took up to 15
+# (over a DEM a feature is two cells). One step a feature halves the DEM scans' work (the
+# Jacksboro example 15.4 -> 11.4 ms, with the middle step below) but loses optima: of 1000
+# random DEM cases of benchmarks.reliability (seeds 1-5) 999 at 1 (500039 +1.7 %: a pair of
+# roots the coarser step merges away), 996 at 1.5, 1000 at 2
+COARSE_STEPS_PER_FEATURE = 2
+# where the scan's step is coarser than this many steps a feature, its roots are first
+# re-solved at this step: from there the full step's roots are a short secant away (at one
+# step a feature they moved up to 0.55 deg, and the full-step secant took up to 15
 # extremals, one after another, on the Jacksboro example)
 MIDDLE_STEPS_PER_FEATURE = 2
 

@@ -3,9 +3,10 @@
 The scan works at a coarser step, which ranks sensitive extremals poorly: every root it
 finds is re-solved at the full step, and only then ranked. A root that has no counterpart
 nearby at the full step is dropped. Where the scan's step is set by the narrowest field
-feature (one step a feature, :data:`tfopt.problem.COARSE_STEPS_PER_FEATURE`), the roots are
-first re-solved at the middle step (:data:`tfopt.problem.MIDDLE_STEPS_PER_FEATURE`), at a
-fraction of a full-step extremal's cost: from there the full step's secant is short.
+feature and is coarser than the middle step (:data:`tfopt.problem.COARSE_STEPS_PER_FEATURE`
+below :data:`tfopt.problem.MIDDLE_STEPS_PER_FEATURE`: not by default), the roots are first
+re-solved at the middle step, at a fraction of a full-step extremal's cost: from there the
+full step's secant is short.
 """
 
 from __future__ import annotations
