@@ -58,15 +58,11 @@ BOUND_SLACK = 1e-3
 COARSE_STEP = 16
 # ... but a coarser step still resolves the narrowest field feature with this many steps
 # (over a DEM a feature is two cells). One step a feature halves the DEM scans' work (the
-# Jacksboro example 15.4 -> 11.4 ms, with the middle step below) but loses optima: of 1000
-# random DEM cases of benchmarks.reliability (seeds 1-5) 999 at 1 (500039 +1.7 %: a pair of
-# roots the coarser step merges away), 996 at 1.5, 1000 at 2
+# Jacksboro example 15.4 -> 11.4 ms, its roots re-solved at two steps a feature before the
+# full step: commit 9d8ea4e) but loses optima: of 1000 random DEM cases of
+# benchmarks.reliability (seeds 1-5) 999 at 1 (500039 +1.7 %: a pair of roots the coarser
+# step merges away), 996 at 1.5, 1000 at 2
 COARSE_STEPS_PER_FEATURE = 2
-# where the scan's step is coarser than this many steps a feature, its roots are first
-# re-solved at this step: from there the full step's roots are a short secant away (at one
-# step a feature they moved up to 0.55 deg, and the full-step secant took up to 15
-# extremals, one after another, on the Jacksboro example)
-MIDDLE_STEPS_PER_FEATURE = 2
 
 
 @dataclass
@@ -248,20 +244,19 @@ class ShootingProblem:
         """The target and the terrain's domain as the kernels take them."""
         return Goal(self.target, self.box)
 
-    def _stepping(self, step=1, t_max=None, per_feature=None) -> Stepping:
+    def _stepping(self, step=1, t_max=None) -> Stepping:
         """Integration at ``step`` times the full step, followed up to ``t_max``; a coarser
-        step than the full one still takes ``per_feature`` steps (default
-        :data:`COARSE_STEPS_PER_FEATURE`) over the narrowest field feature."""
+        step than the full one still takes :data:`COARSE_STEPS_PER_FEATURE` steps over the
+        narrowest field feature."""
         dt = self.dt * step
         if step > 1:
-            per = COARSE_STEPS_PER_FEATURE if per_feature is None else per_feature
-            dt = min(dt, max(self.dt, self.feature_length / (self.V * per)))
+            dt = min(dt, max(self.dt, self.feature_length / (self.V * COARSE_STEPS_PER_FEATURE)))
         return Stepping(dt=float(dt), t_max=float(self.t_max if t_max is None else t_max),
                         j_max=float(self.j_max), cost_to_go_rate=float(self.cost_to_go_rate))
 
-    def evaluate_batch(self, h0, psi0, step=1, branch=None, per_feature=None) -> np.ndarray:
+    def evaluate_batch(self, h0, psi0, step=1, branch=None) -> np.ndarray:
         """Summaries (columns :data:`tfopt.core.layout.SUMMARY_COLUMNS`) of many extremals,
-        integrated at ``step`` times the full step (``per_feature``: see :meth:`_stepping`).
+        integrated at ``step`` times the full step.
 
         With ``branch=None`` every extremal is followed to its end and the result has shape
         (n, BRANCHES, NSUMMARY): one summary per pass of the target. With ``branch`` an integer or
@@ -273,18 +268,11 @@ class ShootingProblem:
             branch, psi0.size, np.int64)
         out = np.empty((psi0.size, BRANCHES, NSUMMARY))
         shoot_batch(h0, psi0, br, self.origin,
-                    self._stepping(step, per_feature=per_feature), self.dynamics, self.fields,
-                    self.goal, out)
+                    self._stepping(step), self.dynamics, self.fields, self.goal, out)
         self.evaluations += psi0.size
         if branch is None:
             return out
         return out[np.arange(psi0.size), np.minimum(br, BRANCHES - 1)]
-
-    def has_middle_step(self) -> bool:
-        """Whether the scan's step is coarser than the middle step
-        (:data:`MIDDLE_STEPS_PER_FEATURE`), at which its roots are re-solved first."""
-        return (self._stepping(COARSE_STEP, per_feature=MIDDLE_STEPS_PER_FEATURE).dt
-                < self._stepping(COARSE_STEP).dt)
 
     def evaluate(self, h0: float, psi0: float, step=1, branch=0) -> Evaluation:
         """One extremal, arriving at its pass ``branch`` of the target."""

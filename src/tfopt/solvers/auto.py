@@ -15,8 +15,7 @@ nearest; this method finds them all and keeps the cheapest.
 Scans run at a coarser integration step; a root is accepted only if it truly meets the
 terminal conditions (a sign change across a jump of the miss is rejected). Where the
 narrowest field feature (two cells of a DEM, a small hill or threat) sets that step, it is
-two RK4 steps a feature (a coarser scan is re-solved at the middle step first,
-:mod:`tfopt.solvers.polish`). Every root that
+two RK4 steps a feature. Every root that
 may be the cheapest (its scan-step cost within :data:`COARSE_COST_ERROR` of the cheapest
 re-solved one's) is then re-solved at the full step, and the cheapest is the answer; the
 outcome's ``candidates`` are the re-solved extremals, by increasing cost (``info`` counts

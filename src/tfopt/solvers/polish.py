@@ -2,18 +2,15 @@
 
 The scan works at a coarser step, which ranks sensitive extremals poorly: every root it
 finds is re-solved at the full step, and only then ranked. A root that has no counterpart
-nearby at the full step is dropped. Where the scan's step is set by the narrowest field
-feature and is coarser than the middle step (:data:`tfopt.problem.COARSE_STEPS_PER_FEATURE`
-below :data:`tfopt.problem.MIDDLE_STEPS_PER_FEATURE`: not by default), the roots are first
-re-solved at the middle step, at a fraction of a full-step extremal's cost: from there the
-full step's secant is short.
+nearby at the full step is dropped. Each root's secant, bracket search and Illinois run in
+one compiled loop (:func:`tfopt.core.roots.polished_headings`); the prediction of which
+roots may be the cheapest stays here.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-import tfopt.problem as _problem
 from tfopt.core.layout import SUMMARY_COLUMNS
 from tfopt.core.roots import polished_headings
 from tfopt.problem import COARSE_STEP, Evaluation
@@ -30,12 +27,6 @@ SECANT_REACH = 1e-3
 SECANT_STEPS = 8
 SLOPE_STEP = 1e-7  # (rad) the offset of the first slope's difference
 POLISH_MISS = 1e-3 * MISS_TOLERANCE  # the full-step roots' miss, relative to the distance
-# two roots of one pass closer than this (rad) are one
-DUPLICATE = 1e-6
-# the middle step's roots need only start the full step's secant: they are this exact (the
-# miss relative to the distance; between the middle and the full step a root's miss changes
-# by 1e-3 of the distance on the Jacksboro example, 1e-9 took 16 batches there, this 7)
-MIDDLE_MISS = 1e-5
 BRACKET_DOUBLINGS = 64  # the first secant step is doubled at most this often (to the reach)
 # ... which is first tried this much longer, to bracket the root despite the slope's error
 BRACKET_OVERSHOOT = 1.5
@@ -45,18 +36,6 @@ PREDICTION_SAFETY = 4.0
 # ... and less this fraction of it (the prediction's second-order error: the first step is at
 # most SECANT_REACH)
 PREDICTION_FLOOR = 1e-6
-
-
-def _at_step(problem, middle):
-    """``(step, per_feature)`` of the full step, or of the middle one."""
-    return (COARSE_STEP, _problem.MIDDLE_STEPS_PER_FEATURE) if middle else (1, None)
-
-
-def _rows(problem, a, branch, middle=False):
-    """The summaries of the extremals ``a`` (passes ``branch``) at the full step, or at the
-    middle one."""
-    step, per_feature = _at_step(problem, middle)
-    return problem.evaluate_batch(0.0, a, step, branch, per_feature)
 
 
 def _coarse_slopes(problem, a, branch):
@@ -69,34 +48,19 @@ def _coarse_slopes(problem, a, branch):
     return d[:, MISS], d[:, COST]
 
 
-def _solve(problem, a, rows, slope, branch, idx, tol, middle=False):
-    """The roots near ``a[idx]`` at the full step (or the middle one) and the summaries there
-    (NaN where none is found), from the summaries ``rows`` at ``a`` and the slopes ``slope``
+def _solve(problem, a, rows, slope, branch, idx, tol):
+    """The full-step roots near ``a[idx]`` and the summaries there (NaN where none is found),
+    from the summaries ``rows`` at ``a`` and the slopes ``slope``
     (:func:`tfopt.core.roots.polished_headings`: secant iterations trusted within
     :data:`SECANT_REACH`, else a bracket from the first secant step, made
     :data:`BRACKET_OVERSHOOT` longer and doubled up to :data:`POLISH_REACH`, refined by
     Illinois; each root on its own in one compiled loop)."""
-    step, per_feature = _at_step(problem, middle)
     limits = (SECANT_REACH, POLISH_REACH, SECANT_STEPS, BRACKET_OVERSHOOT, BRACKET_DOUBLINGS)
     root, at, n = polished_headings(np.zeros(a.size), a, rows, slope, branch, idx, tol,
-                                    limits, problem.origin,
-                                    problem._stepping(step, per_feature=per_feature),
+                                    limits, problem.origin, problem._stepping(1),
                                     problem.dynamics, problem.fields, problem.goal)
     problem.evaluations += n
     return root, at
-
-
-def _middle(problem, a, branch):
-    """The scan's roots ``a`` re-solved at the middle step, where the scan's step is coarser
-    (:meth:`tfopt.problem.ShootingProblem.has_middle_step`), as :func:`polish_headings`
-    re-solves them at the full step; a root not found there stays as it was."""
-    if not problem.has_middle_step():
-        return a
-    rows = _rows(problem, a, branch, middle=True)
-    slope, _ = _coarse_slopes(problem, a, branch)
-    root, _ = _solve(problem, a, rows, slope, branch, np.arange(a.size),
-                     MIDDLE_MISS * problem.distance, middle=True)
-    return np.where(np.isfinite(root), root, a)
 
 
 def polish_headings(problem, evs):
@@ -119,24 +83,9 @@ def polish_headings(problem, evs):
     secant's reach (the prediction does not hold) are always re-solved.
     """
     branch = np.array([ev.branch for ev in evs], np.int64)
-    scan_roots = np.array([ev.psi0 for ev in evs])
-    a = _middle(problem, scan_roots, branch)
-    out, failed = _polish(problem, a, branch)
-    # a root the middle step moved but the full step did not find, or found where another
-    # root's iteration ended: again from the scan's root, as without the middle step (where
-    # the miss is steep, the scan step's slope may point the full step's secant the wrong
-    # way from the middle step's root: random DEM cases 100051 and 100162)
-    again = failed[a[failed] != scan_roots[failed]]
-    if again.size:
-        out += _polish(problem, scan_roots[again], branch[again])[0]
-    return out
-
-
-def _polish(problem, a, branch):
-    """:func:`polish_headings` from the headings ``a`` (of passes ``branch``): ``(the
-    evaluations that meet the target, the indices of the roots tried and not found)``."""
+    a = np.array([ev.psi0 for ev in evs])
     tol = POLISH_MISS * problem.distance
-    rows = _rows(problem, a, branch)
+    rows = problem.evaluate_batch(0.0, a, 1, branch)
     fa = rows[:, MISS]
     slope, cost_slope = _coarse_slopes(problem, a, branch)
     # the predicted cost of each full-step root and the uncertainty of that prediction
@@ -157,12 +106,8 @@ def _polish(problem, a, branch):
     if rest.size:
         more, more_at = _solve(problem, a, rows, slope, branch, rest, tol)
         root[rest], at[rest] = more[rest], more_at[rest]
-    tried = np.union1d(first, rest)
-    failed = [i for i in tried if np.isnan(root[i]) or any(  # ... or found another's root
-        branch[j] == branch[i] and abs(root[j] - root[i]) <= DUPLICATE for j in tried if j < i)]
-    failed = np.array(failed, np.int64)
     k = np.flatnonzero(np.isfinite(root))
     # (the same extremal as at root[k]: the heading enters by cos, sin)
     out = [Evaluation.from_summary(0.0, p, row, b)
            for p, row, b in zip(wrap(root[k]), at[k], branch[k])]
-    return [ev for ev in out if converged(problem, ev)], failed
+    return [ev for ev in out if converged(problem, ev)]
