@@ -422,6 +422,34 @@ def test_a_pass_is_the_root_of_the_range_rate_on_partial_rk4_steps(name):
         assert math.hypot(rx, ry) <= min(dist) + 1e-9 * problem.distance
 
 
+@pytest.mark.parametrize("name", ["hill_wind_clockwise", "moving_target_tangent", "jacksboro"])
+def test_the_integration_loop_takes_the_rk4_step(name):
+    # shoot runs the RK4 stages in its own loop (rk4_stage, so that the field's reference
+    # counts are pruned): every step it records is rk4_step from the row before
+    from tfopt.core.optimality import reduced_rhs
+    from tfopt.core.shooting import rk4_step
+
+    problem = ShootingProblem.from_scenario(tfopt.load_scenario(EXAMPLES / f"{name}.toml"))
+    best = solve_auto(problem).best
+    steps = problem._stepping(COARSE_STEP)
+    dyn, fld = problem.dynamics, problem.fields
+    traj = np.empty((int((steps.t_max - problem.t0) / steps.dt) + 8, NROW))
+    _, n, _ = shoot(np.array([problem.x0, problem.y0, best.h0, best.psi0, 0.0]), problem.t0,
+                    steps, dyn, fld, problem.goal, traj, np.empty((BRANCHES, NROW)), -1)
+    assert n > 20
+    k1, out, dout = np.empty(5), np.empty(5), np.empty(5)
+    checked = 0
+    for i in range(n - 1):
+        t, st = traj[i, ROW.t], traj[i, ROW.x:].copy()
+        if traj[i + 1, ROW.t] - t != pytest.approx(steps.dt, rel=1e-12):
+            continue  # (a last, shorter step to t_max)
+        reduced_rhs(t, st, dyn.V, dyn.K, dyn.eom, fld, k1)
+        rk4_step(t, st, steps.dt, dyn, fld, k1, out, dout)
+        np.testing.assert_allclose(traj[i + 1, ROW.x:], out, rtol=1e-10, atol=1e-10)
+        checked += 1
+    assert checked >= n - 2
+
+
 def _partial_step(tau, t, st, k1, dyn, fld, target):
     """The position relative to the target after an RK4 step of tau from (t, st), and the
     range rate there: ``(rx, ry, range rate)``."""

@@ -17,9 +17,23 @@ tests must stay meaningful, and sums must keep their order.
 
 from __future__ import annotations
 
+import warnings
+
 from numba import njit
+from numba.core.errors import NumbaIRAssumptionWarning
 
 FASTMATH = ("contract", "arcp")  # LLVM fast-math flags allowed (see the module docstring)
+
+# numba's SSA pass warns "variable ... is not in scope" where a function inlined at the IR
+# level (inline="always") inlines others whose variables are assigned more than once: the
+# RK4 step, inlined into the integration loop, holds the DEM's interval search. The
+# variable keeps its name and the code is right (the scan's extremals agree with those of
+# the step compiled as a call to the last bit or so; the tests check the integration
+# against scipy's); the warning, shown at every compilation, is not for users. (The
+# inlined step saves the call's 750 bytes of arguments and 20 reference-count updates a
+# step: the Jacksboro scan 40 % faster.)
+INLINING_WARNING = r"variable '.*' is not in scope"
+warnings.filterwarnings("ignore", message=INLINING_WARNING, category=NumbaIRAssumptionWarning)
 
 
 def kernel(*, inline: str = "never", nogil: bool = False):

@@ -53,40 +53,66 @@ MAX_TURN = 1.0
 HERMITE_NEWTON = 4
 
 
-@kernel()
+@kernel(inline="always")
+def rk4_stage(stage, t, dt, x0, k, s, dyn, fld):
+    """Stage ``stage`` (0 to 3) of one RK4 step of ``dt`` from (t, x0), in scalars (5-tuples
+    of the state's components: arrays would be stored and reloaded at every stage, since the
+    compiler cannot tell that they do not overlap).
+
+    ``k`` is the derivative of the stage before (k1 = f(t, x0) at stage 0) and ``s`` the sum
+    k1 + 2 k2 + 2 k3 so far (k1 at stage 0). Stages 0 to 2 evaluate k2, k3 and k4; stage 3
+    forms the new state and evaluates f there (the next step's k1). Returns ``(point, f at
+    the point, the updated sum, n . F there)``: after stage 3 the point is the new state.
+
+    Callers run the four stages in a loop of their own (:func:`rk4_step`), so that one
+    inlined right-hand side serves all four. The loop belongs where the field's arrays are
+    already held: inside an inlined function that takes them as arguments, a loop keeps
+    their reference counts from being pruned (20 atomic updates a step, which made the
+    Jacksboro scan 7 % slower).
+    """
+    x, y, H, psi, J = x0
+    if stage < 3:
+        c = 0.5 * dt if stage < 2 else dt
+        p = (x + c * k[0], y + c * k[1], H + c * k[2], psi + c * k[3], J + c * k[4])
+        ts = t + (0.5 * dt if stage < 2 else dt)
+    else:
+        p = (x + dt / 6.0 * (s[0] + k[0]), y + dt / 6.0 * (s[1] + k[1]),
+             H + dt / 6.0 * (s[2] + k[2]), psi + dt / 6.0 * (s[3] + k[3]),
+             J + dt / 6.0 * (s[4] + k[4]))
+        ts = t + dt
+    kx, ky, kh, kp, kj, nF = reduced_rates(ts, p[0], p[1], p[2], p[3], dyn.V, dyn.K, dyn.eom,
+                                           fld)
+    f = (kx, ky, kh, kp, kj)
+    if stage < 2:  # k2 and k3 join the sum (k4 joins it as the new state is formed)
+        s = (s[0] + 2.0 * kx, s[1] + 2.0 * ky, s[2] + 2.0 * kh, s[3] + 2.0 * kp,
+             s[4] + 2.0 * kj)
+    return p, f, s, nF
+
+
+@kernel(inline="always")
+def _as_tuple(a):
+    """The five components of a state (or of its derivative) as a tuple."""
+    return a[0], a[1], a[2], a[3], a[4]
+
+
+@kernel(inline="always")
 def rk4_step(t, st, dt, dyn, fld, k1, out, dout):
-    """One RK4 step from (t, st), with k1 = f(t, st) given.
+    """One RK4 step from (t, st), with k1 = f(t, st) given (:func:`rk4_stage`).
 
     Writes the new state to ``out`` and f there to ``dout`` (the next step's k1); returns the
-    smallest n . F met. The four evaluations share one inlined right-hand side, in a loop
-    whose stages are carried in scalars (arrays would be stored and reloaded at every
-    stage: the compiler cannot tell that they do not overlap).
+    smallest n . F met.
     """
-    x0, y0, h0, p0, j0 = st[0], st[1], st[2], st[3], st[4]
-    # the last stage's derivative, and the sum k1 + 2 k2 + 2 k3 (+ k4 at the end)
-    kx, ky, kh, kp, kj = k1[0], k1[1], k1[2], k1[3], k1[4]
-    sx, sy, sh, sp, sj = kx, ky, kh, kp, kj
+    x0 = _as_tuple(st)
+    k = _as_tuple(k1)
+    s = k
+    p = x0
     m = np.inf
     for stage in range(4):
-        if stage < 3:
-            c = 0.5 * dt if stage < 2 else dt
-            x, y, H, psi = x0 + c * kx, y0 + c * ky, h0 + c * kh, p0 + c * kp
-            ts = t + (0.5 * dt if stage < 2 else dt)
-        else:
-            # (the state is formed as the array version formed it: bit for bit the same)
-            x = x0 + dt / 6.0 * (sx + kx)
-            y = y0 + dt / 6.0 * (sy + ky)
-            H = h0 + dt / 6.0 * (sh + kh)
-            psi = p0 + dt / 6.0 * (sp + kp)
-            out[0], out[1], out[2], out[3] = x, y, H, psi
-            out[4] = j0 + dt / 6.0 * (sj + kj)
-            ts = t + dt
-        kx, ky, kh, kp, kj, nF = reduced_rates(ts, x, y, H, psi, dyn.V, dyn.K, dyn.eom, fld)
+        p, k, s, nF = rk4_stage(stage, t, dt, x0, k, s, dyn, fld)
         m = min(m, nF)
-        if stage < 2:  # k2 and k3 (k4 is added as the state is formed)
-            sx, sy, sh, sp, sj = (sx + 2.0 * kx, sy + 2.0 * ky, sh + 2.0 * kh, sp + 2.0 * kp,
-                                  sj + 2.0 * kj)
-    dout[0], dout[1], dout[2], dout[3], dout[4] = kx, ky, kh, kp, kj
+    for i in range(NSTATE):
+        out[i] = p[i]
+        dout[i] = k[i]
     return m
 
 
@@ -105,7 +131,7 @@ def _copy(dst, src):
         dst[i] = src[i]
 
 
-@kernel()
+@kernel(inline="always")
 def _range_rate(t, st, d, target):
     """(p - p_T) . (p' - v_T): negative while closing on the target."""
     rx = st[STATE.x] - (target[0] + target[2] * t)
@@ -113,9 +139,13 @@ def _range_rate(t, st, d, target):
     return rx * (d[STATE.x] - target[2]) + ry * (d[STATE.y] - target[3])
 
 
-@kernel()
+@kernel(inline="always")
 def _inside(st, box):
-    return box[0] <= st[STATE.x] <= box[1] and box[2] <= st[STATE.y] <= box[3]
+    """Whether the state is inside the box [x_min, x_max, y_min, y_max]. (Without
+    short-circuits: in one basic block the reference counts of the inlined arguments are
+    pruned.)"""
+    x, y = st[STATE.x], st[STATE.y]
+    return (box[0] <= x) & (x <= box[1]) & (box[2] <= y) & (y <= box[3])
 
 
 @kernel(inline="always")
@@ -201,7 +231,7 @@ def _locate_minimum(t, st, h, rr, rrnew, new, dnew, dyn, fld, target, k1, out):
     return tau
 
 
-@kernel()
+@kernel(inline="always")
 def _distance(t, st, target):
     return math.hypot(st[STATE.x] - (target[0] + target[2] * t),
                       st[STATE.y] - (target[1] + target[3] * t))
@@ -255,7 +285,18 @@ def shoot(s0, t0, steps, dyn, fld, goal, traj, events, branch):
             status = STATUS_SINGULAR
             break
         h = min(dt, t_max - t)
-        m = rk4_step(t, st, h, dyn, fld, k1, new, dnew)
+        # rk4_step(t, st, h, dyn, fld, k1, new, dnew), with the stages' loop here
+        x0 = _as_tuple(st)
+        k = _as_tuple(k1)
+        sk = k
+        p = x0
+        m = np.inf
+        for stage in range(4):
+            p, k, sk, nF = rk4_stage(stage, t, h, x0, k, sk, dyn, fld)
+            m = min(m, nF)
+        for i in range(NSTATE):
+            new[i] = p[i]
+            dnew[i] = k[i]
         finite = True
         for i in range(NSTATE):
             if not math.isfinite(new[i]):
