@@ -41,17 +41,22 @@ def direction(eom, c, s, p, q):
     a2sq = a1sq + q * q
     A1 = math.sqrt(a1sq)
     A2 = math.sqrt(a2sq)
-    inv12 = 1.0 / (A1 * A2)
+    # two divisions, side by side, instead of seven (of the right-hand side's fifteen)
+    r1 = 1.0 / A1
+    r2 = 1.0 / A2
+    inv12 = r1 * r2
+    r1sq = r1 * r1  # 1 / A1^2
+    r2sq = r2 * r2  # 1 / A2^2
     m12 = -p * q * inv12
-    a1 = c / A1 + m12 * s
-    a2 = A1 / A2 * s
+    a1 = c * r1 + m12 * s
+    a2 = A1 * r2 * s
     # d(p q / (A1 A2)) / dp and / dq
-    dpq_dp = q * inv12 * (1.0 - p * p / a1sq - p * p / a2sq)
-    dpq_dq = p * inv12 * (1.0 - q * q / a2sq)
-    da1_dp = -c * p / (a1sq * A1) - s * dpq_dp
+    dpq_dp = q * inv12 * (1.0 - p * p * r1sq - p * p * r2sq)
+    dpq_dq = p * inv12 * (1.0 - q * q * r2sq)
+    da1_dp = -c * p * (r1sq * r1) - s * dpq_dp
     da1_dq = -s * dpq_dq
-    da2_dp = s * p * (inv12 - A1 / (a2sq * A2))
-    da2_dq = -s * A1 * q / (a2sq * A2)
+    da2_dp = s * p * (inv12 - A1 * (r2sq * r2))
+    da2_dq = -s * A1 * q * (r2sq * r2)
     return a1, a2, da1_dp, da1_dq, da2_dp, da2_dq
 
 

@@ -55,10 +55,10 @@ def bicubic_eval(bx, by, c, x, y):
     """Spline value and derivatives ``(s, s_x, s_y, s_xx, s_xy, s_yy)`` at (x, y)."""
     i = _interval(bx, x)
     j = _interval(by, y)
-    hx = bx[i + 1] - bx[i]
-    hy = by[j + 1] - by[j]
-    u = (x - bx[i]) / hx
-    v = (y - by[j]) / hy
+    rx = 1.0 / (bx[i + 1] - bx[i])  # (two divisions, the rest products)
+    ry = 1.0 / (by[j + 1] - by[j])
+    u = (x - bx[i]) * rx
+    v = (y - by[j]) * ry
     # q_a(v) = sum_b c[a, b] v^b and its first two v-derivatives, for a = 0..3
     q0, q0v, q0vv = _cubic(c, i, j, 0, v)
     q1, q1v, q1vv = _cubic(c, i, j, 1, v)
@@ -71,4 +71,4 @@ def bicubic_eval(bx, by, c, x, y):
     sv = q0v + u * (q1v + u * (q2v + u * q3v))
     suv = q1v + u * (2.0 * q2v + u * 3.0 * q3v)
     svv = q0vv + u * (q1vv + u * (q2vv + u * q3vv))
-    return s, su / hx, sv / hy, suu / (hx * hx), suv / (hx * hy), svv / (hy * hy)
+    return s, su * rx, sv * ry, suu * (rx * rx), suv * (rx * ry), svv * (ry * ry)
