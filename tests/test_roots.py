@@ -5,6 +5,8 @@ compiled ones (tfopt.core.roots) on extremals, against scipy's solvers."""
 import math
 from pathlib import Path
 
+import hypothesis
+import hypothesis.strategies as strategies
 import numpy as np
 import pytest
 import scipy.optimize
@@ -448,6 +450,29 @@ def test_the_integration_loop_takes_the_rk4_step(name):
         np.testing.assert_allclose(traj[i + 1, ROW.x:], out, rtol=1e-10, atol=1e-10)
         checked += 1
     assert checked >= n - 2
+
+
+@hypothesis.settings(max_examples=300, deadline=None, derandomize=True)
+@hypothesis.given(
+    headings=strategies.lists(
+        strategies.one_of(strategies.floats(-10.0, 10.0),
+                          strategies.sampled_from([math.pi, -math.pi, 0.0, math.nan])),
+        max_size=6),
+    psi=strategies.floats(-10.0, 10.0))
+def test_nearest_heading_is_numpy_s_argmin_of_the_wrapped_gaps(headings, psi):
+    # the plain-float search of the curves' bookkeeping against the numpy formula it
+    # replaced: the same index (ties and NaN gaps as argmin) and the same gap, bit for bit
+    from tfopt.solvers.roots import nearest, wrap
+
+    pa = np.array(headings, float)
+    gaps = np.abs(np.remainder(pa - psi + math.pi, 2 * math.pi) - math.pi)
+    i, gap = nearest(pa, psi)
+    if pa.size == 0:
+        assert (i, gap) == (-1, math.inf)
+        return
+    assert i == int(np.argmin(gaps))
+    assert gap == gaps[i] or (math.isnan(gap) and math.isnan(gaps[i]))
+    assert wrap(float(pa[0] - psi)) == wrap(np.array([pa[0] - psi]))[0] or math.isnan(pa[0])
 
 
 def _partial_step(tau, t, st, k1, dyn, fld, target):

@@ -16,7 +16,7 @@ import numpy as np
 from tfopt.core.layout import BRANCHES, SUMMARY_COLUMNS
 from tfopt.core.roots import solve_starts
 from tfopt.problem import COARSE_STEP, Evaluation
-from tfopt.solvers.roots import wrap
+from tfopt.solvers.roots import nearest, wrap
 from tfopt.solvers.scan import bracketed_roots, scan
 from tfopt.solvers.trace import add_root, trace_curves
 
@@ -236,12 +236,8 @@ def _linked(levels, k, b, psi, reach):
     on a neighbouring level links to (the nearest within ``reach``), or None."""
     if k not in levels:
         return None
-    pb = levels[k][b][0]
-    if pb.size == 0:
-        return None
-    gap = np.abs(wrap(pb - psi))
-    n = int(np.argmin(gap))
-    return n if gap[n] <= reach else None
+    n, gap = nearest(levels[k][b][0], psi)
+    return n if gap <= reach else None
 
 
 def _link_starts(hs, levels, reach):

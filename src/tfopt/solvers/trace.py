@@ -18,7 +18,7 @@ import numpy as np
 from tfopt.core.layout import STATUS_ARRIVED, SUMMARY_COLUMNS
 from tfopt.core.roots import corrected_headings
 from tfopt.problem import COARSE_STEP
-from tfopt.solvers.roots import wrap
+from tfopt.solvers.roots import nearest, wrap
 from tfopt.solvers.scan import COARSE_ITERATIONS, COARSE_XTOL
 
 STATUS = SUMMARY_COLUMNS.index("status")
@@ -53,7 +53,7 @@ def add_root(levels, k, b, psi, err):
     """Put the root (psi, err) into ``levels[k][b]`` unless it is known there; returns
     whether it was new."""
     pa, ea = levels.setdefault(k, {}).get(b, (np.zeros(0), np.zeros(0)))
-    if pa.size and np.min(np.abs(wrap(pa - psi))) <= SAME_ROOT:
+    if nearest(pa, psi)[1] <= SAME_ROOT:
         return False
     levels[k][b] = (np.append(pa, psi), np.append(ea, err))
     return True
@@ -64,7 +64,7 @@ def _known(levels, j, b, pred):
     :data:`BRACKET_WIDTH` of the prediction ``pred`` (the curve was reached from the other
     side)."""
     pa = levels.get(j, {}).get(b, (np.zeros(0),))[0]
-    return bool(pa.size) and float(np.min(np.abs(wrap(pa - pred)))) <= BRACKET_WIDTH
+    return nearest(pa, pred)[1] <= BRACKET_WIDTH
 
 
 def _follow(problem, hs, levels, curves, ftol):
@@ -101,8 +101,7 @@ def _link_slope(hs, levels, k, end, b, psi):
     pe = levels[end].get(b, (np.zeros(0),))[0]
     if pe.size == 0:
         return 0.0
-    gap = wrap(pe - psi)
-    return float(gap[np.argmin(np.abs(gap))] / (hs[end] - hs[k]))
+    return float(wrap(float(pe[nearest(pe, psi)[0]] - psi)) / (hs[end] - hs[k]))
 
 
 def trace_curves(problem, hs, levels, scanned, ftol):
