@@ -73,7 +73,8 @@ def rk4_stage(stage, t, dt, x0, k, s, dyn, fld):
     x, y, H, psi, J = x0
     if stage < 3:
         c = 0.5 * dt if stage < 2 else dt
-        p = (x + c * k[0], y + c * k[1], H + c * k[2], psi + c * k[3], J + c * k[4])
+        # (the running cost between stages is not needed: the new state's comes from s)
+        p = (x + c * k[0], y + c * k[1], H + c * k[2], psi + c * k[3], J)
         ts = t + (0.5 * dt if stage < 2 else dt)
     else:
         p = (x + dt / 6.0 * (s[0] + k[0]), y + dt / 6.0 * (s[1] + k[1]),
@@ -277,7 +278,8 @@ def shoot(s0, t0, steps, dyn, fld, goal, traj, events, branch):
     m = reduced_rhs(t, st, dyn.V, dyn.K, dyn.eom, fld, k1)
     rr = _range_rate(t, st, k1, target)
     status = STATUS_TIMEOUT
-    # (inline helpers for these checks made the loop 20 % slower: measured)
+    # the limits are read once, and the loop's own checks below stay written out (helper
+    # functions for them measured 20 % slower in 2bff864, when the step was still a call)
     t_max, j_max, c_go, dt = steps.t_max, steps.j_max, steps.cost_to_go_rate, steps.dt
     box = goal.box
     while t < t_max - 1e-12 * abs(t_max) and st[STATE.J] + c_go * _distance(t, st, target) <= j_max:

@@ -21,7 +21,8 @@ re-solved one's) is then re-solved at the full step, and the cheapest is the ans
 outcome's ``candidates`` are the re-solved extremals, by increasing cost (``info`` counts
 the roots not re-solved, ``extremals_not_resolved``).
 
-The parts, one job a module: :mod:`tfopt.solvers.roots` (batched Illinois and Newton),
+The parts, one job a module: :mod:`tfopt.solvers.roots` (heading wraps and nearest-root
+searches; the root finders themselves are compiled, :mod:`tfopt.core.roots`),
 :mod:`tfopt.solvers.scan` (the scan of psi0 and its refinement), :mod:`tfopt.solvers.levels`
 (the levels of H0 and the curves across them), :mod:`tfopt.solvers.polish` (the full-step
 re-solve); this module puts them together.

@@ -1,4 +1,5 @@
-"""What the root finders' callers share: headings wrapped into one turn.
+"""What the root finders' callers share: headings wrapped into one turn, and the nearest
+of a level's few roots to a heading.
 
 The root finders themselves run compiled (:mod:`tfopt.core.roots`): the scan's brackets,
 the curves' corrector, Newton's iterations and the full-step polish.
